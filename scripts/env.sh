@@ -1,0 +1,28 @@
+# Source this file (bash) to use the built workspace: `source scripts/env.sh`.
+# It activates .venv (if scripts/setup made one), sources /opt/ros/jazzy on a ROS machine, then
+# ros2_ws/install/setup.bash, which puts every package and message type on PYTHONPATH and the
+# generated libraries on LD_LIBRARY_PATH (PYTHONPATH alone is not enough, see ROS_ON_PIP.md).
+# Defaults keep this graph on this machine; export your own values first to override them.
+_ftc_root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+if [ ! -f "$_ftc_root/ros2_ws/install/setup.bash" ]; then
+  echo "scripts/env.sh: the workspace is not built yet; run scripts/setup first" >&2
+  unset _ftc_root
+  return 1 2>/dev/null || exit 1
+fi
+case $- in *u*) _ftc_u=1; set +u ;; *) _ftc_u=0 ;; esac  # setup.bash breaks under set -u
+if [ "$(cat "$_ftc_root/ros2_ws/.ftc-mode" 2>/dev/null)" = system ]; then
+  source /opt/ros/jazzy/setup.bash
+else
+  export AMENT_PREFIX_PATH="$_ftc_root/.venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+fi
+if [ -x "$_ftc_root/.venv/bin/python" ]; then
+  export VIRTUAL_ENV="$_ftc_root/.venv"
+  case ":$PATH:" in *":$VIRTUAL_ENV/bin:"*) ;; *) export PATH="$VIRTUAL_ENV/bin:$PATH" ;; esac
+fi
+source "$_ftc_root/ros2_ws/install/setup.bash"
+[ "$_ftc_u" = 1 ] && set -u
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+# UDP only: killed processes otherwise leave /dev/shm/fastrtps_* segments (measured no slower).
+export FASTDDS_BUILTIN_TRANSPORTS="${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}"
+export FTC_ROOT="$_ftc_root"
+unset _ftc_root _ftc_u
