@@ -6,6 +6,7 @@ named ftc_msgs/WheelValues fields. Needs rclpy; pure modules must not import thi
 from __future__ import annotations
 
 import importlib
+from pathlib import Path
 from collections.abc import Sequence
 
 import numpy as np
@@ -71,3 +72,140 @@ def wheel_values(values: Sequence[float] | np.ndarray) -> WheelValues:
 def wheel_array(msg: WheelValues) -> np.ndarray:
     """Four values in WHEELS order from an ftc_msgs/WheelValues."""
     return np.array([getattr(msg, name) for name in WHEELS], dtype=float)
+
+
+class StampSync:
+    """Collect the messages of several topics per header stamp; call back once a stamp is complete.
+
+    The lockstep simulator publishes every topic of sample t_k with the stamp t_k, but delivery
+    order across topics (and processes) is not guaranteed. ``add(key, msg)`` stores ``msg`` under
+    its exact stamp; when every key has a message for one stamp, ``callback(stamp_ns, msgs)``
+    runs with a dict key -> message and older incomplete stamps are dropped.
+    """
+
+    def __init__(self, keys: Sequence[str], callback, keep: int = 8) -> None:
+        self.keys = frozenset(keys)
+        self.callback = callback
+        self.keep = keep
+        self._pending: dict[int, dict[str, object]] = {}
+        self.dropped = 0
+
+    def add(self, key: str, msg) -> None:
+        stamp = nanoseconds_from_time(msg.header.stamp)
+        slot = self._pending.setdefault(stamp, {})
+        slot[key] = msg
+        if self.keys.issubset(slot):
+            stale = [s for s in self._pending if s <= stamp]
+            self.dropped += len(stale) - 1
+            for s in stale:
+                del self._pending[s]
+            self.callback(stamp, slot)
+        elif len(self._pending) > self.keep:
+            del self._pending[min(self._pending)]
+            self.dropped += 1
+
+
+# ---- parameters: defaults from the package's config YAML, descriptors from the node --------
+
+class ParamSpec:
+    """Description and inclusive range of one node parameter (the default lives in config YAML)."""
+
+    def __init__(self, description: str, lo: float | None = None, hi: float | None = None,
+                 choices: Sequence[str] | None = None) -> None:
+        self.description, self.lo, self.hi, self.choices = description, lo, hi, choices
+
+
+def config_path(package: str, filename: str) -> Path:
+    """``share/<package>/config/<filename>`` of the installed package."""
+    from ament_index_python.packages import get_package_share_directory
+    return Path(get_package_share_directory(package)) / "config" / filename
+
+
+def config_defaults(package: str, filename: str, node_name: str) -> dict:
+    """The ``ros__parameters`` of ``node_name`` in a package's config YAML."""
+    import yaml
+    path = config_path(package, filename)
+    data = yaml.safe_load(path.read_text()) or {}
+    try:
+        return dict(data[node_name]["ros__parameters"])
+    except (KeyError, TypeError):
+        raise ValueError(f"{path}: no '{node_name}: ros__parameters:' section") from None
+
+
+def declare_from_config(node, package: str, filename: str, specs: dict[str, ParamSpec]) -> dict:
+    """Declare every parameter of ``specs`` with its descriptor and the YAML default; return values.
+
+    The config file is the one source of each default; a key missing from it or unknown to
+    ``specs`` is an error (a typo in a config file must not pass silently). Values given at
+    launch (``--params-file``, ``-p``, parameter_overrides) win over the defaults, and the
+    descriptor ranges are enforced on them by rclpy.
+    """
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+    from rclpy.exceptions import InvalidParameterValueException
+
+    defaults = config_defaults(package, filename, node.get_name())
+    defaults.pop("use_sim_time", None)
+    unknown, missing = set(defaults) - set(specs), set(specs) - set(defaults)
+    if unknown or missing:
+        raise ValueError(f"{config_path(package, filename)}: unknown parameters {sorted(unknown)}, "
+                         f"missing {sorted(missing)}")
+    values = {}
+    for name, spec in specs.items():
+        default = defaults[name]
+        desc = ParameterDescriptor(description=spec.description)
+        if spec.choices:
+            desc.additional_constraints = f"one of {', '.join(spec.choices)}"
+        if spec.lo is not None and isinstance(default, bool) is False:
+            if isinstance(default, int):
+                desc.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
+            elif isinstance(default, float):
+                desc.floating_point_range = [FloatingPointRange(from_value=float(spec.lo),
+                                                                to_value=float(spec.hi), step=0.0)]
+        try:
+            values[name] = node.declare_parameter(name, default, desc).value
+        except InvalidParameterValueException as err:
+            raise ValueError(f"parameter {name}: {err}; allowed range [{spec.lo}, {spec.hi}]") from None
+        if spec.choices and values[name] not in spec.choices:
+            raise ValueError(f"parameter {name}={values[name]!r}: allowed values are {', '.join(spec.choices)}")
+    return values
+
+
+def overrides_from_yaml(path: str | Path, node_name: str) -> list:
+    """rclpy Parameters for ``Node(parameter_overrides=...)`` from a ``--params-file`` style YAML."""
+    import yaml
+    from rclpy.parameter import Parameter
+    data = yaml.safe_load(Path(path).read_text()) or {}
+    section = data.get(node_name, data.get("/**", {})).get("ros__parameters", {})
+    return [Parameter(k, value=v) for k, v in section.items()]
+
+
+def make_executor(context=None, kind: str = "events"):
+    """The executor every node process uses: rclpy's EventsExecutor by default.
+
+    EventsExecutor measured 5-10x lower per-message latency than SingleThreadedExecutor here
+    (ROS_ON_PIP.md, "Executors and latency"). It is driven with bounded ``spin_once`` calls
+    only: its unbounded ``spin()`` was seen never to release the GIL (signals, timers starve).
+    """
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor(context=context)
+
+
+def spin_until(node, done=lambda: False, linger_s: float = 0.0, kind: str = "events") -> None:
+    """Spin ``node`` on its own executor until ``done()`` is true (or the context shuts down),
+    then ``linger_s`` more wall seconds so reliable messages still in flight are delivered."""
+    import time
+
+    import rclpy
+    executor = make_executor(node.context, kind)
+    executor.add_node(node)
+    try:
+        while rclpy.ok(context=node.context) and not done():
+            executor.spin_once(timeout_sec=0.1)
+        end = time.monotonic() + linger_s
+        while rclpy.ok(context=node.context) and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        executor.shutdown()

@@ -1,8 +1,16 @@
-"""``scripts/ftc``: the project's command line (run scenarios through the node graph, ...)."""
+"""``scripts/ftc``: the project's command line.
+
+    scripts/ftc run SCENARIO [--config CONFIG] [--out DIR] [--in-process]
+    scripts/ftc scenarios
+    scripts/ftc metrics BAG_OR_RUN_DIR
+"""
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+import time
+from pathlib import Path
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -10,9 +18,116 @@ def build_parser() -> argparse.ArgumentParser:
         prog="scripts/ftc",
         description="Fault-tolerant path following for 4WS4WD electric vehicles on ROS 2 Jazzy.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    run = sub.add_parser("run", help="run a closed-loop scenario through the node graph, record a bag, print metrics")
-    run.add_argument("scenario", help="a shipped scenario name (scripts/ftc scenarios) or a YAML path")
+
+    run = sub.add_parser(
+        "run", help="run a closed-loop scenario through the node graph, record a bag, print metrics",
+        description="Run SCENARIO through the node graph (simulator, controller nodes, recorder), "
+                    "each node in its own process unless --in-process, and write DIR/bag "
+                    "(rosbag2 MCAP), DIR/metrics.json and DIR/logs/.")
+    run.add_argument("scenario", help="a shipped scenario name (see: scripts/ftc scenarios) or a YAML path")
+    run.add_argument("--config", help="controller configuration (default: the scenario's own; "
+                                      "see scripts/ftc scenarios)")
+    run.add_argument("--out", type=Path, help="output directory (default: runs/<scenario>-<timestamp>/)")
+    run.add_argument("--in-process", action="store_true", help="run every node in this one process")
+
+    sub.add_parser("scenarios", help="list the shipped scenarios and the controller configurations")
+
+    metrics = sub.add_parser("metrics", help="recompute metrics.json of a recorded run from its bag")
+    metrics.add_argument("path", type=Path, help="a run directory (with bag/) or a bag directory")
     return parser
+
+
+def _root() -> Path:
+    return Path(__file__).resolve().parents[3]
+
+
+def cmd_run(args) -> int:
+    from vehicle_sim.scenario import ScenarioError, load_scenario
+
+    from ftc_tools.configurations import CONFIGURATIONS, PLANNED, configuration
+    from ftc_tools.launcher import run_in_process, run_multiprocess, write_params
+    from ftc_tools.run_metrics import metrics_from_bag
+
+    try:
+        scenario = load_scenario(args.scenario)
+    except ScenarioError as err:
+        print(f"scripts/ftc run: {err}", file=sys.stderr)
+        return 2
+    name = args.config or scenario.controller_config
+    if args.config is None and name in PLANNED:
+        print(f"note: the scenario asks for configuration {name!r}, which is not implemented yet "
+              f"({PLANNED[name]}); running 'nominal'. Pass --config to choose.", file=sys.stderr)
+        name = "nominal"
+    try:
+        config = configuration(name)
+    except ValueError as err:
+        print(f"scripts/ftc run: {err}", file=sys.stderr)
+        return 2
+    out = args.out or _root() / "runs" / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    if (out / "bag").exists():
+        print(f"scripts/ftc run: {out / 'bag'} already exists; choose another --out", file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+    params = write_params(out, str(scenario.source), config, out / "bag")
+    label = f"{scenario.name} [{config.name}{', in-process' if args.in_process else ''}]"
+    print(f"running {label}: {scenario.duration_s:g} s of sim time -> {out}", file=sys.stderr)
+    if args.in_process:
+        result = run_in_process(config, params, scenario.duration_s, label)
+    else:
+        result = run_multiprocess(config, params, out, scenario.duration_s, label)
+    if result.status == "failed":
+        print(f"scripts/ftc run: the run failed: {result.message}", file=sys.stderr)
+        return 1
+    metrics = metrics_from_bag(out / "bag", scenario, config.name, result.wall_time_s)
+    if result.status == "interrupted":
+        metrics["interrupted"] = True
+        print(f"scripts/ftc run: {result.message}", file=sys.stderr)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    from ftc_tools.metrics import format_summary
+    print(format_summary(metrics))
+    print(f"bag: {out / 'bag'}\nmetrics: {out / 'metrics.json'}")
+    return 130 if result.status == "interrupted" else 0
+
+
+def cmd_scenarios(args) -> int:
+    from vehicle_sim.scenario import list_scenarios, load_scenario
+
+    from ftc_tools.configurations import CONFIGURATIONS, PLANNED
+
+    print("scenarios (scripts/ftc run NAME):")
+    for name in list_scenarios():
+        sc = load_scenario(name)
+        print(f"  {name:<38} {sc.duration_s:5.1f} s  config {sc.controller_config:<13} {sc.description.splitlines()[0] if sc.description else ''}")
+    print("configurations (--config):")
+    for name, cfg in CONFIGURATIONS.items():
+        print(f"  {name:<13} {cfg.description}")
+    for name, where in PLANNED.items():
+        print(f"  {name:<13} not implemented yet: {where}")
+    return 0
+
+
+def cmd_metrics(args) -> int:
+    from vehicle_sim.scenario import ScenarioError, load_scenario
+
+    from ftc_tools.run_metrics import metrics_from_bag
+
+    run_dir = args.path if (args.path / "bag").is_dir() else args.path.parent
+    bag = run_dir / "bag" if (run_dir / "bag").is_dir() else args.path
+    if not (bag / "metadata.yaml").exists():
+        print(f"scripts/ftc metrics: {bag} is not a rosbag2 bag (no metadata.yaml)", file=sys.stderr)
+        return 2
+    old = {}
+    if (run_dir / "metrics.json").exists():
+        old = json.loads((run_dir / "metrics.json").read_text())
+    try:
+        scenario = load_scenario(old.get("scenario_file") or old.get("scenario") or "")
+    except ScenarioError as err:
+        print(f"scripts/ftc metrics: cannot tell the bag's scenario ({err})", file=sys.stderr)
+        return 2
+    metrics = metrics_from_bag(bag, scenario, old.get("configuration", "unknown"), old.get("wall_time_s"))
+    from ftc_tools.metrics import format_summary
+    print(format_summary(metrics))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -21,11 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    if args.command == "run":
-        print("scripts/ftc run: no scenario runs yet (the simulator lands with issue 3); "
-              "the workspace is set up and built.", file=sys.stderr)
-        return 2
-    return 0
+    return {"run": cmd_run, "scenarios": cmd_scenarios, "metrics": cmd_metrics}[args.command](args)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,668 @@
+"""Reference paths with arc-length parameterisation and projection (pure python, no rclpy).
+
+Conventions (EQUATIONS.md section 0 and 1.3): map frame x east/forward, y left; every path
+starts at the origin heading along +x. Curvature ``rho > 0`` turns left; lateral offset
+``e > 0`` when the point is LEFT of the path; heading error ``psi = psi_h - psi_d`` wrapped to
+(-pi, pi], > 0 when the vehicle points left of the tangent. ``psi_d`` (tangent heading) and
+``rho`` at the projection point are what eqs 8-11 (1.3, 1.4) consume; the exact Serret-Frenet
+terms ``1 - rho*e`` (1.3, plant form) follow from the same quantities.
+
+Representation: every path is a table of knots (s, x, y, heading, curvature) computed once,
+about :data:`KNOT_SPACING` apart, with a knot at every piece boundary (two knots with the same
+``s`` where the curvature jumps, e.g. arc -> line). Curvature is analytic at the knots (lines,
+arcs, clothoids: heading integrated in closed form; the tanh double lane change: analytic
+derivatives of Y(X)) and positions are integrated with 5-point Gauss-Legendre quadrature per
+knot interval. Between knots, x and y are cubic Hermite in s (end tangents = unit heading
+vectors), the heading is cubic Hermite (end slopes = curvature; exact for clothoids) and the
+curvature is linear (exact for clothoids). Beyond both ends the path continues straight along
+the end tangent (curvature 0).
+
+Projection (:meth:`Path.project`) is a Newton iteration on the foot-point condition
+``(p - r(s)) . t(s) = 0`` with the Frenet step ``ds = (p - r).t / (1 - rho*e)``; it starts
+from ``s_hint`` (O(1): a few interpolations, no search over the table) or, without a hint, from
+the nearest knot (one vectorised numpy pass). Because the interpolant is C1, ``e`` and ``psi``
+are smooth across knots.
+
+Path types (:func:`make_path`, parameters in the ``*Params`` dataclasses below):
+
+* ``straight``;
+* ``clothoid_lane_change``: seed 000 case 1 (EQUATIONS.md 1.10, 4.1 item 13);
+* ``circle_then_line``: seed 000 case 2 (EQUATIONS.md 1.10);
+* ``smooth_double_lane_change``: Falcone et al. tanh double lane change (EQUATIONS.md 2.8);
+* ``iso3888_double_lane_change``: ISO 3888-1:2018 track, see :class:`Iso3888Params`;
+* ``circle``: constant radius, full turns (steady-state circle).
+
+Lane geometry: :attr:`Path.lanes` lists axis-aligned :class:`Lane` sections where the road has
+discrete lanes (straight: one; lane change: the initial and the target lane; ISO track: the
+cone lanes); elsewhere the lane is the corridor ``|e| <= Path.lane_width / 2`` around the path
+(EQUATIONS.md 2.2 road-exit check).
+"""
+from __future__ import annotations
+
+import math
+from bisect import bisect_right
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any, Final, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+#: Target knot spacing along the path [m]. Between knots the Hermite interpolant is within
+#: 1e-9 m of the exact geometry for |rho| <= 0.1 1/m (R = 10 m: 3e-10 m), far below sensor noise.
+KNOT_SPACING: Final[float] = 0.1
+#: Default lane width [m] (EQUATIONS.md 2.2: W_lane = 3.5 m).
+DEFAULT_LANE_WIDTH: Final[float] = 3.5
+
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(5)
+_NEWTON_TOL: Final[float] = 1e-10     # [m] Newton step below which the foot point is accepted
+_NEWTON_MAX_ITER: Final[int] = 40
+_NEWTON_MAX_STEP: Final[float] = 20.0  # [m] per iteration, keeps far-away starts stable
+_MIN_FRENET_DENOM: Final[float] = 0.2  # floor of 1 - rho*e (point near a centre of curvature)
+
+
+def wrap_angle(angle: float) -> float:
+    """Wrap an angle to (-pi, pi] (EQUATIONS.md section 0 heading-error convention)."""
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
+
+
+# --- public value types ----------------------------------------------------------------------
+
+
+class PathPose(NamedTuple):
+    """Point of the path at arc length s: position [m] and tangent heading psi_d [rad]."""
+
+    x: float
+    y: float
+    heading: float
+
+
+@dataclass(frozen=True)
+class Projection:
+    """Foot point of a query point on the path (EQUATIONS.md 1.3 quantities).
+
+    ``heading`` is psi_d and ``curvature`` is rho at the foot point; ``lateral_offset`` is e
+    (> 0 left of the path); ``heading_error`` is psi = wrap(psi_h - psi_d) (> 0 pointing left),
+    NaN when no vehicle heading was given. Angles wrapped to (-pi, pi].
+    """
+
+    s: float               # [m] arc length of the foot point (< 0 or > length: on an extension)
+    x_ref: float           # [m]
+    y_ref: float           # [m]
+    heading: float         # [rad] psi_d
+    curvature: float       # [1/m] rho
+    lateral_offset: float  # [m] e
+    heading_error: float   # [rad] psi
+
+
+@dataclass(frozen=True)
+class PathSamples:
+    """Arrays along the path (e.g. for a nav_msgs/Path); headings wrapped to (-pi, pi]."""
+
+    s: FloatArray
+    x: FloatArray
+    y: FloatArray
+    heading: FloatArray
+    curvature: FloatArray
+
+
+@dataclass(frozen=True)
+class Lane:
+    """A straight lane (or cone-lane section) along the map x axis.
+
+    Covers ``x_start <= x <= x_end``; its centre line is ``y = y_centre`` and it is ``width``
+    wide. Paths whose lanes are not axis-aligned (circles) have no Lane objects: their lane is
+    the corridor ``|e| <= lane_width / 2`` around the path itself.
+    """
+
+    name: str
+    x_start: float   # [m]
+    x_end: float     # [m]
+    y_centre: float  # [m]
+    width: float     # [m]
+
+    @property
+    def y_left(self) -> float:
+        """Left boundary y [m]."""
+        return self.y_centre + 0.5 * self.width
+
+    @property
+    def y_right(self) -> float:
+        """Right boundary y [m]."""
+        return self.y_centre - 0.5 * self.width
+
+    def contains(self, x: float, y: float) -> bool:
+        """True if (x, y) lies inside the lane (boundaries included)."""
+        return self.x_start <= x <= self.x_end and self.y_right <= y <= self.y_left
+
+
+class PathParamError(ValueError):
+    """Invalid path type or parameter. ``field`` is ``"type"`` or the parameter name."""
+
+    def __init__(self, path_type: str, field_name: str, problem: str) -> None:
+        self.path_type = path_type
+        self.field = field_name
+        self.problem = problem
+        super().__init__(f"path {path_type!r}: {field_name}: {problem}")
+
+
+# --- the path ----------------------------------------------------------------------------------
+
+
+class Path:
+    """A planar reference path given by knots (s, x, y, heading, curvature).
+
+    ``s`` must start at 0 and be non-decreasing (equal neighbours mark a curvature jump);
+    ``heading`` must be continuous (unwrapped). Usually built by :func:`make_path`.
+    """
+
+    def __init__(self, s: FloatArray, x: FloatArray, y: FloatArray, heading: FloatArray,
+                 curvature: FloatArray, *, path_type: str = "custom", params: Any = None,
+                 lanes: tuple[Lane, ...] = (), lane_width: float = DEFAULT_LANE_WIDTH) -> None:
+        arrays = [np.asarray(a, dtype=float) for a in (s, x, y, heading, curvature)]
+        n = arrays[0].size
+        if n < 2 or any(a.shape != (n,) for a in arrays):
+            raise ValueError("path knots: s, x, y, heading, curvature must be 1-D, "
+                             "of the same length >= 2")
+        if arrays[0][0] != 0.0 or np.any(np.diff(arrays[0]) < 0.0) or arrays[0][-1] <= 0.0:
+            raise ValueError("path knots: s must start at 0, be non-decreasing and end > 0")
+        if not all(np.all(np.isfinite(a)) for a in arrays):
+            raise ValueError("path knots must be finite")
+        self._s, self._x, self._y, self._th, self._k = arrays
+        self.path_type = path_type
+        self.params = params
+        self.lanes = lanes
+        self.lane_width = lane_width
+        # Python lists: scalar indexing of lists is several times faster than of arrays,
+        # and project() runs at 100 Hz per vehicle and millions of times per campaign.
+        self._sl = self._s.tolist()
+        self._xl, self._yl = self._x.tolist(), self._y.tolist()
+        self._thl, self._kl = self._th.tolist(), self._k.tolist()
+        self._cl, self._snl = np.cos(self._th).tolist(), np.sin(self._th).tolist()
+        self._n = n
+
+    def __repr__(self) -> str:
+        return f"Path({self.path_type!r}, length={self.length:.3f} m, params={self.params!r})"
+
+    @property
+    def length(self) -> float:
+        """Arc length of the path [m] (the straight extensions are not counted)."""
+        return self._sl[-1]
+
+    # --- evaluation ------------------------------------------------------------------------
+
+    def _eval(self, s: float) -> tuple[float, float, float, float]:
+        """(x, y, unwrapped heading, curvature) at arc length s, extensions included."""
+        sl = self._sl
+        if s < 0.0 or s > sl[-1]:
+            j = 0 if s < 0.0 else self._n - 1
+            d = s - sl[j]
+            return (self._xl[j] + d * self._cl[j], self._yl[j] + d * self._snl[j],
+                    self._thl[j], 0.0)
+        i = min(max(bisect_right(sl, s) - 1, 0), self._n - 2)
+        h = sl[i + 1] - sl[i]
+        if h <= 0.0:  # s == length and the table ends with a curvature jump
+            return self._xl[i + 1], self._yl[i + 1], self._thl[i + 1], self._kl[i + 1]
+        t = (s - sl[i]) / h
+        h00, h10, h01, h11 = _hermite_basis(t)
+        h10 *= h
+        h11 *= h
+        x = h00 * self._xl[i] + h10 * self._cl[i] + h01 * self._xl[i + 1] + h11 * self._cl[i + 1]
+        y = h00 * self._yl[i] + h10 * self._snl[i] + h01 * self._yl[i + 1] + h11 * self._snl[i + 1]
+        th = (h00 * self._thl[i] + h10 * self._kl[i]
+              + h01 * self._thl[i + 1] + h11 * self._kl[i + 1])
+        k = self._kl[i] + t * (self._kl[i + 1] - self._kl[i])
+        return x, y, th, k
+
+    def _eval_array(self, s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Vectorised :meth:`_eval` (unwrapped heading)."""
+        s = np.asarray(s, dtype=float)
+        i = np.clip(np.searchsorted(self._s, s, side="right") - 1, 0, self._n - 2)
+        h = self._s[i + 1] - self._s[i]
+        t = np.where(h > 0.0, (s - self._s[i]) / np.where(h > 0.0, h, 1.0), 1.0)
+        h00, h10, h01, h11 = _hermite_basis(t)
+        h10, h11 = h10 * h, h11 * h
+        c, sn = np.cos(self._th), np.sin(self._th)
+        x = h00 * self._x[i] + h10 * c[i] + h01 * self._x[i + 1] + h11 * c[i + 1]
+        y = h00 * self._y[i] + h10 * sn[i] + h01 * self._y[i + 1] + h11 * sn[i + 1]
+        th = h00 * self._th[i] + h10 * self._k[i] + h01 * self._th[i + 1] + h11 * self._k[i + 1]
+        k = self._k[i] + t * (self._k[i + 1] - self._k[i])
+        for end, mask in ((0, s < 0.0), (self._n - 1, s > self._s[-1])):
+            d = s[mask] - self._s[end]
+            x[mask] = self._x[end] + d * c[end]
+            y[mask] = self._y[end] + d * sn[end]
+            th[mask] = self._th[end]
+            k[mask] = 0.0
+        return x, y, th, k
+
+    def pose_at(self, s: float) -> PathPose:
+        """Position and tangent heading (wrapped) at arc length s [m]; straight beyond the ends."""
+        x, y, th, _ = self._eval(float(s))
+        return PathPose(x, y, wrap_angle(th))
+
+    def curvature_at(self, s: float) -> float:
+        """Curvature rho [1/m] at arc length s (> 0 turning left; 0 beyond the ends)."""
+        return self._eval(float(s))[3]
+
+    def sample(self, ds: float = 0.5) -> PathSamples:
+        """Samples every ``ds`` metres from 0 to :attr:`length` (both ends included)."""
+        if not ds > 0.0:
+            raise ValueError(f"sample spacing ds must be > 0 m, got {ds}")
+        n = max(int(math.ceil(self.length / ds - 1e-9)), 1)
+        s = np.linspace(0.0, self.length, n + 1)
+        x, y, th, k = self._eval_array(s)
+        return PathSamples(s, x, y, np.pi - np.mod(np.pi - th, 2.0 * np.pi), k)
+
+    # --- projection ------------------------------------------------------------------------
+
+    def project(self, x: float, y: float, heading: float | None = None,
+                s_hint: float | None = None) -> Projection:
+        """Foot point of (x, y) on the path and the path-following errors of EQUATIONS.md 1.3.
+
+        ``heading`` is the vehicle heading psi_h [rad] (for ``heading_error``; NaN if None).
+        ``s_hint`` (e.g. the previous step's ``s``) makes the search local and O(1) and keeps
+        the tracked branch on self-overlapping paths (several circle turns); without it the
+        nearest knot of the whole table is the start. If the local search does not converge,
+        the global start is used.
+        """
+        x, y = float(x), float(y)
+        s = None
+        if s_hint is not None and math.isfinite(s_hint):
+            s = self._newton(x, y, float(s_hint))
+        if s is None:
+            s = self._newton(x, y, self._nearest_knot(x, y), converge_or_keep=True)
+        px, py, th, k = self._eval(s)
+        c, sn = math.cos(th), math.sin(th)
+        e = -(x - px) * sn + (y - py) * c
+        psi = math.nan if heading is None else wrap_angle(float(heading) - th)
+        return Projection(s, px, py, wrap_angle(th), k, e, psi)
+
+    def _nearest_knot(self, x: float, y: float) -> float:
+        d2 = (self._x - x) ** 2 + (self._y - y) ** 2
+        return self._sl[int(np.argmin(d2))]
+
+    def _newton(self, x: float, y: float, s: float,
+                converge_or_keep: bool = False) -> float | None:
+        """Foot-point Newton iteration from s; None if it does not converge (or the last s)."""
+        for _ in range(_NEWTON_MAX_ITER):
+            px, py, th, k = self._eval(s)
+            c, sn = math.cos(th), math.sin(th)
+            dx, dy = x - px, y - py
+            along = dx * c + dy * sn
+            e = -dx * sn + dy * c
+            step = along / max(1.0 - k * e, _MIN_FRENET_DENOM)
+            step = min(max(step, -_NEWTON_MAX_STEP), _NEWTON_MAX_STEP)
+            s += step
+            if abs(step) < _NEWTON_TOL:
+                return s
+        return s if converge_or_keep else None
+
+    # --- lanes -------------------------------------------------------------------------------
+
+    def lanes_at(self, x: float) -> tuple[Lane, ...]:
+        """The :attr:`lanes` that cover map abscissa x (empty for paths without lanes)."""
+        return tuple(lane for lane in self.lanes if lane.x_start <= x <= lane.x_end)
+
+
+def _hermite_basis(t: Any) -> tuple[Any, Any, Any, Any]:
+    """Cubic Hermite basis h00, h10, h01, h11 at t in [0, 1] (floats or arrays)."""
+    t2 = t * t
+    t3 = t2 * t
+    return 2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t, -2 * t3 + 3 * t2, t3 - t2
+
+
+# --- building knot tables ----------------------------------------------------------------------
+
+
+class _Builder:
+    """Appends curvature-defined pieces (line, arc, clothoid) to a knot table."""
+
+    def __init__(self) -> None:
+        self.s = [np.zeros(1)]
+        self.x = [np.zeros(1)]
+        self.y = [np.zeros(1)]
+        self.th = [np.zeros(1)]
+        self.k = [np.zeros(1)]
+
+    def _end(self) -> tuple[float, float, float, float, float]:
+        return (float(self.s[-1][-1]), float(self.x[-1][-1]), float(self.y[-1][-1]),
+                float(self.th[-1][-1]), float(self.k[-1][-1]))
+
+    def piece(self, length: float, k0: float, k1: float) -> None:
+        """Clothoid of ``length`` with curvature linear from k0 to k1 (line: 0, 0; arc: k, k)."""
+        if length <= 0.0:
+            return
+        s0, x0, y0, th0, k_prev = self._end()
+        n = max(int(math.ceil(length / KNOT_SPACING - 1e-9)), 1)
+        u = np.linspace(0.0, length, n + 1)
+        a = (k1 - k0) / (2.0 * length)
+
+        def heading(v: FloatArray) -> FloatArray:
+            return th0 + k0 * v + a * v * v
+
+        h = np.diff(u)
+        nodes = u[:-1, None] + 0.5 * h[:, None] * (_GL_NODES[None, :] + 1.0)
+        th_nodes = heading(nodes)
+        dx = 0.5 * h * (np.cos(th_nodes) @ _GL_WEIGHTS)
+        dy = 0.5 * h * (np.sin(th_nodes) @ _GL_WEIGHTS)
+        start = 0 if k0 != k_prev else 1  # keep the duplicate knot only at a curvature jump
+        xs = x0 + np.concatenate(([0.0], np.cumsum(dx)))
+        ys = y0 + np.concatenate(([0.0], np.cumsum(dy)))
+        self.s.append((s0 + u)[start:])
+        self.x.append(xs[start:])
+        self.y.append(ys[start:])
+        self.th.append(heading(u)[start:])
+        self.k.append((k0 + (k1 - k0) * u / length)[start:])
+
+    def line(self, length: float) -> None:
+        self.piece(length, 0.0, 0.0)
+
+    def arc(self, length: float, curvature: float) -> None:
+        self.piece(length, curvature, curvature)
+
+    def s_curve(self, x_length: float, shift: float) -> float:
+        """Four-clothoid lane change: exactly ``shift`` over exactly ``x_length``; returns kappa_m.
+
+        Curvature triangle +kappa_m / -kappa_m over arc length S (EQUATIONS.md 1.10). The
+        heading peaks at theta_m = kappa_m*S/4 at mid-curve, and each half is symmetric about
+        theta_m/2, so the chord of the S-curve has direction theta_m/2 exactly:
+        theta_m = 2*atan(shift/x_length). S then follows from the x extent of the unit-length
+        shape (Fresnel integrals, quadrature). The small-angle formula kappa_m = 8A/L^2 of 1.10
+        is the first-order term; exact kappa_m is slightly smaller (-0.43 % at A = 5 m, L = 80 m).
+        Must start on a straight (heading 0 along +x).
+        """
+        theta_m = 2.0 * math.atan2(shift, x_length)
+        x_unit = _s_curve_unit_x(abs(theta_m))
+        arc_length = x_length / x_unit
+        kappa_m = 4.0 * theta_m / arc_length
+        quarter = arc_length / 4.0
+        for k0, k1 in ((0.0, kappa_m), (kappa_m, 0.0), (0.0, -kappa_m), (-kappa_m, 0.0)):
+            self.piece(quarter, k0, k1)
+        return kappa_m
+
+    def build(self, path_type: str, params: Any, lanes: tuple[Lane, ...],
+              lane_width: float) -> Path:
+        cat = np.concatenate
+        return Path(cat(self.s), cat(self.x), cat(self.y), cat(self.th), cat(self.k),
+                    path_type=path_type, params=params, lanes=lanes, lane_width=lane_width)
+
+
+def _s_curve_unit_x(theta_m: float) -> float:
+    """x extent of the four-clothoid S-curve of unit arc length and peak heading theta_m."""
+    nodes, weights = np.polynomial.legendre.leggauss(64)
+    u = 0.125 * (nodes + 1.0)  # one quarter (a single clothoid) of the unit S-curve
+    kappa_m = 4.0 * theta_m
+    rising = kappa_m * 2.0 * u * u            # heading over the first quarter, 0 -> theta_m/2
+    falling = theta_m - kappa_m * 2.0 * (0.25 - u) ** 2  # second quarter, theta_m/2 -> theta_m
+    # The second half mirrors the first (same cos), so x = 2 * first half.
+    return 2.0 * 0.125 * float(weights @ (np.cos(rising) + np.cos(falling)))
+
+
+# --- parameter dataclasses ---------------------------------------------------------------------
+
+
+def _num(default: float, unit: str, lo: float, hi: float, doc: str, lo_open: bool = False) -> Any:
+    """Numeric parameter: allowed range [lo, hi] (or (lo, hi] with lo_open) in metadata."""
+    return field(default=default,
+                 metadata={"unit": unit, "range": (lo, hi), "lo_open": lo_open, "doc": doc})
+
+
+def _choice(default: str, choices: tuple[str, ...], doc: str) -> Any:
+    return field(default=default, metadata={"choices": choices, "doc": doc})
+
+
+_DIRECTIONS: Final = ("left", "right")
+
+
+@dataclass(frozen=True)
+class StraightParams:
+    """``straight``: a line along +x."""
+
+    length_m: float = _num(300.0, "m", 0.0, 1.0e4, "length", lo_open=True)
+
+
+@dataclass(frozen=True)
+class ClothoidLaneChangeParams:
+    """``clothoid_lane_change``: seed 000 case 1 (EQUATIONS.md 1.10, 4.1 item 13).
+
+    Straight lead-in to x = start_x_m, a four-clothoid S-curve shifting the path by exactly
+    shift_m (> 0 to the left; seed 000: one 5 m lane) over exactly change_length_m of x
+    (proposed default 80 m; the paper's literal 20 m needs ay = 40 m/s^2 at 20 m/s and is not
+    drivable), then after_m of straight. |shift_m| <= change_length_m keeps the curve a graph
+    y(x) (peak heading <= 90 deg).
+    """
+
+    start_x_m: float = _num(90.0, "m", 0.0, 1.0e4, "x where the lane change starts")
+    change_length_m: float = _num(80.0, "m", 5.0, 1.0e3, "x length of the lane change (L_lc)")
+    shift_m: float = _num(5.0, "m", -20.0, 20.0, "lateral shift A (> 0 left)")
+    after_m: float = _num(250.0, "m", 0.0, 1.0e4, "straight length after the lane change")
+
+
+@dataclass(frozen=True)
+class CircleThenLineParams:
+    """``circle_then_line``: seed 000 case 2, quarter circle R = 100 m right + line (1.10)."""
+
+    radius_m: float = _num(100.0, "m", 5.0, 1.0e4, "arc radius R")
+    direction: str = _choice("right", _DIRECTIONS, "turn direction (right: rho = -1/R)")
+    arc_angle_deg: float = _num(90.0, "deg", 0.0, 360.0, "arc angle", lo_open=True)
+    line_m: float = _num(200.0, "m", 0.0, 1.0e4, "tangent line length after the arc")
+    lead_in_m: float = _num(0.0, "m", 0.0, 1.0e4, "straight before the arc")
+
+
+@dataclass(frozen=True)
+class SmoothDoubleLaneChangeParams:
+    """``smooth_double_lane_change``: Falcone et al. 2007 tanh DLC (EQUATIONS.md 2.8).
+
+    Y(X) = (4.05/2)(1 + tanh z1) - (5.7/2)(1 + tanh z2), z1 = (2.4/25)(X - 27.19) - 1.2,
+    z2 = (2.4/21.95)(X - 56.46) - 1.2, for X in [0, x_end_m]; ends at Y = -1.65 m.
+    """
+
+    x_end_m: float = _num(250.0, "m", 100.0, 1.0e4,
+                          "last X of the path (manoeuvre done by ~100 m)")
+
+
+@dataclass(frozen=True)
+class Iso3888Params:
+    """``iso3888_double_lane_change``: ISO 3888-1:2018 double lane-change track centreline.
+
+    Sections (x lengths): 1 = 15 m entry lane, width 1.1*w + 0.25 m; 2 = 30 m transition;
+    3 = 25 m side lane, width 1.2*w + 0.25 m, offset lane_offset_m; 4 = 25 m transition;
+    5 and 6 = 15 m + 15 m exit lane, width 1.3*w + 0.25 m (w = vehicle width; 125 m in all).
+    Lane placement (our reading of the standard's figure): the lane offset is measured between
+    the right-hand cone lines of sections 1 and 3, and the exit lane shares its right-hand line
+    with the entry lane. For a left track, lane centres are y1 = 0,
+    y3 = -w1/2 + lane_offset_m + w3/2, y5 = -w1/2 + w5/2 (mirrored for direction = right).
+    The centreline is straight on each lane centre in sections 1, 3, 5, 6 and a four-clothoid
+    S-curve (:meth:`_Builder.s_curve`, G2-continuous) across exactly sections 2 and 4, so it
+    passes through the lane centres over each full lane section. A real driver cuts the
+    transitions; this centreline is a reference, not the standard's test procedure.
+    ``Path.lanes`` holds the four cone lanes; ``Path.lane_width`` is the entry-lane width.
+    """
+
+    vehicle_width_m: float = _num(1.7, "m", 1.0, 3.0, "vehicle width w (EQUATIONS.md 2.2: 1.7 m)")
+    lane_offset_m: float = _num(3.5, "m", 0.5, 10.0, "ISO lane offset (section 3)")
+    direction: str = _choice("left", _DIRECTIONS, "side of the section-3 lane")
+    lead_in_m: float = _num(0.0, "m", 0.0, 1.0e4, "straight before section 1")
+    lead_out_m: float = _num(0.0, "m", 0.0, 1.0e4, "straight after section 6")
+
+
+@dataclass(frozen=True)
+class CircleParams:
+    """``circle``: constant radius (steady-state circle), starting at the origin heading +x."""
+
+    radius_m: float = _num(50.0, "m", 5.0, 1.0e4, "radius R")
+    direction: str = _choice("left", _DIRECTIONS, "turn direction (left: rho = +1/R)")
+    turns: float = _num(1.0, "-", 0.0, 100.0, "number of full turns", lo_open=True)
+
+
+# --- path constructors -------------------------------------------------------------------------
+
+
+def _sign(direction: str) -> float:
+    return 1.0 if direction == "left" else -1.0
+
+
+def _straight(p: StraightParams, w: float) -> Path:
+    b = _Builder()
+    b.line(p.length_m)
+    return b.build("straight", p, (Lane("lane", 0.0, p.length_m, 0.0, w),), w)
+
+
+def _clothoid_lane_change(p: ClothoidLaneChangeParams, w: float) -> Path:
+    if abs(p.shift_m) > p.change_length_m:
+        raise PathParamError("clothoid_lane_change", "shift_m",
+                             f"|{p.shift_m}| m exceeds change_length_m = {p.change_length_m} m; "
+                             f"allowed: 0 < |shift_m| <= change_length_m")
+    if p.shift_m == 0.0:
+        raise PathParamError("clothoid_lane_change", "shift_m",
+                             "must be non-zero; allowed: [-20, 20] m except 0")
+    b = _Builder()
+    b.line(p.start_x_m)
+    b.s_curve(p.change_length_m, p.shift_m)
+    b.line(p.after_m)
+    x_end = p.start_x_m + p.change_length_m + p.after_m
+    lanes = (Lane("initial", 0.0, x_end, 0.0, w), Lane("target", 0.0, x_end, p.shift_m, w))
+    return b.build("clothoid_lane_change", p, lanes, w)
+
+
+def _circle_then_line(p: CircleThenLineParams, w: float) -> Path:
+    b = _Builder()
+    b.line(p.lead_in_m)
+    b.arc(p.radius_m * math.radians(p.arc_angle_deg), _sign(p.direction) / p.radius_m)
+    b.line(p.line_m)
+    return b.build("circle_then_line", p, (), w)
+
+
+def _circle(p: CircleParams, w: float) -> Path:
+    b = _Builder()
+    b.arc(2.0 * math.pi * p.radius_m * p.turns, _sign(p.direction) / p.radius_m)
+    return b.build("circle", p, (), w)
+
+
+def _iso3888(p: Iso3888Params, w: float) -> Path:
+    del w  # the ISO lane widths follow from the vehicle width
+    sign = _sign(p.direction)
+    w1, w3, w5 = (f * p.vehicle_width_m + 0.25 for f in (1.1, 1.2, 1.3))
+    y3 = sign * (-w1 / 2.0 + p.lane_offset_m + w3 / 2.0)
+    y5 = sign * (-w1 / 2.0 + w5 / 2.0)
+    x1 = p.lead_in_m
+    b = _Builder()
+    b.line(p.lead_in_m + 15.0)
+    b.s_curve(30.0, y3)
+    b.line(25.0)
+    b.s_curve(25.0, y5 - y3)
+    b.line(30.0 + p.lead_out_m)
+    lanes = (Lane("section_1", x1, x1 + 15.0, 0.0, w1),
+             Lane("section_3", x1 + 45.0, x1 + 70.0, y3, w3),
+             Lane("section_5", x1 + 95.0, x1 + 110.0, y5, w5),
+             Lane("section_6", x1 + 110.0, x1 + 125.0, y5, w5))
+    return b.build("iso3888_double_lane_change", p, lanes, w1)
+
+
+# EQUATIONS.md 2.8 (Falcone et al. 2007) constants: Y = (DY1/2)(1 + tanh z1) - (DY2/2)(1 + tanh z2)
+_DLC_DY1, _DLC_DY2 = 4.05, 5.7         # [m]
+_DLC_C1, _DLC_C2 = 2.4 / 25.0, 2.4 / 21.95  # [1/m] dz/dX
+_DLC_X1, _DLC_X2 = 27.19, 56.46        # [m]
+
+
+def dlc_reference(x: Any) -> tuple[Any, Any, Any]:
+    """Falcone tanh double lane change of EQUATIONS.md 2.8: (Y, dY/dX, d2Y/dX2) at X [m].
+
+    psi_ref(X) = arctan(dY/dX) (2.8). Works on floats and numpy arrays.
+    """
+    z1 = _DLC_C1 * (np.asarray(x) - _DLC_X1) - 1.2
+    z2 = _DLC_C2 * (np.asarray(x) - _DLC_X2) - 1.2
+    t1, t2 = np.tanh(z1), np.tanh(z2)
+    sech1, sech2 = 1.0 - t1 * t1, 1.0 - t2 * t2  # sech^2
+    y = 0.5 * _DLC_DY1 * (1.0 + t1) - 0.5 * _DLC_DY2 * (1.0 + t2)
+    dy = 0.5 * _DLC_DY1 * _DLC_C1 * sech1 - 0.5 * _DLC_DY2 * _DLC_C2 * sech2
+    ddy = -_DLC_DY1 * _DLC_C1 ** 2 * sech1 * t1 + _DLC_DY2 * _DLC_C2 ** 2 * sech2 * t2
+    return y, dy, ddy
+
+
+def _smooth_double_lane_change(p: SmoothDoubleLaneChangeParams, w: float) -> Path:
+    n = max(int(math.ceil(p.x_end_m / KNOT_SPACING)), 1)
+    xs = np.linspace(0.0, p.x_end_m, n + 1)
+    h = np.diff(xs)
+    nodes = xs[:-1, None] + 0.5 * h[:, None] * (_GL_NODES[None, :] + 1.0)
+    ds = 0.5 * h * (np.sqrt(1.0 + dlc_reference(nodes)[1] ** 2) @ _GL_WEIGHTS)
+    s = np.concatenate(([0.0], np.cumsum(ds)))
+    y, dy, ddy = dlc_reference(xs)
+    heading = np.arctan(dy)
+    curvature = ddy / (1.0 + dy * dy) ** 1.5
+    return Path(s, xs, y, heading, curvature, path_type="smooth_double_lane_change", params=p,
+                lanes=(), lane_width=w)
+
+
+_PathMaker = Callable[[Any, float], Path]
+
+#: path type -> (parameter dataclass, constructor)
+PATH_TYPES: Final[dict[str, tuple[type, _PathMaker]]] = {
+    "straight": (StraightParams, _straight),
+    "clothoid_lane_change": (ClothoidLaneChangeParams, _clothoid_lane_change),
+    "circle_then_line": (CircleThenLineParams, _circle_then_line),
+    "smooth_double_lane_change": (SmoothDoubleLaneChangeParams, _smooth_double_lane_change),
+    "iso3888_double_lane_change": (Iso3888Params, _iso3888),
+    "circle": (CircleParams, _circle),
+}
+
+
+def describe_param(params_type: type, name: str) -> str:
+    """Allowed values of one parameter, e.g. ``'(0, 10000] m'`` or ``'left, right'``."""
+    meta = {f.name: f.metadata for f in fields(params_type)}[name]
+    if "choices" in meta:
+        return ", ".join(meta["choices"])
+    lo, hi = meta["range"]
+    return f"{'(' if meta['lo_open'] else '['}{lo:g}, {hi:g}] {meta['unit']}"
+
+
+def _checked_value(path_type: str, params_type: type, f: Any, value: Any) -> Any:
+    """Value of parameter field ``f`` after type and range checks (raises PathParamError)."""
+    allowed = describe_param(params_type, f.name)
+    if "choices" in f.metadata:
+        if value not in f.metadata["choices"]:
+            raise PathParamError(path_type, f.name,
+                                 f"{value!r} is not allowed; allowed: {allowed}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise PathParamError(path_type, f.name,
+                             f"{value!r} is not a number; allowed: {allowed}")
+    lo, hi = f.metadata["range"]
+    value = float(value)
+    low_ok = value > lo if f.metadata["lo_open"] else value >= lo
+    if not (math.isfinite(value) and low_ok and value <= hi):
+        raise PathParamError(path_type, f.name, f"{value:g} is out of range; allowed: {allowed}")
+    return value
+
+
+def make_path(path_type: str, params: Mapping[str, Any] | None = None, *,
+              lane_width_m: float = DEFAULT_LANE_WIDTH) -> Path:
+    """Build a path of ``path_type`` from a parameter mapping (missing keys take defaults).
+
+    Unknown types, unknown parameters, wrong types and out-of-range values raise
+    :class:`PathParamError` (a ValueError) naming the type, the field and the allowed values.
+    ``lane_width_m`` is the nominal lane width of the road (EQUATIONS.md 2.2; seed 000 case 1:
+    5 m); the ISO track derives its lane widths from ``vehicle_width_m`` instead.
+    """
+    if path_type not in PATH_TYPES:
+        raise PathParamError(str(path_type), "type",
+                             f"unknown path type; allowed: {', '.join(PATH_TYPES)}")
+    params_type, maker = PATH_TYPES[path_type]
+    by_name = {f.name: f for f in fields(params_type)}
+    if params is not None and not isinstance(params, Mapping):
+        raise PathParamError(path_type, "params",
+                             f"expected a mapping of parameters, got {type(params).__name__}; "
+                             f"allowed keys: {', '.join(by_name)}")
+    values = {}
+    for key, value in dict(params or {}).items():
+        if key not in by_name:
+            raise PathParamError(path_type, str(key),
+                                 f"unknown parameter; allowed: {', '.join(by_name)}")
+        values[key] = _checked_value(path_type, params_type, by_name[key], value)
+    if isinstance(lane_width_m, bool) or not (isinstance(lane_width_m, (int, float))
+                                              and 0.5 <= lane_width_m <= 20.0):
+        raise PathParamError(path_type, "lane_width_m",
+                             f"{lane_width_m!r} is out of range; allowed: [0.5, 20] m")
+    return maker(params_type(**values), float(lane_width_m))

@@ -1,0 +1,377 @@
+"""Tests of ftc_common.paths: geometry of every path type and projection (EQUATIONS.md 0, 1.3)."""
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from ftc_common.paths import (PATH_TYPES, PathParamError, dlc_reference, make_path,
+                              wrap_angle)
+
+ALL_TYPES = sorted(PATH_TYPES)
+
+
+def offset_point(path, s: float, e: float) -> tuple[float, float]:
+    """Point at lateral offset e (> 0 left) from the path point at s."""
+    x, y, h = path.pose_at(s)
+    return x - e * math.sin(h), y + e * math.cos(h)
+
+
+# --- geometry ---------------------------------------------------------------------------------
+
+
+def test_circle_then_line_curvature_and_geometry() -> None:
+    path = make_path("circle_then_line", {"radius_m": 100.0, "line_m": 50.0})
+    arc = 100.0 * math.pi / 2.0
+    assert path.length == pytest.approx(arc + 50.0)
+    for s in np.linspace(0.0, arc - 1e-6, 50):
+        assert path.curvature_at(s) == pytest.approx(-1.0 / 100.0, abs=1e-15)
+    assert path.curvature_at(arc + 1.0) == 0.0
+    # turning right from the origin: centre at (0, -R); the arc ends at (R, -R) heading -pi/2
+    x, y, h = path.pose_at(arc)
+    assert (x, y, h) == pytest.approx((100.0, -100.0, -math.pi / 2.0), abs=1e-9)
+    for s in np.linspace(0.0, arc, 37):
+        x, y, _ = path.pose_at(s)
+        assert math.hypot(x, y + 100.0) == pytest.approx(100.0, abs=1e-9)
+
+
+def test_circle_distance_to_centre_gives_exact_offset() -> None:
+    path = make_path("circle", {"radius_m": 40.0, "direction": "left", "turns": 1.0})
+    assert path.curvature_at(10.0) == pytest.approx(1.0 / 40.0)
+    for ang in np.linspace(0.01, 2 * math.pi - 0.01, 101):  # includes points between knots
+        for e in (-2.0, 0.7, 5.0):
+            r = 40.0 - e  # centre (0, 40); e > 0 (left) is towards the centre for a left turn
+            x, y = r * math.sin(ang), 40.0 - r * math.cos(ang)
+            proj = path.project(x, y, s_hint=40.0 * ang)
+            assert proj.lateral_offset == pytest.approx(e, abs=1e-9)
+            assert proj.s == pytest.approx(40.0 * ang, abs=1e-9)
+
+
+@pytest.mark.parametrize("shift, length", [(5.0, 80.0), (5.0, 20.0), (-3.0, 50.0)])
+def test_lane_change_shift_is_exact(shift: float, length: float) -> None:
+    path = make_path("clothoid_lane_change",
+                     {"shift_m": shift, "change_length_m": length, "start_x_m": 90.0,
+                      "after_m": 100.0})
+    x0, y0, h0 = path.pose_at(0.0)
+    xe, ye, he = path.pose_at(path.length)
+    assert (x0, y0, h0) == (0.0, 0.0, 0.0)
+    assert ye - y0 == pytest.approx(shift, abs=1e-9)
+    assert xe == pytest.approx(90.0 + length + 100.0, abs=1e-9)
+    assert he == pytest.approx(0.0, abs=1e-12)
+    # straight until x = 90, exactly shifted from x = 90 + L on
+    for s in (10.0, 89.9):
+        assert path.pose_at(s).y == 0.0
+    s_after = path.project(90.0 + length + 1.0, shift).s
+    assert path.pose_at(s_after).y == pytest.approx(shift, abs=1e-9)
+    assert path.curvature_at(s_after) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_lane_change_peak_curvature_and_lateral_acceleration() -> None:
+    """EQUATIONS.md 1.10: kappa_m = 8A/L^2 (small angle) = 0.00625 1/m, ay = 2.5 m/s^2."""
+    path = make_path("clothoid_lane_change", {})
+    k = path.sample(0.01).curvature
+    kappa_m = float(np.max(k))
+    assert float(np.min(k)) == pytest.approx(-kappa_m, rel=1e-4)  # samples miss the exact peaks
+    assert kappa_m == pytest.approx(8 * 5.0 / 80.0 ** 2, rel=0.01)  # exact value is 0.43 % lower
+    assert 20.0 ** 2 * kappa_m == pytest.approx(2.5, rel=0.01)
+    # literal seed-000 setting (L = 20 m): ~0.1 1/m, ~40 m/s^2 - not drivable (4.1 item 13)
+    literal = make_path("clothoid_lane_change", {"change_length_m": 20.0})
+    assert 20.0 ** 2 * float(np.max(literal.sample(0.01).curvature)) > 30.0
+
+
+def test_lane_change_curvature_is_continuous() -> None:
+    path = make_path("clothoid_lane_change", {})
+    k = path.sample(0.05).curvature
+    # triangle profile: slope kappa_m / (L/4) ~ 3.1e-4 1/m^2, i.e. ~1.6e-5 per sample; a step
+    # would be ~kappa_m = 6.2e-3
+    assert np.max(np.abs(np.diff(k))) < 2e-5
+
+
+def test_lane_change_lanes() -> None:
+    path = make_path("clothoid_lane_change", {}, lane_width_m=5.0)
+    initial, target = path.lanes
+    assert (initial.y_centre, target.y_centre, initial.width) == (0.0, 5.0, 5.0)
+    assert initial.y_left == target.y_right
+    assert path.lanes_at(100.0) == path.lanes
+    assert path.lane_width == 5.0
+
+
+def test_smooth_dlc_matches_equations_2_8() -> None:
+    path = make_path("smooth_double_lane_change", {"x_end_m": 150.0})
+    for x in np.linspace(0.0, 150.0, 301):
+        z1 = (2.4 / 25.0) * (x - 27.19) - 1.2
+        z2 = (2.4 / 21.95) * (x - 56.46) - 1.2
+        y_ref = 4.05 / 2 * (1 + math.tanh(z1)) - 5.7 / 2 * (1 + math.tanh(z2))
+        psi_ref = math.atan(4.05 * (1.2 / 25) / math.cosh(z1) ** 2
+                            - 5.7 * (1.2 / 21.95) / math.cosh(z2) ** 2)
+        proj = path.project(x, y_ref, heading=psi_ref)
+        assert proj.x_ref == pytest.approx(x, abs=1e-9)
+        assert proj.y_ref == pytest.approx(y_ref, abs=1e-9)
+        assert proj.lateral_offset == pytest.approx(0.0, abs=1e-9)
+        assert proj.heading == pytest.approx(psi_ref, abs=1e-9)
+        assert proj.heading_error == pytest.approx(0.0, abs=1e-9)
+    assert path.pose_at(path.length).y == pytest.approx(-1.65, abs=1e-6)
+
+
+def test_smooth_dlc_peak_second_derivative() -> None:
+    """EQUATIONS.md 2.8: peak |Yp''| = 0.028 1/m at X = 61 m; peak path angle 17 deg."""
+    x = np.linspace(0.0, 200.0, 200001)
+    _, dy, ddy = dlc_reference(x)
+    i = int(np.argmax(np.abs(ddy)))
+    assert abs(ddy[i]) == pytest.approx(0.028, abs=0.001)
+    assert x[i] == pytest.approx(61.0, abs=1.0)
+    assert math.degrees(np.max(np.abs(np.arctan(dy)))) == pytest.approx(17.0, abs=1.0)
+    # the path's curvature agrees with Y'' / (1 + Y'^2)^1.5
+    path = make_path("smooth_double_lane_change", {})
+    s = path.project(x[i], dlc_reference(x[i])[0]).s
+    # curvature is linear between knots 0.1 m apart: relative error ~1e-5
+    assert path.curvature_at(s) == pytest.approx(ddy[i] / (1 + dy[i] ** 2) ** 1.5, rel=1e-4)
+
+
+def test_iso3888_centreline_through_lane_centres() -> None:
+    w = 1.7
+    path = make_path("iso3888_double_lane_change", {"vehicle_width_m": w, "lead_in_m": 10.0})
+    lanes = {lane.name: lane for lane in path.lanes}
+    assert [lane.name for lane in path.lanes] == ["section_1", "section_3", "section_5",
+                                                  "section_6"]
+    w1, w3, w5 = 1.1 * w + 0.25, 1.2 * w + 0.25, 1.3 * w + 0.25
+    assert [lanes[n].width for n in lanes] == pytest.approx([w1, w3, w5, w5])
+    # section x ranges 15 / (30) / 25 / (25) / 15 / 15 m from the lead-in
+    assert [(lanes[n].x_start, lanes[n].x_end) for n in lanes] == pytest.approx(
+        [(10.0, 25.0), (55.0, 80.0), (105.0, 120.0), (120.0, 135.0)])
+    # offset 3.5 m between the right-hand lines of sections 1 and 3; exit shares entry's right line
+    assert lanes["section_3"].y_right - lanes["section_1"].y_right == pytest.approx(3.5)
+    assert lanes["section_5"].y_right == pytest.approx(lanes["section_1"].y_right)
+    for lane in path.lanes:
+        for x in np.linspace(lane.x_start, lane.x_end, 41):
+            proj = path.project(x, lane.y_centre)
+            assert proj.lateral_offset == pytest.approx(0.0, abs=1e-9)
+            assert proj.heading == pytest.approx(0.0, abs=1e-12)
+    # the whole centreline stays inside the lane where a lane exists
+    samples = path.sample(0.05)
+    for x, y in zip(samples.x, samples.y):
+        for lane in path.lanes_at(x):
+            assert lane.contains(x, y)
+
+
+def test_iso3888_right_is_mirror_of_left() -> None:
+    left = make_path("iso3888_double_lane_change", {})
+    right = make_path("iso3888_double_lane_change", {"direction": "right"})
+    sl, sr = left.sample(0.5), right.sample(0.5)
+    np.testing.assert_allclose(sl.y, -sr.y, atol=1e-12)
+    np.testing.assert_allclose(sl.curvature, -sr.curvature, atol=1e-12)
+
+
+def test_straight_and_sample() -> None:
+    path = make_path("straight", {"length_m": 10.0})
+    samples = path.sample(0.3)
+    assert samples.s[0] == 0.0 and samples.s[-1] == pytest.approx(10.0)
+    assert np.all(np.diff(samples.s) <= 0.3 + 1e-12)
+    np.testing.assert_allclose(samples.x, samples.s, atol=1e-12)
+    assert np.all(samples.y == 0.0) and np.all(samples.heading == 0.0)
+    with pytest.raises(ValueError):
+        path.sample(0.0)
+
+
+def test_sample_headings_are_wrapped() -> None:
+    path = make_path("circle", {"turns": 2.0})
+    h = path.sample(1.0).heading
+    assert np.all(h > -math.pi) and np.all(h <= math.pi)
+
+
+# --- projection ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("path_type", ALL_TYPES)
+def test_projection_of_offset_points_is_exact(path_type: str) -> None:
+    path = make_path(path_type, {})
+    for s in np.linspace(0.0, path.length, 173):
+        for e in (-1.5, -0.01, 0.0, 0.4, 2.5):
+            x, y = offset_point(path, s, e)
+            for hint in (None, s + 0.5):
+                proj = path.project(x, y, s_hint=hint)
+                if path_type == "circle" and hint is None and not 1.0 < s < path.length - 1.0:
+                    continue  # one full turn: the start and the end are the same point
+                assert proj.lateral_offset == pytest.approx(e, abs=1e-9)
+                assert proj.s == pytest.approx(s, abs=1e-8)
+                assert (proj.x_ref, proj.y_ref) == pytest.approx(path.pose_at(s)[:2], abs=1e-9)
+
+
+def test_offset_sign_left_positive() -> None:
+    path = make_path("straight", {})
+    assert path.project(10.0, 1.0).lateral_offset == pytest.approx(1.0)
+    assert path.project(10.0, -1.0).lateral_offset == pytest.approx(-1.0)
+    right_turn = make_path("circle_then_line", {})
+    x, y, h = right_turn.pose_at(50.0)
+    # the centre of a right turn is on the right: moving towards it gives e < 0
+    assert right_turn.project(x + 0.5 * (0.0 - x), y + 0.5 * (-100.0 - y)).lateral_offset < 0.0
+
+
+def test_heading_error_sign_and_wrap() -> None:
+    path = make_path("circle_then_line", {})
+    x, y, h = path.pose_at(40.0)
+    assert path.project(x, y, h + 0.1).heading_error == pytest.approx(0.1)
+    assert path.project(x, y, h - 0.2).heading_error == pytest.approx(-0.2)
+    assert path.project(x, y, h + 2 * math.pi + 0.05).heading_error == pytest.approx(0.05)
+    assert path.project(x, y, h + math.pi).heading_error == pytest.approx(math.pi)
+    assert math.isnan(path.project(x, y).heading_error)
+    assert wrap_angle(-math.pi) == pytest.approx(math.pi)
+    assert wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
+
+
+def test_projection_fields() -> None:
+    path = make_path("circle_then_line", {"lead_in_m": 20.0})
+    proj = path.project(*offset_point(path, 60.0, 1.0), heading=0.0)
+    x, y, h = path.pose_at(60.0)
+    assert (proj.s, proj.x_ref, proj.y_ref, proj.heading) == pytest.approx((60.0, x, y, h))
+    assert proj.curvature == pytest.approx(-0.01)
+    assert proj.heading_error == pytest.approx(wrap_angle(-h))
+
+
+@pytest.mark.parametrize("path_type", ALL_TYPES)
+def test_projection_is_continuous_along_a_sweep(path_type: str) -> None:
+    """A point sweeping parallel to the path at a varying offset: e and psi have no jumps."""
+    path = make_path(path_type, {})
+    # a full circle starts where it ends: behind the start, the start extension and the end of
+    # the circle are both foot points, so begin that sweep on the circle
+    s_start = 0.5 if path_type == "circle" else -3.0
+    s_true = np.linspace(s_start, path.length + 3.0, 20001)
+    e_true = 1.2 * np.sin(s_true / 7.0)
+    hint = None
+    es, ss, hs = [], [], []
+    for s, e in zip(s_true, e_true):
+        proj = path.project(*offset_point(path, s, e), heading=0.3, s_hint=hint)
+        hint = proj.s
+        es.append(proj.lateral_offset)
+        ss.append(proj.s)
+        hs.append(proj.heading)
+    es, ss = np.array(es), np.array(ss)
+    np.testing.assert_allclose(es, e_true, atol=1e-9)
+    np.testing.assert_allclose(ss, s_true, atol=1e-8)
+    # a kink or a jump at a knot would show in the second differences
+    np.testing.assert_allclose(np.diff(es, 2), np.diff(e_true, 2), atol=1e-10)
+    step = s_true[1] - s_true[0]
+    assert np.max(np.abs(np.diff(np.unwrap(hs)))) < 0.11 * step  # |rho| <= 0.1 1/m
+
+
+def test_projection_sweep_across_knots_is_smooth() -> None:
+    """A straight sweep through a curved path (not along it): e(t) is smooth at every knot."""
+    path = make_path("circle", {"radius_m": 20.0})
+    t = np.linspace(0.0, 1.0, 50001)
+    xs, ys = 5.0 + 10.0 * t, -3.0 + 1.0 * t
+    hint = None
+    es = []
+    for x, y in zip(xs, ys):
+        proj = path.project(x, y, s_hint=hint)
+        hint = proj.s
+        es.append(proj.lateral_offset)
+    es = np.array(es)
+    exact = 20.0 - np.hypot(xs, ys - 20.0)  # left circle, centre (0, 20)
+    np.testing.assert_allclose(es, exact, atol=1e-9)
+    assert np.max(np.abs(np.diff(es, 2))) < 1e-7
+
+
+def test_beyond_the_ends_the_path_extends_straight() -> None:
+    path = make_path("circle_then_line", {"line_m": 10.0})
+    x, y, h = path.pose_at(path.length)
+    ahead = path.project(x + 5.0 * math.cos(h) - 1.0 * math.sin(h),
+                         y + 5.0 * math.sin(h) + 1.0 * math.cos(h))
+    assert ahead.s == pytest.approx(path.length + 5.0)
+    assert ahead.lateral_offset == pytest.approx(1.0)
+    assert ahead.curvature == 0.0
+    behind = path.project(-4.0, 0.5)
+    assert behind.s == pytest.approx(-4.0)
+    assert behind.lateral_offset == pytest.approx(0.5)
+    assert path.pose_at(-4.0) == pytest.approx((-4.0, 0.0, 0.0))
+
+
+def test_hint_keeps_the_tracked_turn_on_a_multi_turn_circle() -> None:
+    path = make_path("circle", {"radius_m": 30.0, "turns": 3.0})
+    hint = 0.0
+    for s in np.arange(0.0, path.length, 0.15):
+        proj = path.project(*offset_point(path, s, 0.3), s_hint=hint)
+        hint = proj.s
+        assert proj.s == pytest.approx(s, abs=1e-8)
+
+
+def test_far_hint_falls_back_or_converges() -> None:
+    path = make_path("smooth_double_lane_change", {})
+    x, y = offset_point(path, 120.0, -0.8)
+    proj = path.project(x, y, s_hint=5.0)
+    assert proj.s == pytest.approx(120.0, abs=1e-8)
+    assert proj.lateral_offset == pytest.approx(-0.8, abs=1e-9)
+
+
+def test_projection_with_hint_is_fast() -> None:
+    path = make_path("circle_then_line", {})
+    points = [offset_point(path, s, 0.3) for s in np.linspace(0.0, path.length, 4000)]
+    hint = 0.0
+    start = time.perf_counter()
+    for x, y in points:
+        hint = path.project(x, y, 0.0, s_hint=hint).s
+    per_call = (time.perf_counter() - start) / len(points)
+    assert per_call < 2e-4  # ~10 us measured; generous for loaded CI machines
+
+
+# --- parameters ----------------------------------------------------------------------------------
+
+
+def test_unknown_type_is_refused_with_allowed_types() -> None:
+    with pytest.raises(PathParamError) as err:
+        make_path("spiral", {})
+    assert err.value.field == "type"
+    assert "spiral" in str(err.value)
+    for name in PATH_TYPES:
+        assert name in str(err.value)
+
+
+def test_unknown_parameter_is_refused_with_allowed_names() -> None:
+    with pytest.raises(ValueError) as err:
+        make_path("circle_then_line", {"radius": 100.0})
+    message = str(err.value)
+    assert err.value.field == "radius"
+    assert "circle_then_line" in message and "radius_m" in message and "lead_in_m" in message
+
+
+@pytest.mark.parametrize("params, field, allowed", [
+    ({"radius_m": -1.0}, "radius_m", "[5, 10000] m"),
+    ({"radius_m": "big"}, "radius_m", "[5, 10000] m"),
+    ({"radius_m": True}, "radius_m", "[5, 10000] m"),
+    ({"radius_m": math.nan}, "radius_m", "[5, 10000] m"),
+    ({"direction": "up"}, "direction", "left, right"),
+    ({"arc_angle_deg": 0.0}, "arc_angle_deg", "(0, 360] deg"),
+])
+def test_bad_parameter_values(params: dict, field: str, allowed: str) -> None:
+    with pytest.raises(PathParamError) as err:
+        make_path("circle_then_line", params)
+    assert err.value.field == field
+    assert field in str(err.value) and allowed in str(err.value)
+
+
+def test_infeasible_lane_change_is_refused() -> None:
+    with pytest.raises(PathParamError, match="shift_m"):
+        make_path("clothoid_lane_change", {"shift_m": 15.0, "change_length_m": 10.0})
+    with pytest.raises(PathParamError, match="shift_m"):
+        make_path("clothoid_lane_change", {"shift_m": 0.0})
+
+
+def test_bad_lane_width_and_params_type() -> None:
+    with pytest.raises(PathParamError, match="lane_width_m"):
+        make_path("straight", {}, lane_width_m=0.0)
+    with pytest.raises(PathParamError, match="params"):
+        make_path("straight", [("length_m", 3.0)])  # type: ignore[arg-type]
+
+
+def test_integers_are_accepted_for_floats() -> None:
+    path = make_path("straight", {"length_m": 12})
+    assert path.length == pytest.approx(12.0)
+    assert isinstance(path.params.length_m, float)
+
+
+def test_module_does_not_import_rclpy() -> None:
+    code = "import sys, ftc_common.paths; assert 'rclpy' not in sys.modules"
+    subprocess.run([sys.executable, "-c", code], check=True)

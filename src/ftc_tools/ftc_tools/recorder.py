@@ -1,0 +1,96 @@
+"""Recorder node: every topic of the graph into a rosbag2 MCAP bag, finalised on any exit.
+
+Subscriptions take the wire bytes (``raw=True``: no deserialise/serialise round, zeroed CDR
+padding) and stamp them with the node clock, i.e. sim time under ``use_sim_time`` as
+``ros2 bag record --use-sim-time`` would. Once the simulator announces the end of the run
+(``/vehicle_sim/done``) the recorder keeps reading until the graph has been quiet for
+``idle_after_done_s`` of wall time, so the last period's outputs are in the bag.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from rclpy.node import Node
+
+from ftc_common import topics
+from ftc_common.ros_io import (RECORDER_LATCHED_QOS, RECORDER_QOS, ParamSpec, declare_from_config,
+                               message_class, spin_until)
+from ftc_tools.bag_io import BagWriter
+
+PARAMS = {
+    "output": ParamSpec("bag directory to create (must not exist)"),
+    "idle_after_done_s": ParamSpec("wall s of silence after /vehicle_sim/done before the bag closes", 0.0, 10.0),
+}
+
+
+class Recorder(Node):
+    """Write the topics of ``ftc_common.topics.TOPIC_TYPES`` to ``output`` (a new bag directory)."""
+
+    def __init__(self, output: str | Path | None = None, **kwargs) -> None:
+        super().__init__("recorder", **kwargs)
+        p = declare_from_config(self, "ftc_tools", "recorder.yaml", PARAMS)
+        path = str(output) if output else p["output"]
+        if not path:
+            raise ValueError("recorder: parameter 'output' (bag directory) is required")
+        self.idle_after_done_s = float(p["idle_after_done_s"])
+        self.writer = BagWriter(path)
+        self.done_seen = False
+        self.last_message_wall = time.monotonic()
+        self._last_ns = 0
+        for topic, msgtype in topics.TOPIC_TYPES.items():
+            latched = topic in topics.LATCHED
+            self.writer.add_topic(topic, msgtype, latched=latched)
+            self.create_subscription(
+                message_class(msgtype), topic, self._callback(topic),
+                RECORDER_LATCHED_QOS if latched else RECORDER_QOS, raw=True)
+
+    def _callback(self, topic: str):
+        def write(data: bytes) -> None:
+            # Receive time on the node clock, kept monotonic (the /clock message of a step may
+            # arrive after that step's other messages in another process).
+            now = max(self.get_clock().now().nanoseconds, self._last_ns)
+            self._last_ns = now
+            self.writer.write(topic, now, data)
+            self.last_message_wall = time.monotonic()
+            if topic == topics.SIM_DONE:
+                self.done_seen = True
+        return write
+
+    @property
+    def finished(self) -> bool:
+        """True once the run has ended and nothing arrived for ``idle_after_done_s``."""
+        return self.done_seen and time.monotonic() - self.last_message_wall >= self.idle_after_done_s
+
+    def close(self) -> None:
+        """Finalise the bag (footer + metadata.yaml)."""
+        self.writer.close()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Record until the run is over (or SIGINT/SIGTERM); the bag is finalised either way."""
+    import sys
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = Recorder()
+        spin_until(node, lambda: node.finished)
+        return 0
+    except (FileExistsError, ValueError) as err:
+        print(f"recorder: {err}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,10 @@
+# Simulator node defaults (vehicle_sim/simulator_node.py). The scenario holds the physics.
+vehicle_sim:
+  ros__parameters:
+    scenario: chen2019_case1_lane_change   # shipped name (vehicle_sim/scenarios) or a YAML path
+    mode: lockstep               # lockstep | realtime
+    required_commands: [front_steer, wheel_torques]   # lockstep waits for these each period
+    command_timeout_s: 5.0       # wall s to wait for a period's commands, then hold the last ones
+    startup_subscribers: 0       # start once this many subscribers match /sensors/path_measurement
+    startup_timeout_s: 30.0      # wall s to wait for the graph at startup, then start anyway
+    realtime_rate: 1.0           # realtime mode: sim seconds per wall second

@@ -1,0 +1,35 @@
+# FAULT-FREE VARIANT of haddad2014_double_lane_change.yaml: identical except name, description and
+# faults (none). It is the nominal reference the faulty run is compared with.
+# Seed 001 (Haddad, Aitouche, Cocquempot 2014), section 4: double lane change at 60 km/h on dry
+# asphalt with a drop of efficiency of the front steering actuator at t = 3.6 s.
+# EQUATIONS.md 2.8 (scenario and proposals), 2.2 (detection threshold, lane width), 4.2 item 11.
+# Tags as in EQUATIONS.md: [paper] = given by the paper, [proposed] = our choice (reason given).
+name: haddad2014_double_lane_change_nofault
+description: >-
+  Fault-free variant of haddad2014_double_lane_change: smooth (Falcone tanh) double
+  lane change at 60 km/h, mu 1.2; no fault (the "nominal" curve of Fig 3).
+reference: >-
+  Haddad, Aitouche, Cocquempot, IFAC World Congress 2014, section 4 (Fig 3);
+  EQUATIONS.md 2.8, 2.2
+vehicle:
+  name: chen2019            # [proposed] 2.8: reuse seed 000 Table 1 so both papers share one plant
+  overrides: {}
+mu: 1.2                     # [paper] dry asphalt, mu_max = 1.2
+speed: 16.666667            # [m/s] [paper] 60 km/h
+lane_width_m: 3.5           # [proposed] 2.2: W_lane = 3.5 m (security margins from the road width)
+path:
+  type: smooth_double_lane_change   # [proposed] 2.8: Falcone et al. 2007 analytic DLC (not given by the paper)
+  params:
+    x_end_m: 250.0          # [proposed] manoeuvre done by X ~ 100 m; path 250.8 m >= 14 s * 16.67 m/s
+duration_s: 14.0            # [paper] Fig 3 time axis 0..14 s
+control_period_s: 0.01      # [proposed] 10 ms lockstep period (ARCHITECTURE.md)
+plant_dt_s: 0.001           # [proposed] 1 ms plant step
+seed: 0
+sensors: {}                 # vehicle_sim.sensors.SensorConfig defaults
+faults: []                  # none (see haddad2014_double_lane_change.yaml for the fault)
+controller:
+  config: active_ftc        # seed 001: residual detection + flatness/backstepping rear steering
+  params: {}
+initial:                    # [proposed] 2.8: start at X = 0 on the path
+  lateral_offset_m: 0.0
+  heading_error_rad: 0.0

@@ -1,0 +1,120 @@
+"""One closed-loop simulation, stepped one control period at a time (pure python, no rclpy).
+
+:class:`Simulation` owns the plant, the sensors, the reference path and the fault schedule of
+a scenario. The simulator node publishes what :meth:`Simulation.outputs` returns and feeds the
+received commands to :meth:`Simulation.step`; an offline runner can call the same two methods
+in the same order, so the graph and a headless run cannot drift apart.
+
+Time is kept as an integer count of control periods (``k``), so ``t_k = k * period`` is exact
+and message stamps match between the simulator and the nodes that answer it.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from ftc_common.paths import Path, Projection
+from ftc_common.vehicle import VehicleParams, load_vehicle_params
+
+from vehicle_sim.faults import FaultSpec
+from vehicle_sim.plant import Plant, PlantInputs, PlantTruth
+from vehicle_sim.scenario import Scenario
+from vehicle_sim.sensors import Measurement, Sensors
+
+
+@dataclass(frozen=True)
+class FaultTransition:
+    """A fault that became active (``active=True``) or ended during the last step."""
+
+    spec: FaultSpec
+    active: bool
+    t: float
+
+
+@dataclass(frozen=True)
+class StepOutputs:
+    """Everything the simulator publishes for sample ``k`` (time ``t``)."""
+
+    k: int
+    t: float
+    truth: PlantTruth
+    measurement: Measurement
+    sensed: Projection       # noisy pose projected on the path: what the controllers see
+    true: Projection         # true pose projected on the path: for metrics only
+    reference_speed: float
+
+
+@dataclass
+class Simulation:
+    """A scenario's plant, sensors and path, advanced in control periods."""
+
+    scenario: Scenario
+    vehicle: VehicleParams = field(init=False)
+    path: Path = field(init=False)
+    plant: Plant = field(init=False)
+    sensors: Sensors = field(init=False)
+    k: int = 0
+
+    def __post_init__(self) -> None:
+        sc = self.scenario
+        self.vehicle = load_vehicle_params(sc.vehicle, sc.vehicle_overrides)
+        self.path = sc.make_path()
+        self.substeps = int(round(sc.control_period_s / sc.plant_dt_s))
+        x0, y0, heading0 = self.path.pose_at(0.0)
+        e0, psi0 = sc.initial_lateral_offset_m, sc.initial_heading_error_rad
+        self.plant = Plant(self.vehicle, mu=sc.mu, dt=sc.plant_dt_s,
+                           x0=x0 - e0 * math.sin(heading0), y0=y0 + e0 * math.cos(heading0),
+                           heading0=heading0 + psi0, speed0=sc.speed, faults=sc.faults)
+        self.sensors = Sensors(sc.sensors, seed=sc.seed)
+        self._s_sensed: float | None = None
+        self._s_true: float | None = None
+        self._was_active: dict[FaultSpec, bool] = {f: False for f in sc.faults}
+
+    @property
+    def period(self) -> float:
+        return self.scenario.control_period_s
+
+    @property
+    def t(self) -> float:
+        """Time of sample k [s]."""
+        return self.k * self.scenario.control_period_s
+
+    @property
+    def n_steps(self) -> int:
+        """Number of control periods in the run."""
+        return int(round(self.scenario.duration_s / self.scenario.control_period_s))
+
+    @property
+    def finished(self) -> bool:
+        return self.k >= self.n_steps
+
+    def outputs(self) -> StepOutputs:
+        """Truth, sensor values and path projections at the current sample (draws sensor noise once)."""
+        truth = self.plant.truth()
+        meas = self.sensors.measure(truth)
+        sensed = self.path.project(meas.x, meas.y, meas.heading, s_hint=self._s_sensed)
+        true = self.path.project(truth.x, truth.y, truth.heading, s_hint=self._s_true)
+        self._s_sensed, self._s_true = sensed.s, true.s
+        return StepOutputs(self.k, self.t, truth, meas, sensed, true, self.scenario.speed)
+
+    def step(self, inputs: PlantInputs) -> list[FaultTransition]:
+        """Hold ``inputs`` over one control period; return the fault transitions it crossed."""
+        self.plant.advance(self.substeps, inputs)
+        self.k += 1
+        return self._transitions()
+
+    def inject(self, spec: FaultSpec) -> None:
+        """Add a fault at run time (onset in sim time; may be now)."""
+        self.plant.add_fault(spec)
+        self._was_active[spec] = False
+
+    def _transitions(self) -> list[FaultTransition]:
+        # Plant faults act from the first plant step at or after onset, so "active at t_k"
+        # is the same test the plant applies.
+        out = []
+        for spec, was in self._was_active.items():
+            now = spec.active(self.t)
+            if now != was:
+                self._was_active[spec] = now
+                out.append(FaultTransition(spec, now, self.t))
+        return out
