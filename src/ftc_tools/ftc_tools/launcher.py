@@ -90,7 +90,7 @@ def run_multiprocess(config: Configuration, params: dict[str, Path], out_dir: Pa
     """Each node in its own python process; logs in ``out_dir/logs/``."""
     import rclpy
     from rclpy.context import Context
-    from rosgraph_msgs.msg import Clock
+    from diagnostic_msgs.msg import DiagnosticArray
 
     from ftc_common import topics
     from ftc_common.ros_io import make_executor, qos_for, seconds_from_time
@@ -103,8 +103,16 @@ def run_multiprocess(config: Configuration, params: dict[str, Path], out_dir: Pa
     rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     watcher = rclpy.create_node("ftc_run_progress", context=context)
     sim_t = [0.0]
-    watcher.create_subscription(Clock, topics.CLOCK, lambda m: sim_t.__setitem__(0, seconds_from_time(m.clock)),
-                                qos_for(topics.CLOCK))
+
+    def on_diagnostics(msg) -> None:
+        # The simulator reports its time once a simulated second; listening there instead of
+        # on /clock keeps this process off the per-step critical path.
+        for status in msg.status:
+            if status.hardware_id == "vehicle_sim":
+                sim_t[0] = max(sim_t[0], seconds_from_time(msg.header.stamp))
+
+    watcher.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics,
+                                qos_for(topics.DIAGNOSTICS))
     watch_exec = make_executor(context, "single")
     watch_exec.add_node(watcher)
     progress = Progress(duration_s, label)

@@ -246,7 +246,7 @@ class SimulatorNode(Node):
 
     def _publish_outputs(self, out: StepOutputs) -> None:
         # Message objects are reused (rclpy serialises on publish), and the controllers' inputs
-        # go out first so they can compute while the ground truth is still being published.
+        # go out first (path measurement, IMU) so they can compute while the rest is published.
         stamp = time_from_seconds(out.t)
         meas, truth = out.measurement, out.truth
         self._fill_path_measurement(self._msg_path, stamp, out.sensed, meas.speed, out.reference_speed)
@@ -257,6 +257,8 @@ class SimulatorNode(Node):
         imu.angular_velocity.z = meas.yaw_rate
         imu.linear_acceleration.x, imu.linear_acceleration.y = meas.ax, meas.ay
         self._publish(topics.IMU, imu)
+        self._msg_clock.clock = stamp
+        self._publish(topics.CLOCK, self._msg_clock)
         act = self._msg_act
         act.header.stamp = stamp
         act.front_steer_angle, act.front_steer_rate = meas.front_steer_angle, meas.front_steer_rate
@@ -264,8 +266,6 @@ class SimulatorNode(Node):
         act.wheel_speed = wheel_values(meas.wheel_speed)
         act.applied_torque = wheel_values(truth.applied_torque)
         self._publish(topics.ACTUATOR_STATE, act)
-        self._msg_clock.clock = stamp
-        self._publish(topics.CLOCK, self._msg_clock)
         self._fill_path_measurement(self._msg_true_path, stamp, out.true, truth.vx, out.reference_speed)
         self._publish(topics.GROUND_TRUTH_PATH_MEASUREMENT, self._msg_true_path)
         odom = self._msg_odom
@@ -330,7 +330,7 @@ class SimulatorNode(Node):
         status.values = [KeyValue(key=k, value=str(v)) for k, v in (
             ("t", f"{self.sim.t:.3f}"), ("step", self.sim.k), ("mode", self.mode),
             ("active_faults", ",".join(f.kind for f in self.sim.plant.active_faults()) or "none"),
-            *self.counters.items())]
+            ("stepping_wall_s", f"{self.stepping_wall_s:.4f}"), *self.counters.items())]
         array = DiagnosticArray(status=[status])
         array.header.stamp = time_from_seconds(self.sim.t)
         self._publish(topics.DIAGNOSTICS, array)

@@ -1,0 +1,547 @@
+"""
+Orientated tyre-force allocation to four in-wheel motors (seed 000, eqs 23-32).
+
+The lower layer of Chen et al. 2019 turns the yaw-moment demand DeltaMz of the sliding-mode
+controller into four longitudinal tyre forces Fx_i and motor torques T_i = r*Fx_i by
+minimising (EQUATIONS.md 1.8)
+
+    (23) J = kf*Fx'*W*Fx + (1 - kf)*(Bx*Fx - DeltaMz)^2,
+
+with load-dependent weights W (eqs 29, 31) and an adaptive trade-off kf (eq 32'). The default
+adds a total-force row that keeps the speed (EQUATIONS.md 1.8 "Speed keeping") and the
+actuator limits with re-allocation (EQUATIONS.md 1.8 "Actuator limits").
+
+Implementation defaults and their options (tags as in EQUATIONS.md):
+
+* ``bx_convention``: ``'physical'`` row (3') [fix, default] or the ``'paper_literal'`` row (3).
+* ``kf_mode``: ``'adaptive'`` (32') [fix, default] or ``'fixed'`` (kf_fixed; the "without FTC"
+  baseline of EQUATIONS.md 1.10 uses kf = 0.5).
+* ``speed_keeping``: ``'augmented'`` [fix/proposed, default], ``'load_proportional'`` (eq 30
+  split added to the moment allocation (27)) or ``'none'`` (27 only, as printed).
+* speed integral ``k_i`` [proposed]: the plant's wheel viscous loss (~266 N at 20 m/s) is not in
+  the feed-forward f_r*m*g, so a pure P law leaves a steady speed error; an integral term with
+  clamping and conditional-integration anti-windup removes it.
+* ``force_row_weight`` [proposed]: Q = diag(force_row_weight*b_s^2, 1); 100 by default, 1 as
+  in EQUATIONS.md 1.8 (see :class:`AllocatorParams` for the measured reason).
+
+Conventions (EQUATIONS.md section 0): body x forward, y left; yaw moment CCW positive; steering
+angles positive to the left. Every per-wheel array is in :data:`ftc_common.wheels.WHEELS` order
+(front_left, front_right, rear_left, rear_right); seed 000 numbers wheels 1 = FR, 2 = FL,
+3 = RL, 4 = RR, and :data:`ftc_common.wheels.SEED000_NUMBER` maps between the two wherever a
+printed formula depends on the number.
+
+Pure numpy; no ROS imports (the node ``allocator_node`` wraps :class:`TorqueAllocator`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Any, Callable, Optional
+
+from ftc_common.vehicle import G_ACC
+from ftc_common.wheels import IS_FRONT, SEED000_NUMBER, SIDE, WHEELS
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+KF_MODES = ('adaptive', 'fixed')
+BX_CONVENTIONS = ('physical', 'paper_literal')
+SPEED_KEEPING_MODES = ('augmented', 'none', 'load_proportional')
+
+_SIDE = np.array(SIDE)                 # +1 left, -1 right (WHEELS order)
+_FRONT = np.array(IS_FRONT)            # True for the steered front wheels
+#: Seed 000 wheel number 1..4 of each WHEELS entry (1 = FR, 2 = FL, 3 = RL, 4 = RR).
+_SEED_NUMBER = np.array([SEED000_NUMBER[name] for name in WHEELS])
+#: |Fx| above limit*(1 + _SAT_TOL) + _SAT_ABS counts as over the limit (rounding only).
+_SAT_TOL = 1e-9
+_SAT_ABS = 1e-9
+
+
+# --- parameters and result ---------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class AllocatorParams:
+    """
+    Parameters of the tyre-force allocation (SI units).
+
+    Defaults follow EQUATIONS.md 1.8 and 1.11 except:
+
+    * ``k_i`` = 0.2 1/s^2 [proposed]: EQUATIONS.md has a pure P speed law, which leaves a
+      steady speed error on the plant (wheel viscous loss); k_i = 0 is the printed law. With
+      the speed loop lambda^2 + s_F*k_v*lambda + s_F*k_i (s_F = fraction of the total-force
+      demand delivered, ~0.93-1 with the default force_row_weight) the roots are real for
+      k_i <= s_F*k_v^2/4 ~ 0.23 1/s^2.
+    * ``force_row_weight`` = 100 [proposed]: EQUATIONS.md uses Q = diag(b_s^2, 1) (weight 1).
+      The augmented cost delivers only s_F = q_F/(kf/(1-kf)/(weight*b_s^2) + q_F) of the
+      total-force demand (q_F = sum cos^2/w_i = 4 at delta = 0); with the nominal kf = kf_max =
+      0.95 (beta_hat ~ 0) weight 1 gives s_F = 0.11 and the speed drifts by metres per second;
+      weight 100 gives s_F = 0.93 (0.996 at kf = 0.5). It leaves the moment row as (27) while
+      the two rows are decoupled (delta = 0, ay = 0), but under saturation the force row now
+      takes priority over the moment.
+    * ``mu_road``: EQUATIONS.md leaves it to the scenario (0.5 in case 1, 0.8 in case 2);
+      set it per run.
+    """
+
+    kf_mode: str = 'adaptive'          # 'adaptive' (eq 32', default) | 'fixed'
+    kf0: float = 5e-3                  # [-] eq 32 numerator (1.11: kf 0.5 at 0.01 rad, 1 rad/s^2)
+    kf_min: float = 0.05               # [-] eq 32' clamp (1.11)
+    kf_max: float = 0.95               # [-] eq 32' clamp (1.11)
+    kf_fixed: float = 0.5              # [-] kf of kf_mode 'fixed' ("without FTC" baseline, 1.10)
+    bx_convention: str = 'physical'    # 'physical' (3', default) | 'paper_literal' (3)
+    speed_keeping: str = 'augmented'   # 'augmented' (default) | 'none' | 'load_proportional'
+    k_v: float = 1.0                   # [1/s] speed P gain, Fx_tot = m*k_v*(v_ref - vx) + ...
+    k_i: float = 0.2                   # [1/s^2] speed I gain [proposed]; 0 = P law as printed
+    integral_force_max: float = 6500.0  # [N] |m*k_i*int(e)| clamp (~4*T_max/r, the whole car)
+    f_r: float = 0.015                 # [-] rolling-resistance feed-forward f_r*m*g
+    force_row_weight: float = 100.0    # [-] Q = diag(force_row_weight*b_s^2, 1) [proposed]; 1.8: 1
+    torque_limit: float = 400.0        # [N m] T_max per in-wheel motor (1.8)
+    mu_road: float = 0.8               # [-] road friction for |Fx_i| <= mu_road*Fz_i
+    fz_min_fraction: float = 0.05      # [-] Fz_i >= fz_min_fraction*m*g/4 (1.8, wheel lift)
+    passes: int = 3                    # [-] solves of the saturate/re-solve loop (1.8: 2-3)
+
+    def __post_init__(self) -> None:
+        for name, allowed in (('kf_mode', KF_MODES), ('bx_convention', BX_CONVENTIONS),
+                              ('speed_keeping', SPEED_KEEPING_MODES)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f'{name} must be one of {allowed}, got {getattr(self, name)!r}')
+        for name in ('kf0', 'torque_limit', 'mu_road'):
+            _check(name, getattr(self, name), lo=0.0, lo_open=True)
+        for name in ('k_v', 'k_i', 'integral_force_max', 'f_r'):
+            _check(name, getattr(self, name), lo=0.0)
+        _check('force_row_weight', self.force_row_weight, lo=0.0, lo_open=True)
+        for name in ('kf_min', 'kf_max', 'kf_fixed'):
+            _check(name, getattr(self, name), lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+        if self.kf_min > self.kf_max:
+            raise ValueError(f'kf_min ({self.kf_min}) must be <= kf_max ({self.kf_max})')
+        _check('fz_min_fraction', self.fz_min_fraction, lo=0.0, hi=1.0, hi_open=True)
+        if isinstance(self.passes, bool) or not isinstance(self.passes, int) \
+                or not 1 <= self.passes <= 10:
+            raise ValueError(f'passes must be an integer in [1, 10], got {self.passes!r}')
+
+
+def _check(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf,
+           lo_open: bool = False, hi_open: bool = False) -> None:
+    """Raise ValueError unless ``value`` is a finite number in the given interval."""
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) \
+        and math.isfinite(value) and (value > lo if lo_open else value >= lo) \
+        and (value < hi if hi_open else value <= hi)
+    if not ok:
+        interval = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+        raise ValueError(f'{name} must be a finite number in {interval}, got {value!r}')
+
+
+@dataclass(frozen=True, eq=False)
+class AllocationResult:
+    """
+    Result of one allocation.
+
+    Per-wheel arrays are in WHEELS order (front_left, front_right, rear_left, rear_right).
+    ``yaw_moment_achieved`` and ``total_force_achieved`` are the model rows (Bx, Ba row 1)
+    applied to the final forces, i.e. what the allocator believes it delivers. The arrays are
+    read-only. Equality is identity (eq=False: element-wise array comparison has no truth value).
+    """
+
+    torque: FloatArray               # [N m] motor torque commands T_i = r*Fx_i
+    force: FloatArray                # [N] longitudinal tyre forces Fx_i (wheel frame)
+    vertical_load: FloatArray        # [N] Fz_i (eq 29, clamped)
+    kf: float                        # [-] trade-off weight used (eq 32' or fixed)
+    yaw_moment_demand: float         # [N m] DeltaMz input
+    yaw_moment_achieved: float       # [N m] Bx*Fx
+    total_force_demand: float        # [N] Fx_tot_des (0 when speed_keeping = 'none')
+    saturated: bool                  # True if any wheel ended at its (non-zero) force limit
+    total_force_achieved: float = 0.0  # [N] sum_i cos(delta_i)*Fx_i
+    force_limit: Optional[FloatArray] = None        # [N] per-wheel |Fx_i| limit used
+    saturated_wheels: Optional[NDArray[np.bool_]] = None  # per-wheel: at its limit
+    weights: Optional[FloatArray] = None            # [-] w_i (eq 31)
+    valid: bool = True               # False: non-finite inputs, zero torque was returned
+
+
+# --- pure functions ----------------------------------------------------------------------
+
+
+def vertical_loads(vehicle: Any, ax: float, ay: float,
+                   fz_min_fraction: float = 0.05) -> FloatArray:
+    """
+    Wheel vertical loads with load transfer, eq 29 [N], WHEELS order.
+
+    Eq 29 in seed 000 numbering (1 FR, 2 FL, 3 RL, 4 RR)::
+
+        Fz1,2 = lr*(m*g/(2l) +- m*ay*h/(2*bf*l)) - m*ax*h/(2l)
+        Fz3,4 = lf*(m*g/(2l) -+ m*ay*h/(2*br*l)) + m*ax*h/(2l)
+
+    ax > 0 loads the rear axle, ay > 0 (left turn) the right wheels. The clamp
+    Fz_i >= fz_min_fraction*m*g/4 [proposed, wheel lift] is applied to the transfers (axle
+    load, then the left/right split of each axle, as the plant does), so every wheel keeps the
+    minimum and sum_i Fz_i = m*g holds even when the clamp is active.
+
+    :param vehicle: any object with m, lf, lr, bf, br, h (e.g. ftc_common VehicleParams)
+    :param ax: body longitudinal acceleration [m/s^2] (IMU at the CG, centripetal included)
+    :param ay: body lateral acceleration [m/s^2], left positive
+    """
+    m, lf, lr, h = vehicle.m, vehicle.lf, vehicle.lr, vehicle.h
+    wheelbase = lf + lr
+    mg = m * G_ACC
+    fmin = fz_min_fraction * mg / 4.0
+    front = min(max(mg * lr / wheelbase - m * ax * h / wheelbase, 2.0 * fmin), mg - 2.0 * fmin)
+    rear = mg - front
+    d_front = lr * m * ay * h / (2.0 * vehicle.bf * wheelbase)
+    d_rear = lf * m * ay * h / (2.0 * vehicle.br * wheelbase)
+    d_front = min(max(d_front, -(0.5 * front - fmin)), 0.5 * front - fmin)
+    d_rear = min(max(d_rear, -(0.5 * rear - fmin)), 0.5 * rear - fmin)
+    return np.where(_FRONT, 0.5 * front - _SIDE * d_front, 0.5 * rear - _SIDE * d_rear)
+
+
+def weights(fz: ArrayLike, m: float) -> FloatArray:
+    """Allocation weights w_i = m*g/(4*Fz_i), eq 31 [-]: lightly loaded wheels cost more."""
+    return m * G_ACC / (4.0 * np.asarray(fz, dtype=np.float64))
+
+
+def load_proportional_split(fz: ArrayLike, total_force: float) -> FloatArray:
+    """Load-proportional split Fx_i = Fz_i/sum_j(Fz_j)*total_force, eq 30 [N]."""
+    fz = np.asarray(fz, dtype=np.float64)
+    return fz / fz.sum() * total_force
+
+
+def bx_row(vehicle: Any, front_steer: float, rear_steer: float = 0.0,
+           convention: str = 'physical') -> FloatArray:
+    """
+    Yaw-moment effectiveness row Bx [m], DeltaMz = Bx*Fx, WHEELS order.
+
+    ``'physical'`` (3') [fix, default]: the moment of a force Fx_i along the heading delta_i of
+    a wheel at (x_i, y_i) is M = x_i*Fy - y_i*Fx, so Bx_i = x_i*sin(delta_i) - y_i*cos(delta_i)
+    (FR: bf*cos(df) + lf*sin(df); FL: -bf*cos(df) + lf*sin(df); RL: -br*cos(dr) - lr*sin(dr);
+    RR: br*cos(dr) - lr*sin(dr)); delta_i = front_steer at the front, rear_steer at the rear
+    (EQUATIONS.md 1.2 and 4.3 item 1; rear_steer = 0 is the seed 000 car).
+
+    ``'paper_literal'`` (3): Bx_n = (-1)^n*b_s*cos(delta_f) + lf*sin(delta_f) for the seed 000
+    wheel number n (1 FR, 2 FL, 3 RL, 4 RR), b_s = bf at the front and br at the rear (equal in
+    Table 1); rear_steer is ignored (the paper has none). For figure reproduction only: it
+    pairs FR with RL and gives FR the sign of a left wheel.
+    """
+    if convention == 'physical':
+        x = np.where(_FRONT, vehicle.lf, -vehicle.lr)
+        y = _SIDE * np.where(_FRONT, vehicle.bf, vehicle.br)
+        delta = np.where(_FRONT, front_steer, rear_steer)
+        return x * np.sin(delta) - y * np.cos(delta)
+    if convention == 'paper_literal':
+        b_s = np.where(_FRONT, vehicle.bf, vehicle.br)
+        sign = np.where(_SEED_NUMBER % 2 == 0, 1.0, -1.0)  # (-1)^n
+        return sign * b_s * math.cos(front_steer) + vehicle.lf * math.sin(front_steer)
+    raise ValueError(f'convention must be one of {BX_CONVENTIONS}, got {convention!r}')
+
+
+def force_row(front_steer: float, rear_steer: float = 0.0) -> FloatArray:
+    """
+    Total-force row [-] of the speed-keeping augmentation: cos(delta_i), WHEELS order.
+
+    EQUATIONS.md 1.8 writes [cos(delta_f), cos(delta_f), 1, 1] (seed 000 has no rear
+    steering); with rear steering the rear entries are cos(delta_r).
+    """
+    return np.cos(np.where(_FRONT, front_steer, rear_steer))
+
+
+def adaptive_kf(beta_hat: float, g1_norm: float, kf0: float = 5e-3, kf_min: float = 0.05,
+                kf_max: float = 0.95) -> float:
+    """
+    Adaptive trade-off weight, eq 32' [fix]: clamp(kf0/max(|beta_hat|*||g1_hat||, 1e-9), ...).
+
+    kf falls (more weight on the yaw-moment term of (23)) as the estimated sideslip and the
+    estimated fault grow; the clamp keeps 0 < kf < 1, which (32) alone does not.
+    A non-finite product gives kf_max (no evidence of a fault: the nominal weight).
+    """
+    product = abs(beta_hat) * abs(g1_norm)
+    if not math.isfinite(product):
+        return kf_max
+    return min(max(kf0 / max(product, 1e-9), kf_min), kf_max)
+
+
+def allocate_closed_form(bx: ArrayLike, w: ArrayLike, kf: float,
+                         yaw_moment: float) -> FloatArray:
+    """
+    Closed-form minimiser (27) of J (23), Sherman-Morrison form [N].
+
+    Fx* = (kf*W + (1-kf)*Bx'*Bx)^-1*(1-kf)*Bx'*DeltaMz becomes, with q = sum_i Bx_i^2/w_i,
+    Fx*_i = (1-kf)*DeltaMz*(Bx_i/w_i)/(kf + (1-kf)*q); the achieved moment is
+    DeltaMz*(1-kf)*q/(kf + (1-kf)*q) < DeltaMz (EQUATIONS.md 1.8, 4.1 item 10).
+    Requires 0 < kf < 1 and w_i > 0 (eq 26: the Hessian is positive definite through kf*W).
+    """
+    bx = np.asarray(bx, dtype=np.float64)
+    w = np.asarray(w, dtype=np.float64)
+    q = float(np.sum(bx * bx / w))
+    return (1.0 - kf) * yaw_moment * (bx / w) / (kf + (1.0 - kf) * q)
+
+
+def allocate_augmented(rows: ArrayLike, w: ArrayLike, kf: float, demand: ArrayLike,
+                       row_weights: ArrayLike) -> FloatArray:
+    """
+    Minimiser of the augmented cost of EQUATIONS.md 1.8 "Speed keeping" [N].
+
+    J = kf*Fx'*W*Fx + (1-kf)*(Ba*Fx - v)'*Q*(Ba*Fx - v) is minimised by
+    Fx* = (kf*W + (1-kf)*Ba'*Q*Ba)^-1*(1-kf)*Ba'*Q*v, evaluated with the push-through identity
+    as Fx* = W^-1*Ba'*(kf/(1-kf)*Q^-1 + Ba*W^-1*Ba')^-1*v (a k x k solve for k rows, no 4x4
+    inverse). With the one row Bx and Q = 1 this is exactly (27).
+
+    :param rows: Ba, shape (k, n): e.g. [force_row; bx_row] (k = 2)
+    :param w: weights w_i (eq 31), shape (n,)
+    :param kf: trade-off weight, 0 < kf < 1
+    :param demand: v, shape (k,): e.g. [Fx_tot_des, DeltaMz]
+    :param row_weights: diagonal of Q, shape (k,), > 0: e.g. [b_s^2, 1]
+    """
+    ba = np.atleast_2d(np.asarray(rows, dtype=np.float64))
+    w_inv = 1.0 / np.asarray(w, dtype=np.float64)
+    q = np.atleast_1d(np.asarray(row_weights, dtype=np.float64))
+    v = np.atleast_1d(np.asarray(demand, dtype=np.float64))
+    gram = (ba * w_inv) @ ba.T + np.diag(kf / (1.0 - kf) / q)
+    return w_inv * (ba.T @ np.linalg.solve(gram, v))
+
+
+Solver = Callable[[NDArray[np.bool_], FloatArray], FloatArray]
+
+
+def allocate_with_limits(solve: Solver, rows: ArrayLike, demand: ArrayLike, limit: ArrayLike,
+                         passes: int = 3) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """
+    Saturate, then re-solve for the unsaturated wheels (EQUATIONS.md 1.8 actuator limits).
+
+    Each pass solves for the free wheels with the demand reduced by what the saturated wheels
+    deliver (v - Ba[:, sat]*Fx[sat]), clips the wheels that exceed their limit and fixes them
+    at it; so what a saturated wheel cannot deliver is re-allocated to the others. The final
+    forces are clipped (the last pass may still exceed a limit). A wheel with a zero limit (a
+    dead motor) is fixed at 0 before the first pass.
+
+    :param solve: ``solve(free_mask, reduced_demand) -> forces of the free wheels``
+    :param rows: Ba, shape (k, 4), used to reduce the demand
+    :param demand: v, shape (k,)
+    :param limit: per-wheel |Fx_i| limit [N], >= 0
+    :param passes: number of solves (>= 1)
+    :returns: forces (4,) and the per-wheel mask of wheels at a non-zero limit (a wheel
+        whose limit is 0 is unavailable, not saturated)
+    """
+    ba = np.atleast_2d(np.asarray(rows, dtype=np.float64))
+    v = np.atleast_1d(np.asarray(demand, dtype=np.float64))
+    limit = np.asarray(limit, dtype=np.float64)
+    force = np.zeros(ba.shape[1])
+    free = limit > _SAT_ABS
+    for _ in range(passes):
+        if not free.any():
+            break
+        force[free] = solve(free, v - ba[:, ~free] @ force[~free])
+        over = free & (np.abs(force) > limit * (1.0 + _SAT_TOL) + _SAT_ABS)
+        if not over.any():
+            break
+        force[over] = np.clip(force[over], -limit[over], limit[over])
+        free &= ~over
+    force = np.clip(force, -limit, limit)
+    at_limit = (limit > _SAT_ABS) & (np.abs(force) >= limit * (1.0 - _SAT_TOL))
+    return force, at_limit
+
+
+def speed_force_demand(m: float, k_v: float, v_ref: float, vx: float, f_r: float,
+                       integral_force: float = 0.0) -> float:
+    """
+    Total longitudinal force demand [N] (EQUATIONS.md 1.8 "Speed keeping").
+
+    Fx_tot_des = m*k_v*(v_ref - vx) + f_r*m*g, plus the [proposed] integral force
+    m*k_i*int(v_ref - vx) dt computed by :class:`TorqueAllocator`.
+    """
+    return m * k_v * (v_ref - vx) + f_r * m * G_ACC + integral_force
+
+
+# --- stateful allocator ------------------------------------------------------------------
+
+
+class TorqueAllocator:
+    """
+    Per-period allocation of the yaw moment (and the speed-keeping force) to four motors.
+
+    One call of :meth:`step` is step 7 of the seed 000 per-step algorithm (EQUATIONS.md 1.9):
+    Fz (29), W (31), kf (32' or fixed), Bx (3' or 3), Fx* (27 / augmented / load-proportional),
+    saturate and re-allocate, T_i = r*Fx_i. The only state is the speed integral.
+    """
+
+    def __init__(self, vehicle_like: Any, params: AllocatorParams = AllocatorParams(),
+                 period: float = 0.01) -> None:
+        """
+        Build the allocator.
+
+        :param vehicle_like: duck-typed vehicle with m, lf, lr, bf, br, r, h (SI units)
+        :param params: allocation parameters
+        :param period: control period [s] (integrates the speed error)
+        """
+        for name in ('m', 'lf', 'lr', 'bf', 'br', 'r', 'h'):
+            _check(f'vehicle.{name}', getattr(vehicle_like, name), lo=0.0, lo_open=True)
+        _check('period', period, lo=0.0, lo_open=True)
+        self._vehicle = vehicle_like
+        self._params = params
+        self._period = float(period)
+        self._integral = 0.0          # [m] int(v_ref - vx) dt
+        self._last: Optional[AllocationResult] = None
+        self.invalid_inputs = 0       # periods with non-finite inputs since reset()
+
+    @property
+    def params(self) -> AllocatorParams:
+        """Current parameters."""
+        return self._params
+
+    @property
+    def period(self) -> float:
+        """Control period [s]."""
+        return self._period
+
+    @property
+    def speed_integral(self) -> float:
+        """Integral of the speed error int(v_ref - vx) dt [m] (anti-windup applied)."""
+        return self._integral
+
+    @property
+    def last(self) -> Optional[AllocationResult]:
+        """Result of the last :meth:`step`, None after construction or :meth:`reset`."""
+        return self._last
+
+    def set_params(self, params: AllocatorParams) -> None:
+        """
+        Replace the parameters.
+
+        The integral force m*k_i*int(e) is kept across a change of k_i (bumpless), then
+        clamped to the new bound.
+        """
+        old_k_i = self._params.k_i
+        self._params = params
+        if old_k_i > 0.0 and params.k_i > 0.0:
+            self._integral *= old_k_i / params.k_i
+        self._integral = self._clamped_integral(self._integral)
+
+    def reset(self) -> None:
+        """Clear the speed integral, the last result and the invalid-input count."""
+        self._integral = 0.0
+        self._last = None
+        self.invalid_inputs = 0
+
+    def _clamped_integral(self, integral: float) -> float:
+        p = self._params
+        if p.k_i <= 0.0:
+            return 0.0
+        bound = p.integral_force_max / (self._vehicle.m * p.k_i)
+        return min(max(integral, -bound), bound)
+
+    def _update_integral(self, error: float) -> None:
+        """
+        Integrate the speed error with anti-windup [proposed].
+
+        Clamping (|m*k_i*int| <= integral_force_max) and conditional integration: the error is
+        not integrated while the last allocation had a wheel at its limit in the direction the
+        error asks for (at +limit while vx < v_ref, at -limit while vx > v_ref).
+        """
+        p = self._params
+        if p.k_i <= 0.0 or p.speed_keeping == 'none':
+            self._integral = 0.0
+            return
+        last = self._last
+        if last is not None and last.valid and last.saturated_wheels is not None \
+                and np.any(last.saturated_wheels & (last.force * error > 0.0)):
+            return
+        self._integral = self._clamped_integral(self._integral + error * self._period)
+
+    def step(self, yaw_moment: float, front_steer: float, ax: float, ay: float, vx: float,
+             v_ref: float, beta_hat: float, g1_norm: float, rear_steer: float = 0.0,
+             wheel_torque_limit: Optional[ArrayLike] = None) -> AllocationResult:
+        """
+        Allocate one control period.
+
+        :param yaw_moment: DeltaMz demand [N m], CCW positive
+        :param front_steer: front road-wheel angle delta_f [rad] (actual if measured)
+        :param ax: measured body longitudinal acceleration [m/s^2]
+        :param ay: measured body lateral acceleration [m/s^2], left positive
+        :param vx: longitudinal speed [m/s]
+        :param v_ref: reference speed [m/s]
+        :param beta_hat: estimated sideslip [rad] (observer)
+        :param g1_norm: ||g1_hat|| of the fault estimate (first two entries, eq 32)
+        :param rear_steer: rear road-wheel angle [rad] (0 on the seed 000 car)
+        :param wheel_torque_limit: optional per-wheel |T_i| caps [N m] in WHEELS order (e.g. a
+            known derated or dead motor), combined with torque_limit by min
+        :returns: :class:`AllocationResult`; with non-finite inputs, zero torques and
+            ``valid = False`` (the speed integral is left unchanged)
+        """
+        p = self._params
+        veh = self._vehicle
+        inputs = (yaw_moment, front_steer, ax, ay, vx, v_ref, rear_steer)
+        cap = None if wheel_torque_limit is None \
+            else np.asarray(wheel_torque_limit, dtype=np.float64)
+        if not all(math.isfinite(x) for x in inputs) or (
+                cap is not None and (cap.shape != (4,) or not np.all(np.isfinite(cap)))):
+            return self._invalid(yaw_moment)
+
+        fz = vertical_loads(veh, ax, ay, p.fz_min_fraction)
+        w = weights(fz, veh.m)
+        kf = (adaptive_kf(beta_hat, g1_norm, p.kf0, p.kf_min, p.kf_max)
+              if p.kf_mode == 'adaptive' else p.kf_fixed)
+        bx = bx_row(veh, front_steer, rear_steer, p.bx_convention)
+        fr = force_row(front_steer, rear_steer)
+
+        error = v_ref - vx
+        self._update_integral(error)
+        if p.speed_keeping == 'none':
+            total = 0.0
+        else:
+            total = speed_force_demand(veh.m, p.k_v, v_ref, vx, p.f_r,
+                                       veh.m * p.k_i * self._integral)
+
+        t_max = np.full(4, p.torque_limit) if cap is None \
+            else np.minimum(p.torque_limit, np.abs(cap))
+        limit = np.minimum(t_max / veh.r, p.mu_road * fz)
+
+        rows, demand, solve = self._problem(p, bx, fr, w, fz, kf, yaw_moment, total)
+        force, at_limit = allocate_with_limits(solve, rows, demand, limit, p.passes)
+
+        for array in (force, fz, w, limit, at_limit):
+            array.flags.writeable = False
+        torque = veh.r * force
+        torque.flags.writeable = False
+        result = AllocationResult(
+            torque=torque, force=force, vertical_load=fz, kf=kf,
+            yaw_moment_demand=float(yaw_moment), yaw_moment_achieved=float(bx @ force),
+            total_force_demand=float(total), saturated=bool(at_limit.any()),
+            total_force_achieved=float(fr @ force), force_limit=limit,
+            saturated_wheels=at_limit, weights=w)
+        self._last = result
+        return result
+
+    def _problem(self, p: AllocatorParams, bx: FloatArray, fr: FloatArray, w: FloatArray,
+                 fz: FloatArray, kf: float, yaw_moment: float,
+                 total: float) -> tuple[FloatArray, FloatArray, Solver]:
+        """Return the rows Ba, the demand v and the free-wheel solver of the speed-keeping mode."""
+        if p.speed_keeping == 'augmented':
+            b_s = 0.5 * (self._vehicle.bf + self._vehicle.br)
+            rows = np.vstack((fr, bx))
+            q = np.array([p.force_row_weight * b_s * b_s, 1.0])
+
+            def solve(free: NDArray[np.bool_], v: FloatArray) -> FloatArray:
+                return allocate_augmented(rows[:, free], w[free], kf, v, q)
+
+            return rows, np.array([total, yaw_moment]), solve
+        if p.speed_keeping == 'load_proportional':
+            rows = np.vstack((fr, bx))
+
+            def solve(free: NDArray[np.bool_], v: FloatArray) -> FloatArray:
+                # eq 30 split of the remaining force plus (27) of the remaining moment
+                return (load_proportional_split(fz[free], v[0])
+                        + allocate_closed_form(bx[free], w[free], kf, v[1]))
+
+            return rows, np.array([total, yaw_moment]), solve
+
+        def solve(free: NDArray[np.bool_], v: FloatArray) -> FloatArray:
+            return allocate_closed_form(bx[free], w[free], kf, v[0])
+
+        return bx[np.newaxis, :], np.array([yaw_moment]), solve
+
+    def _invalid(self, yaw_moment: float) -> AllocationResult:
+        self.invalid_inputs += 1
+        zero = np.zeros(4)
+        result = AllocationResult(
+            torque=zero, force=zero.copy(), vertical_load=np.full(4, np.nan), kf=math.nan,
+            yaw_moment_demand=float(yaw_moment), yaw_moment_achieved=0.0,
+            total_force_demand=0.0, saturated=False, valid=False)
+        self._last = result
+        return result

@@ -1,0 +1,420 @@
+"""
+Tests of the orientated tyre-force allocation (ftc_allocator.allocation), no ROS.
+
+Reference data: EQUATIONS.md 1.8 (unit-test data of eqs 27, 29, 31), section 0 (signs, wheel
+numbering 1 FR, 2 FL, 3 RL, 4 RR). Arrays of the module are in WHEELS order (FL, FR, RL, RR);
+the seed 000 data are compared through SEED000_NUMBER, never a hard-coded order.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import subprocess
+import sys
+
+from ftc_allocator.allocation import (
+    adaptive_kf, allocate_augmented, allocate_closed_form, allocate_with_limits,
+    AllocatorParams, bx_row, force_row, load_proportional_split, TorqueAllocator,
+    vertical_loads, weights)
+from ftc_common.vehicle import G_ACC, load_vehicle_params, wheel_positions
+from ftc_common.wheels import FL, FR, INDEX, RL, RR, SEED000_NUMBER, WHEELS
+import numpy as np
+import pytest
+import scipy.optimize
+
+VEH = load_vehicle_params('chen2019')
+MG = VEH.m * G_ACC
+#: WHEELS indices in seed 000 number order 1..4 (FR, FL, RL, RR), from the mapping table.
+SEED_ORDER = [INDEX[name] for name in sorted(WHEELS, key=SEED000_NUMBER.__getitem__)]
+
+
+def seed(values: np.ndarray) -> np.ndarray:
+    """Re-order a WHEELS-ordered array into seed 000 numbering (1 FR, 2 FL, 3 RL, 4 RR)."""
+    return np.asarray(values)[SEED_ORDER]
+
+
+def cost_23(fx: np.ndarray, bx: np.ndarray, w: np.ndarray, kf: float, dmz: float) -> float:
+    """J of eq 23, written out independently of the module."""
+    return kf * float(fx @ (w * fx)) + (1.0 - kf) * (float(bx @ fx) - dmz) ** 2
+
+
+def numeric_min(cost, n: int = 4) -> np.ndarray:
+    """Numeric minimiser of a smooth cost (BFGS, finite-difference gradient)."""
+    res = scipy.optimize.minimize(cost, np.zeros(n), method='BFGS',
+                                  options={'gtol': 1e-9, 'maxiter': 10000})
+    return res.x
+
+
+def allocator(**changes) -> TorqueAllocator:
+    return TorqueAllocator(VEH, dataclasses.replace(AllocatorParams(), **changes))
+
+
+# --- eqs 29, 31: loads and weights -------------------------------------------------------
+
+def test_seed_order_mapping_is_the_documented_one():
+    # Guards the helper every seed-000 comparison below relies on.
+    assert [WHEELS[i] for i in SEED_ORDER] == [
+        'front_right', 'front_left', 'rear_left', 'rear_right']
+
+
+def test_static_loads_and_weights_match_equations_data():
+    fz = vertical_loads(VEH, 0.0, 0.0)
+    # EQUATIONS.md 1.8 prints 1 decimal (loads) and 4 decimals (weights): half an ulp of that.
+    np.testing.assert_allclose(seed(fz), [2161.5, 2161.5, 1762.5, 1762.5], atol=0.05)
+    np.testing.assert_allclose(seed(weights(fz, VEH.m)), [0.9077, 0.9077, 1.1132, 1.1132],
+                               atol=5e-5)
+    np.testing.assert_allclose(fz, VEH.static_wheel_loads, rtol=1e-12)
+
+
+@pytest.mark.parametrize('ax, ay', [(0.0, 0.0), (2.0, 0.0), (-3.0, 4.0), (1.0, -4.9),
+                                    (-9.0, 9.0), (12.0, -15.0)])
+def test_sum_of_loads_is_mg_and_clamp_holds(ax, ay):
+    # The last two cases drive some wheels into the clamp; the transfer clamp keeps the sum.
+    fz = vertical_loads(VEH, ax, ay, fz_min_fraction=0.05)
+    assert fz.sum() == pytest.approx(MG, rel=1e-12)
+    assert fz.min() >= 0.05 * MG / 4.0 * (1.0 - 1e-12)
+
+
+def test_load_transfer_signs_eq29():
+    fz = vertical_loads(VEH, 0.0, 3.0)    # ay > 0: left turn, the right wheels are loaded
+    assert fz[FR] > fz[FL] and fz[RR] > fz[RL]
+    fz = vertical_loads(VEH, 2.0, 0.0)    # ax > 0: the rear is loaded
+    static = vertical_loads(VEH, 0.0, 0.0)
+    assert fz[RL] > static[RL] and fz[RR] > static[RR] and fz[FL] < static[FL]
+    # Magnitudes from eq 29 written out in seed numbering (FR = 1: lr*(... + m*ay*h/(2*bf*l))).
+    ax, ay, l = 1.5, -2.5, VEH.l
+    m, h, lf, lr, bf, br = VEH.m, VEH.h, VEH.lf, VEH.lr, VEH.bf, VEH.br
+    expected = [lr * (MG / (2 * l) + m * ay * h / (2 * bf * l)) - m * ax * h / (2 * l),
+                lr * (MG / (2 * l) - m * ay * h / (2 * bf * l)) - m * ax * h / (2 * l),
+                lf * (MG / (2 * l) - m * ay * h / (2 * br * l)) + m * ax * h / (2 * l),
+                lf * (MG / (2 * l) + m * ay * h / (2 * br * l)) + m * ax * h / (2 * l)]
+    np.testing.assert_allclose(seed(vertical_loads(VEH, ax, ay)), expected, rtol=1e-12)
+
+
+def test_load_proportional_behaviour():
+    # More force on the more loaded wheel: at delta_f = 0, FL/FR and RL/RR have equal |Bx|,
+    # so |Fx_i| is proportional to 1/w_i = 4*Fz_i/(m*g) (eqs 27, 31).
+    fz = vertical_loads(VEH, 0.0, 3.0)
+    fx = allocate_closed_form(bx_row(VEH, 0.0), weights(fz, VEH.m), 0.3, 1000.0)
+    assert abs(fx[FR]) > abs(fx[FL]) and abs(fx[RR]) > abs(fx[RL])
+    assert abs(fx[FR]) / abs(fx[FL]) == pytest.approx(fz[FR] / fz[FL], rel=1e-12)
+    # eq 30 split sums to the total and follows the loads
+    split = load_proportional_split(fz, 500.0)
+    assert split.sum() == pytest.approx(500.0, rel=1e-12)
+    np.testing.assert_allclose(split / fz, split[0] / fz[0], rtol=1e-12)
+
+
+# --- rows (3), (3') ----------------------------------------------------------------------
+
+@pytest.mark.parametrize('df, dr', [(0.0, 0.0), (0.2, 0.0), (-0.35, 0.1)])
+def test_physical_row_is_the_moment_of_the_wheel_forces(df, dr):
+    # Independent route: z-moment x*Fy - y*Fx of a unit force along each wheel's heading at
+    # the positions of ftc_common.vehicle.wheel_positions.
+    x, y = wheel_positions(VEH)
+    delta = np.array([df if name.startswith('front') else dr for name in WHEELS])
+    expected = x * np.sin(delta) - y * np.cos(delta)
+    np.testing.assert_allclose(bx_row(VEH, df, dr), expected, rtol=1e-12, atol=1e-15)
+
+
+def test_paper_literal_row_reproduces_eq3():
+    df = 0.12
+    literal = bx_row(VEH, df, rear_steer=0.3, convention='paper_literal')  # rear ignored
+    # eq 3 as printed: sum_i Fx_i*((-1)^i*b_s*cos(df) + lf*sin(df)), i = 1 FR .. 4 RR
+    expected = [(-1) ** i * VEH.bf * math.cos(df) + VEH.lf * math.sin(df) for i in (1, 2, 3, 4)]
+    np.testing.assert_allclose(seed(literal), expected, rtol=1e-12)
+    # ... which differs from the physical row in the FR sign and the diagonal pairing.
+    physical = bx_row(VEH, df)
+    assert np.sign(literal[FR]) != np.sign(physical[FR])
+    assert literal[FR] == pytest.approx(literal[RL])
+    result = allocator(bx_convention='paper_literal', kf_mode='fixed', kf_fixed=0.5,
+                       speed_keeping='none').step(800.0, df, 0.0, 0.0, 20.0, 20.0, 0.0, 0.0)
+    assert result.yaw_moment_achieved == pytest.approx(float(literal @ result.force), rel=1e-12)
+
+
+def test_positive_moment_pushes_the_right_wheels_forward():
+    # EQUATIONS.md section 0: a forward force on a right-hand wheel gives a CCW (+) moment.
+    for df in (0.0, 0.2, -0.2):
+        result = allocator(speed_keeping='none').step(1500.0, df, 0.0, 0.0, 20.0, 20.0,
+                                                      0.02, 1.0)
+        f = result.force
+        assert f[FR] > 0.0 and f[RR] > 0.0 and f[FL] < 0.0 and f[RL] < 0.0
+        assert f[FR] > f[FL] and f[RR] > f[RL]
+        assert result.yaw_moment_achieved > 0.0
+
+
+# --- eqs 27, 32 --------------------------------------------------------------------------
+
+@pytest.mark.parametrize('kf, expected, achieved', [
+    (0.5, [250.9, -250.9, -204.6, 204.6], 706.0),
+    (0.1, [339.7, -339.7, -277.0, 277.0], 956.0)])
+def test_closed_form_matches_equations_unit_data(kf, expected, achieved):
+    fz = vertical_loads(VEH, 0.0, 0.0)
+    fx = allocate_closed_form(bx_row(VEH, 0.0), weights(fz, VEH.m), kf, 1000.0)
+    # Data printed to 0.1 N and 1 N m: tolerances of half the last printed digit.
+    np.testing.assert_allclose(seed(fx), expected, atol=0.05)
+    assert float(bx_row(VEH, 0.0) @ fx) == pytest.approx(achieved, abs=0.5)
+    # ... and the printed shrink formula DeltaMz*(1-kf)*q/(kf + (1-kf)*q), q = 4*b_s^2
+    q = 4.0 * VEH.bf ** 2
+    assert float(bx_row(VEH, 0.0) @ fx) == pytest.approx(
+        1000.0 * (1 - kf) * q / (kf + (1 - kf) * q), rel=1e-12)
+
+
+@pytest.mark.parametrize('kf, df, ax, ay, dmz', [
+    (0.5, 0.0, 0.0, 0.0, 1000.0), (0.1, 0.15, 1.0, 3.0, -2500.0), (0.9, -0.3, -2.0, -4.0, 400.0)])
+def test_closed_form_is_the_minimiser_of_j23(kf, df, ax, ay, dmz):
+    w = weights(vertical_loads(VEH, ax, ay), VEH.m)
+    bx = bx_row(VEH, df)
+    fx = allocate_closed_form(bx, w, kf, dmz)
+    fx_num = numeric_min(lambda f: cost_23(f, bx, w, kf, dmz))
+    # BFGS with finite-difference gradients stops ~1e-5 N from the optimum of this quadratic
+    # (forces ~1e2-1e3 N); 1e-2 N is far below any physical meaning and well above that noise.
+    np.testing.assert_allclose(fx, fx_num, atol=1e-2)
+    # Direct (27) with the 4x4 inverse, to machine precision
+    hessian = kf * np.diag(w) + (1 - kf) * np.outer(bx, bx)
+    np.testing.assert_allclose(fx, np.linalg.solve(hessian, (1 - kf) * bx * dmz), rtol=1e-10)
+    assert float(bx @ fx) == pytest.approx(float(bx @ fx_num), abs=1e-2)
+    assert abs(float(bx @ fx)) < abs(dmz)      # eq 27 under-delivers (EQUATIONS 4.1 item 10)
+
+
+def test_augmented_is_the_minimiser_of_its_cost():
+    kf, df, dr, ax, ay = 0.3, 0.2, -0.05, 1.0, 3.5
+    w = weights(vertical_loads(VEH, ax, ay), VEH.m)
+    rows = np.vstack((force_row(df, dr), bx_row(VEH, df, dr)))
+    v = np.array([600.0, 1800.0])
+    q = np.array([VEH.bf ** 2, 1.0])
+
+    def cost(f: np.ndarray) -> float:
+        r = rows @ f - v
+        return kf * float(f @ (w * f)) + (1 - kf) * float(r @ (q * r))
+
+    fx = allocate_augmented(rows, w, kf, v, q)
+    np.testing.assert_allclose(fx, numeric_min(cost), atol=1e-2)   # same reason as above
+    # one row with Q = 1 is exactly (27)
+    np.testing.assert_allclose(allocate_augmented(rows[1], w, kf, [1800.0], [1.0]),
+                               allocate_closed_form(rows[1], w, kf, 1800.0), rtol=1e-12)
+
+
+def test_augmented_meets_the_force_and_the_moment():
+    # delta = 0, ay = 0: the rows are W^-1-orthogonal, so the moment row is exactly (27)
+    # (706 N m of 1000 at kf = 0.5) and the force row delivers
+    # s_F = 4/(kf/(1-kf)/(100*b_s^2) + 4) = 0.9958 of its demand (default weight 100).
+    result = allocator(kf_mode='fixed', kf_fixed=0.5, k_i=0.0).step(
+        1000.0, 0.0, 0.0, 0.0, 19.5, 20.0, 0.0, 0.0)
+    demand = VEH.m * 1.0 * 0.5 + 0.015 * MG
+    assert result.total_force_demand == pytest.approx(demand, rel=1e-12)
+    s_f = 4.0 / (1.0 / (100.0 * VEH.bf ** 2) + 4.0)
+    assert result.total_force_achieved == pytest.approx(s_f * demand, rel=1e-9)
+    assert result.total_force_achieved == pytest.approx(demand, rel=5e-3)
+    assert result.yaw_moment_achieved == pytest.approx(706.1, abs=0.05)
+    # Small kf: both rows are met to within 1 % while steering and cornering (coupled rows).
+    result = allocator(kf_mode='fixed', kf_fixed=0.01, k_i=0.0).step(
+        1000.0, 0.1, 0.5, 3.0, 19.5, 20.0, 0.0, 0.0)
+    assert result.total_force_achieved == pytest.approx(result.total_force_demand, rel=1e-2)
+    assert result.yaw_moment_achieved == pytest.approx(1000.0, rel=1e-2)
+    # The EQUATIONS.md weight (1) shrinks the force row like the moment row (same q = 4 b_s^2).
+    result = allocator(kf_mode='fixed', kf_fixed=0.5, k_i=0.0, force_row_weight=1.0).step(
+        1000.0, 0.0, 0.0, 0.0, 19.5, 20.0, 0.0, 0.0)
+    assert result.total_force_achieved / demand == pytest.approx(0.7061, abs=1e-4)
+
+
+def test_speed_keeping_modes():
+    step_args = (1000.0, 0.0, 0.0, 2.0, 19.0, 20.0, 0.0, 0.0)
+    none = allocator(speed_keeping='none', kf_mode='fixed').step(*step_args)
+    assert none.total_force_demand == 0.0
+    w = weights(vertical_loads(VEH, 0.0, 2.0), VEH.m)
+    np.testing.assert_allclose(none.force, allocate_closed_form(bx_row(VEH, 0.0), w, 0.5,
+                                                                1000.0), rtol=1e-12)
+    lp = allocator(speed_keeping='load_proportional', kf_mode='fixed', k_i=0.0).step(*step_args)
+    assert lp.total_force_demand == pytest.approx(VEH.m * 1.0 + 0.015 * MG, rel=1e-12)
+    np.testing.assert_allclose(lp.force, none.force + load_proportional_split(
+        vertical_loads(VEH, 0.0, 2.0), lp.total_force_demand), rtol=1e-12)
+
+
+def test_adaptive_kf_clamps_and_falls_with_fault():
+    assert adaptive_kf(0.0, 0.0) == 0.95                  # no evidence -> kf_max
+    assert adaptive_kf(0.01, 1.0) == pytest.approx(0.5)   # EQUATIONS.md 1.11 calibration
+    assert adaptive_kf(-0.01, 1.0) == pytest.approx(0.5)  # |beta_hat|
+    assert adaptive_kf(0.5, 10.0) == 0.05                 # large fault -> kf_min
+    assert adaptive_kf(math.nan, 1.0) == 0.95
+    values = [adaptive_kf(0.01, g) for g in np.linspace(0.1, 20.0, 50)]
+    assert all(a >= b for a, b in zip(values, values[1:])) and values[0] > values[-1]
+    fixed = allocator(kf_mode='fixed', kf_fixed=0.5).step(0.0, 0.0, 0.0, 0.0, 20.0, 20.0,
+                                                          0.5, 10.0)
+    assert fixed.kf == 0.5
+    adaptive = allocator().step(0.0, 0.0, 0.0, 0.0, 20.0, 20.0, 0.5, 10.0)
+    assert adaptive.kf == 0.05
+
+
+# --- limits and re-allocation ------------------------------------------------------------
+
+def test_dead_wheel_share_moves_to_the_others():
+    kf, dmz = 0.1, 1000.0
+    healthy = allocator(kf_mode='fixed', kf_fixed=kf, speed_keeping='none')
+    free = healthy.step(dmz, 0.0, 0.0, 0.0, 20.0, 20.0, 0.0, 0.0)
+    cap = np.full(4, 400.0)
+    cap[FR] = 0.0
+    dead = healthy.step(dmz, 0.0, 0.0, 0.0, 20.0, 20.0, 0.0, 0.0, wheel_torque_limit=cap)
+    assert dead.force[FR] == 0.0 and dead.torque[FR] == 0.0
+    others = [FL, RL, RR]
+    assert np.all(np.abs(dead.force[others]) > np.abs(free.force[others]))
+    clipped = free.force.copy()
+    clipped[FR] = 0.0
+    plain = float(bx_row(VEH, 0.0) @ clipped)            # 956 - 0.775*339.7 = 693 N m
+    assert abs(dmz - dead.yaw_moment_achieved) < abs(dmz - plain) - 100.0
+    # The re-solve is the optimum of J (23) with the dead wheel held at 0.
+    bx, w = bx_row(VEH, 0.0), dead.weights
+    keep = np.array(others)
+    best = allocate_closed_form(bx[keep], w[keep], kf, dmz)
+    np.testing.assert_allclose(dead.force[keep], best, rtol=1e-12)
+    assert not dead.saturated      # a wheel with a zero limit is unavailable, not saturated
+
+
+def test_torque_saturation_is_reallocated():
+    kf, dmz = 0.05, 5000.0
+    alloc = allocator(kf_mode='fixed', kf_fixed=kf, speed_keeping='none', mu_road=1.0)
+    result = alloc.step(dmz, 0.0, 0.0, 0.0, 20.0, 20.0, 0.0, 0.0)
+    limit = np.minimum(400.0 / VEH.r, 1.0 * vertical_loads(VEH, 0.0, 0.0))
+    np.testing.assert_allclose(result.force_limit, limit, rtol=1e-12)
+    assert np.all(np.abs(result.force) <= limit * (1 + 1e-12))
+    # unconstrained (27): fronts want ~1739 N > 1632.7 N (T_max/r), rears 1418 N < mu*Fz
+    w = weights(vertical_loads(VEH, 0.0, 0.0), VEH.m)
+    bx = bx_row(VEH, 0.0)
+    raw = allocate_closed_form(bx, w, kf, dmz)
+    assert np.all(np.abs(raw[[FL, FR]]) > limit[[FL, FR]])
+    assert result.saturated and result.saturated_wheels[FL] and result.saturated_wheels[FR]
+    assert abs(result.force[FR]) == pytest.approx(400.0 / VEH.r, rel=1e-12)
+    assert np.all(np.abs(result.force[[RL, RR]]) > np.abs(raw[[RL, RR]]))
+    plain = float(bx @ np.clip(raw, -limit, limit))
+    assert dmz - result.yaw_moment_achieved < dmz - plain
+    np.testing.assert_allclose(result.torque, VEH.r * result.force, rtol=1e-15)
+    # Here the cascade reaches the box-constrained optimum of J (23) (L-BFGS-B, same
+    # finite-difference tolerance reasoning as above, scaled to ~1.6e3 N forces).
+    box = scipy.optimize.minimize(lambda f: cost_23(f, bx, w, kf, dmz), np.zeros(4),
+                                  method='L-BFGS-B', bounds=list(zip(-limit, limit)),
+                                  options={'ftol': 1e-15, 'gtol': 1e-10}).x
+    np.testing.assert_allclose(result.force, box, atol=0.1)
+
+
+def test_allocate_with_limits_passes():
+    # One pass = plain clipping; more passes re-allocate.
+    bx = bx_row(VEH, 0.0)
+    w = np.ones(4)
+    limit = np.array([100.0, 1000.0, 1000.0, 1000.0])
+
+    def solve(free, v):
+        return allocate_closed_form(bx[free], w[free], 0.05, v[0])
+
+    one, _ = allocate_with_limits(solve, bx[np.newaxis], [2000.0], limit, passes=1)
+    three, sat = allocate_with_limits(solve, bx[np.newaxis], [2000.0], limit, passes=3)
+    assert abs(one[FL]) == pytest.approx(100.0) and abs(three[FL]) == pytest.approx(100.0)
+    np.testing.assert_allclose(one[1:], allocate_closed_form(bx, w, 0.05, 2000.0)[1:])
+    assert float(bx @ three) > float(bx @ one) + 50.0
+    assert list(sat) == [True, False, False, False]
+
+
+def test_friction_limit_follows_the_loads():
+    result = allocator(mu_road=0.5).step(0.0, 0.0, 0.0, 4.0, 20.0, 20.0, 0.0, 0.0)
+    np.testing.assert_allclose(result.force_limit,
+                               np.minimum(400.0 / VEH.r, 0.5 * result.vertical_load))
+    assert result.force_limit[FR] > result.force_limit[FL]
+
+
+# --- speed integral, validation, purity ----------------------------------------------------
+
+def test_speed_integral_anti_windup_and_reset():
+    alloc = allocator(k_i=0.2, integral_force_max=500.0)
+    for _ in range(2000):   # 20 s at 2 m/s error: 40 m unclamped, clamp 500/(800*0.2) = 3.125 m
+        result = alloc.step(0.0, 0.0, 0.0, 0.0, 18.0, 20.0, 0.0, 0.0)
+    assert alloc.speed_integral == pytest.approx(500.0 / (VEH.m * 0.2), rel=1e-12)
+    assert result.total_force_demand == pytest.approx(
+        VEH.m * 2.0 + 0.015 * MG + 500.0, rel=1e-12)
+    alloc.reset()
+    assert alloc.speed_integral == 0.0 and alloc.last is None
+    # Conditional integration: with every wheel at +limit (tiny torque limit) the error is
+    # not integrated; once the limits are lifted it is.
+    alloc = allocator(k_i=0.2, torque_limit=1.0)
+    for _ in range(10):
+        result = alloc.step(0.0, 0.0, 0.0, 0.0, 18.0, 20.0, 0.0, 0.0)
+    assert result.saturated and alloc.speed_integral == pytest.approx(0.02, rel=1e-12)
+    alloc.set_params(dataclasses.replace(alloc.params, torque_limit=400.0))
+    alloc.step(0.0, 0.0, 0.0, 0.0, 18.0, 20.0, 0.0, 0.0)     # last result still saturated
+    alloc.step(0.0, 0.0, 0.0, 0.0, 18.0, 20.0, 0.0, 0.0)
+    assert alloc.speed_integral == pytest.approx(0.04, rel=1e-12)
+    # A k_i change keeps the integral force m*k_i*int(e) (bumpless parameter update).
+    force_before = VEH.m * alloc.params.k_i * alloc.speed_integral
+    alloc.set_params(dataclasses.replace(alloc.params, k_i=0.05))
+    assert VEH.m * 0.05 * alloc.speed_integral == pytest.approx(force_before, rel=1e-12)
+    # k_i = 0 is the printed P law: no integral at all
+    p_only = allocator(k_i=0.0)
+    p_only.step(0.0, 0.0, 0.0, 0.0, 18.0, 20.0, 0.0, 0.0)
+    assert p_only.speed_integral == 0.0
+
+
+def test_non_finite_inputs_give_zero_torque():
+    alloc = allocator()
+    result = alloc.step(math.nan, 0.0, 0.0, 0.0, 20.0, 20.0, 0.0, 0.0)
+    assert not result.valid and np.all(result.torque == 0.0) and alloc.invalid_inputs == 1
+    result = alloc.step(0.0, 0.0, 0.0, 0.0, 20.0, 20.0, 0.0, 0.0,
+                        wheel_torque_limit=[1.0, 2.0, 3.0])
+    assert not result.valid and alloc.invalid_inputs == 2
+    result = alloc.step(0.0, 0.0, 0.0, 0.0, 20.0, 20.0, 0.0, 0.0)
+    assert result.valid
+    with pytest.raises(ValueError):   # results are read-only (alloc.last is shared)
+        result.force[0] = 1.0
+
+
+@pytest.mark.parametrize('changes', [
+    {'kf_mode': 'auto'}, {'bx_convention': 'literal'}, {'speed_keeping': 'pi'},
+    {'kf_min': 0.0}, {'kf_max': 1.0}, {'kf_min': 0.6, 'kf_max': 0.5}, {'kf_fixed': 1.5},
+    {'k_i': -1.0}, {'torque_limit': 0.0}, {'mu_road': math.nan}, {'passes': 0},
+    {'passes': 2.0}, {'force_row_weight': 0.0}, {'fz_min_fraction': 1.0}])
+def test_params_are_validated(changes):
+    with pytest.raises(ValueError):
+        dataclasses.replace(AllocatorParams(), **changes)
+
+
+def test_duck_typed_vehicle_and_bad_period():
+    from types import SimpleNamespace
+    veh = SimpleNamespace(m=800.0, lf=0.795, lr=0.975, bf=0.775, br=0.775, r=0.245, h=0.5)
+    a = TorqueAllocator(veh).step(1000.0, 0.1, 0.0, 1.0, 20.0, 20.0, 0.0, 0.0)
+    b = TorqueAllocator(VEH).step(1000.0, 0.1, 0.0, 1.0, 20.0, 20.0, 0.0, 0.0)
+    np.testing.assert_allclose(a.torque, b.torque, rtol=1e-12)
+    with pytest.raises(ValueError):
+        TorqueAllocator(VEH, period=0.0)
+
+
+def test_module_does_not_import_rclpy():
+    code = 'import sys, ftc_allocator.allocation; assert "rclpy" not in sys.modules'
+    subprocess.run([sys.executable, '-c', code], check=True)
+
+
+# --- on the plant --------------------------------------------------------------------------
+
+def _straight_run(duration: float, **changes) -> np.ndarray:
+    """vx [m/s] of a straight 20 m/s run on the vehicle_sim plant, steer 0, DeltaMz = 0."""
+    from vehicle_sim.plant import PlantInputs
+    from vehicle_sim.scenario import load_scenario
+    from vehicle_sim.simulation import Simulation
+
+    sim = Simulation(load_scenario('chen2019_case1_lane_change_nofault'))
+    alloc = TorqueAllocator(sim.vehicle, dataclasses.replace(AllocatorParams(), **changes),
+                            period=sim.period)
+    vx = []
+    for _ in range(int(round(duration / sim.period))):
+        out = sim.outputs()
+        vx.append(out.truth.vx)
+        res = alloc.step(0.0, 0.0, out.measurement.ax, out.measurement.ay, out.truth.vx,
+                         out.reference_speed, 0.0, 0.0)
+        sim.step(PlantInputs(front_steer=0.0, wheel_torque=res.torque))
+    return np.array(vx)
+
+
+def test_speed_keeping_holds_vx_on_the_plant():
+    pytest.importorskip('vehicle_sim.simulation')
+    # P law only: the wheel viscous loss (4*f_i*vx/r^2 = 266 N) leaves e = 266/(m*k_v*s_F)
+    # ~ 0.33 m/s; the integral removes it (measured 0.05 m/s at 20 s, 5e-4 at 60 s).
+    p_only = 20.0 - _straight_run(30.0, k_i=0.0)
+    with_i = 20.0 - _straight_run(30.0)
+    assert 0.25 < p_only[-1] < 0.45
+    assert abs(with_i[-1]) < 0.03
+    assert np.abs(with_i).max() < 0.35      # the initial dip before the integral builds up

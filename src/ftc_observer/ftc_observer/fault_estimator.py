@@ -1,0 +1,147 @@
+"""
+Time-delay estimation (TDE) of the lumped fault g(t) of seed 000, eq 16.
+
+The fault g in x_dot = f(x, t) + B*u + g(t) (eq 11) is taken equal to its value one period
+ago and recovered from the observer's estimate (EQUATIONS.md 1.6)::
+
+    g_hat(t) = g(t - dt)
+             ~ (x_hat(t - dt) - x_hat(t - 2*dt))/dt - f(x_hat, t - dt) - B*u(t - dt)       (16)
+
+With dt = the control period and samples k (t_k = k*dt), ``step()`` at sample k receives
+x_hat_k (published by the observer at t_k), vx_k, rho_k and u_{k-1}, and forms
+
+* ``form='paper'`` (default, eq 16 as printed)::
+
+      g_hat_k = (x_hat_{k-1} - x_hat_{k-2})/dt - f(x_hat_{k-1}; vx_{k-1}, rho_{k-1})
+                - B(vx_{k-1})*u_{k-1}
+
+  i.e. eq 16 at t = t_k: u(t - dt) is the command computed at t_{k-1}. (Over the
+  differenced interval [t_{k-2}, t_{k-1}] the plant actually held u_{k-2}; the printed
+  pairing therefore carries an error -B*(u_{k-1} - u_{k-2}), small for smooth commands.)
+  x_hat_k is stored but enters only at the next sample, so the first two calls return zeros.
+
+* ``form='injection'`` (EQUATIONS.md 1.6, "equivalent injection"): g_hat_k = the observer's
+  mean correction rate over [t_{k-1}, t_k] (``ObserverOutput.injection``: H*(y - y_hat) +
+  Gamma*lambda_y averaged over the substeps). For a single forward-Euler observer step this
+  equals (x_hat_k - x_hat_{k-1})/dt - f(x_hat_{k-1}) - B*u_{k-1} exactly, i.e. the same
+  identity as eq 16 one period fresher; with the SMO's substeps it differs by O(dt).
+
+Optional first-order low pass (EQUATIONS.md 1.6 [proposed], tau_g = 0.02 s, default on)
+against switching chatter, discretised exactly at the period: g_f += (1 - exp(-dt/tau))*(g
+- g_f), started at the first estimate; ``lowpass_tau = 0`` turns it off.
+
+Units of g_hat are those of x_dot: [rad/s, rad/s^2, rad/s, m/s]. The estimate is the
+disturbance level at the control level, not the physical fault size [paper]: a yaw moment
+disturbance M_d appears as g_hat[1] = M_d/Iz. Pure numpy, no ROS.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Optional
+
+from ftc_common.design_model import B, coefficients, DesignParams, f, V_MIN
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+TDE_FORMS = ('paper', 'injection')
+
+
+@dataclass(frozen=True)
+class TdeParams:
+    """Form and filtering of the time-delay fault estimator (EQUATIONS.md 1.6, eq 16)."""
+
+    form: str = 'paper'         # 'paper' (eq 16 as printed) | 'injection' (1.6)
+    lowpass_tau: float = 0.02   # [s] first-order low pass on g_hat; 0 = off (1.6: 0.02 s)
+    v_min: float = V_MIN        # [m/s] model coefficients evaluated at max(vx, v_min)
+
+    def __post_init__(self) -> None:
+        if self.form not in TDE_FORMS:
+            raise ValueError(f'form {self.form!r} is not allowed; allowed: {", ".join(TDE_FORMS)}')
+        if not (math.isfinite(self.lowpass_tau) and self.lowpass_tau >= 0.0):
+            raise ValueError(f'lowpass_tau must be finite and >= 0, got {self.lowpass_tau!r}')
+        if not (math.isfinite(self.v_min) and self.v_min > 0.0):
+            raise ValueError(f'v_min must be finite and > 0, got {self.v_min!r}')
+
+
+class TimeDelayEstimator:
+    """
+    Eq 16 fault estimate g_hat (4,), stepped once per control period (module docstring).
+
+    Non-finite inputs are skipped: the previous estimate is returned, nothing is stored, and
+    ``invalid_inputs`` is incremented.
+    """
+
+    def __init__(self, design: DesignParams, params: TdeParams = TdeParams(),
+                 period: float = 0.01) -> None:
+        if not (math.isfinite(period) and period > 0.0):
+            raise ValueError(f'period must be finite and > 0, got {period!r}')
+        self.design = design
+        self.params = params
+        self.period = float(period)
+        self._alpha = 1.0 if params.lowpass_tau == 0.0 \
+            else 1.0 - math.exp(-self.period / params.lowpass_tau)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the history and the filter state (the next estimates are zeros again)."""
+        # (x_hat, vx, rho) of the previous sample and x_hat of the one before it
+        self._prev: Optional[tuple[FloatArray, float, float]] = None
+        self._prev2: Optional[FloatArray] = None
+        self._g: Optional[FloatArray] = None
+        self.invalid_inputs = 0
+
+    @property
+    def ready(self) -> bool:
+        """True once the estimator has produced a (non-placeholder) estimate."""
+        return self._g is not None
+
+    def step(self, x_hat: ArrayLike, vx: float, rho: float, u_prev: ArrayLike,
+             injection: Optional[ArrayLike] = None) -> FloatArray:
+        """
+        Fault estimate at sample k (eq 16, see the module docstring for the indices).
+
+        :param x_hat: observer estimate at t_k [beta, gamma, psi, e] (4,)
+        :param vx: measured forward speed at t_k [m/s]
+        :param rho: path curvature at t_k [1/m]
+        :param u_prev: command [delta_f, DeltaMz] of t_{k-1}, applied over [t_{k-1}, t_k]
+        :param injection: ObserverOutput.injection of sample k (4,); required by 'injection'
+        :return: g_hat [rad/s, rad/s^2, rad/s, m/s] (4,); zeros until enough history
+        """
+        x = np.asarray(x_hat, dtype=float).reshape(-1)
+        u = np.asarray(u_prev, dtype=float).reshape(-1)
+        if x.shape != (4,) or u.shape != (2,):
+            raise ValueError(f'x_hat needs 4 and u_prev 2 entries, got {x.shape}, {u.shape}')
+        inj = None
+        if self.params.form == 'injection':
+            if injection is None:
+                raise ValueError("form 'injection' needs the observer's injection")
+            inj = np.asarray(injection, dtype=float).reshape(-1)
+            if inj.shape != (4,):
+                raise ValueError(f'injection needs 4 entries, got {inj.shape}')
+        finite = bool(np.all(np.isfinite(x)) and np.all(np.isfinite(u))
+                      and math.isfinite(vx) and math.isfinite(rho)
+                      and (inj is None or np.all(np.isfinite(inj))))
+        if not finite:
+            self.invalid_inputs += 1
+            return self._output()
+        raw: Optional[FloatArray] = None
+        if inj is not None:
+            raw = inj
+        elif self._prev is not None and self._prev2 is not None:
+            x1, vx1, rho1 = self._prev
+            c = coefficients(self.design, vx1, self.params.v_min)
+            raw = (x1 - self._prev2) / self.period - f(x1, rho1, c) - B(c) @ u
+        self._prev2 = None if self._prev is None else self._prev[0]
+        self._prev = (x.copy(), float(vx), float(rho))
+        if raw is not None:
+            self._g = raw.copy() if self._g is None else self._g + self._alpha * (raw - self._g)
+        return self._output()
+
+    def _output(self) -> FloatArray:
+        return np.zeros(4) if self._g is None else self._g.copy()
+
+
+__all__ = ['TDE_FORMS', 'TdeParams', 'TimeDelayEstimator']

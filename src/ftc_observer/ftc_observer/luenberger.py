@@ -1,0 +1,190 @@
+"""
+Discrete Luenberger observer on the seed-000 design model: the baseline of the SMO.
+
+Seed 002 eqs 5-6 (EQUATIONS.md 3.2) applied to eq 11 without fault and switching terms
+(EQUATIONS.md 3.2 [proposed]): the affine model x_dot = A(vx)*x + B*u + E*rho
+(:mod:`ftc_common.design_model`, E = [0, 0, -vx, 0]') is discretised exactly with a
+zero-order hold of u and rho over the period dt (the plant holds u over the period too)::
+
+    [Ad, Bd, Ed] from expm([[A, B, E], [0, 0, 0]]*dt),  recomputed every step at the measured vx
+
+and the gain places the error poles at z = exp(p*dt) for the continuous poles p of
+EQUATIONS.md 1.5 ({-10, -12, -14, -16} rad/s), gain-scheduled on vx (one gain per speed bin,
+designed at the bin centre, cached). Two forms, same interface as the SMO:
+
+* ``'current'`` (default): predict with u_{k-1}, then correct with y_k (current estimator,
+  Franklin-Powell-Workman, Digital Control of Dynamic Systems, sec. 8.2)::
+
+      x_pred = Ad*x_hat_{k-1} + Bd*u_{k-1} + Ed*rho_{k-1}
+      x_hat_k = x_pred + M*(y_k - C*x_pred),  eig(Ad - M*C*Ad) = exp(p*dt)
+
+* ``'predictor'``: eq 5 as printed, x_hat_k = Ad*x_hat_{k-1} + Bd*u_{k-1} + Ed*rho_{k-1}
+  + Ld*(y_{k-1} - C*x_hat_{k-1}), eig(Ad - Ld*C) = exp(p*dt) (eq 6 with |z| < 1, the [fix] of
+  EQUATIONS.md 3.2); the estimate published at t_k has not used y_k (one period older data).
+
+Time index as for the SMO: ``step()`` at sample k takes y_k, vx_k, rho_k and u_{k-1} and
+returns the estimate at t_k; the first call only initialises (x0, or [0, y_0]). The
+curvature held over [t_{k-1}, t_k] is rho_{k-1} (ZOH, the value known at the start).
+
+Pure numpy/scipy, no ROS.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Optional
+
+from ftc_common.design_model import A, B, C, coefficients, DesignParams, E, V_MIN
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+import scipy.linalg
+import scipy.signal
+
+from ftc_observer.smo import ObserverOutput
+
+FloatArray = NDArray[np.float64]
+
+LUENBERGER_FORMS = ('current', 'predictor')
+
+
+@dataclass(frozen=True)
+class LuenbergerParams:
+    """Poles, scheduling and form of the discrete Luenberger observer (EQUATIONS.md 3.2)."""
+
+    poles: tuple[float, float, float, float] = (-10.0, -12.0, -14.0, -16.0)  # [rad/s] continuous
+    speed_bin: float = 0.5          # [m/s] gain-scheduling bin width
+    v_min: float = V_MIN            # [m/s] model evaluated at max(vx, v_min)
+    form: str = 'current'           # | 'predictor' (seed 002 eq 5 as printed)
+
+    def __post_init__(self) -> None:
+        if len(self.poles) != 4 or len(set(self.poles)) != 4 \
+                or not all(math.isfinite(p) and p < 0.0 for p in self.poles):
+            raise ValueError(f'poles must be 4 distinct finite negative numbers, '
+                             f'got {self.poles!r}')
+        for name in ('speed_bin', 'v_min'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f'{name} must be finite and > 0, got {value!r}')
+        if self.form not in LUENBERGER_FORMS:
+            raise ValueError(f'form {self.form!r} is not allowed; allowed: '
+                             f'{", ".join(LUENBERGER_FORMS)}')
+
+
+def discretise(design: DesignParams, vx: float, dt: float,
+               v_min: float = V_MIN) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """
+    ZOH discretisation (Ad 4x4, Bd 4x2, Ed 4) of eq 11's x_dot = A*x + B*u + E*rho at vx.
+
+    One matrix exponential of the augmented system [[A, B, E], [0, 0, 0]]*dt (exact for u
+    and rho constant over dt).
+    """
+    c = coefficients(design, vx, v_min)
+    m = np.zeros((7, 7))
+    m[:4, :4] = A(c)
+    m[:4, 4:6] = B(c)
+    m[:4, 6] = E(c)
+    phi = scipy.linalg.expm(m * dt)
+    return phi[:4, :4], phi[:4, 4:6], phi[:4, 6]
+
+
+def observer_gain(ad: FloatArray, dt: float, poles: tuple[float, ...],
+                  form: str) -> FloatArray:
+    """
+    Gain (4x3) placing the discrete error poles at z = exp(p*dt) (EQUATIONS.md 3.2).
+
+    'current': M with eig(Ad - M*C*Ad) = z (pole placement on (Ad', (C*Ad)')); 'predictor':
+    Ld with eig(Ad - Ld*C) = z (eq 6).
+    """
+    z = np.exp(np.asarray(poles, dtype=float) * dt)
+    out = C @ ad if form == 'current' else C
+    return scipy.signal.place_poles(ad.T, out.T, z).gain_matrix.T
+
+
+class LuenbergerObserver:
+    """Discrete Luenberger observer behind the SMO interface (module docstring)."""
+
+    def __init__(self, design: DesignParams, params: LuenbergerParams = LuenbergerParams(),
+                 period: float = 0.01, x0: Optional[ArrayLike] = None) -> None:
+        if not (math.isfinite(period) and period > 0.0):
+            raise ValueError(f'period must be finite and > 0, got {period!r}')
+        self.design = design
+        self.params = params
+        self.period = float(period)
+        self._gains: dict[int, FloatArray] = {}
+        self.invalid_inputs = 0
+        self.reset(x0)
+
+    def reset(self, x0: Optional[ArrayLike] = None) -> None:
+        """Forget the history; the next step() initialises from x0 (or [0, y] if None)."""
+        if x0 is not None:
+            x0 = np.asarray(x0, dtype=float).reshape(-1)
+            if x0.shape != (4,):
+                raise ValueError(f'x0 must have 4 entries, got shape {x0.shape}')
+        self._x0 = None if x0 is None else x0.copy()
+        self._x: Optional[FloatArray] = None
+        self._y_prev = np.zeros(3)
+        self._rho_prev = 0.0
+        self._last: Optional[ObserverOutput] = None
+        self.invalid_inputs = 0
+
+    def gain(self, vx: float) -> FloatArray:
+        """Observer gain (M or Ld, 4x3) used at speed vx (per speed bin, cached; a copy)."""
+        p = self.params
+        index = round(max(vx, p.v_min) / p.speed_bin)
+        gain = self._gains.get(index)
+        if gain is None:
+            ad, _, _ = discretise(self.design, max(index * p.speed_bin, p.v_min), self.period,
+                                  p.v_min)
+            gain = observer_gain(ad, self.period, p.poles, p.form)
+            self._gains[index] = gain
+        return gain.copy()
+
+    def step(self, y: ArrayLike, vx: float, rho: float, u_prev: ArrayLike) -> ObserverOutput:
+        """
+        Advance the estimate from t_{k-1} to t_k (seed 002 eq 5 on eq 11, see module doc).
+
+        :param y: measured [yaw rate, heading error, lateral offset] at t_k [rad/s, rad, m]
+        :param vx: measured forward speed at t_k [m/s]
+        :param rho: path curvature at the projection of t_k [1/m]
+        :param u_prev: command [delta_f, DeltaMz] applied over [t_{k-1}, t_k] [rad, N m]
+        :return: the estimate at t_k (switching_gain is zeros)
+        """
+        y = np.asarray(y, dtype=float).reshape(-1)
+        u = np.asarray(u_prev, dtype=float).reshape(-1)
+        if y.shape != (3,) or u.shape != (2,):
+            raise ValueError(f'y needs 3 and u_prev 2 entries, got {y.shape}, {u.shape}')
+        if not (np.all(np.isfinite(y)) and np.all(np.isfinite(u))
+                and math.isfinite(vx) and math.isfinite(rho)):
+            self.invalid_inputs += 1
+            if self._last is None:
+                raise ValueError('the first observer sample must be finite')
+            return self._last
+        if self._x is None:
+            x = self._x0.copy() if self._x0 is not None else np.concatenate(([0.0], y))
+            injection = np.zeros(4)
+        else:
+            ad, bd, ed = discretise(self.design, vx, self.period, self.params.v_min)
+            gain = self.gain(vx)
+            x_pred = ad @ self._x + bd @ u + ed * self._rho_prev
+            if self.params.form == 'current':
+                correction = gain @ (y - C @ x_pred)
+            else:
+                correction = gain @ (self._y_prev - C @ self._x)
+            x = x_pred + correction
+            injection = correction / self.period
+        self._x = x
+        self._y_prev, self._rho_prev = y, float(rho)
+        out = ObserverOutput(x_hat=_frozen(x), output_error=_frozen(C @ x - y),
+                             switching_gain=_frozen(np.zeros(3)), injection=_frozen(injection))
+        self._last = out
+        return out
+
+
+def _frozen(a: ArrayLike) -> FloatArray:
+    out = np.array(a, dtype=float)
+    out.flags.writeable = False
+    return out
+
+
+__all__ = ['LUENBERGER_FORMS', 'LuenbergerObserver', 'LuenbergerParams', 'discretise',
+           'observer_gain']

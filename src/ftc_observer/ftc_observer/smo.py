@@ -1,0 +1,318 @@
+"""
+Sliding-mode observer with boundary layer and adaptive switching gain, seed 000 eqs 12-15.
+
+Estimates x = [beta, gamma, psi, e] of the design model (eq 11, :mod:`ftc_common.design_model`)
+from the measured y = [yaw rate, heading error, lateral offset], the measured speed vx, the
+path curvature rho and the COMMANDED input u = [delta_f, DeltaMz] (EQUATIONS.md 1.5)::
+
+    x_hat_dot = f(x_hat, t) + B*u + H*(y - y_hat) + Gamma*lambda_y,  y_hat = C*x_hat   (12)
+    lambda_y,i = -mu_i * sat(e_y,i / xi1_i),  e_y = y_hat - y            (13, componentwise)
+    mu_i <- clamp(mu_i + K_i*|e_y,i|*sgn(|e_y,i| - xi0_i), mu_min_i, mu_max_i)      (15')
+
+Options (EQUATIONS.md 1.5; the defaults are the [fix]/[proposed] forms, the alternatives the
+paper-literal forms where one exists, so both can be compared):
+
+* ``switching``: ``'componentwise'`` (Issue C fix, default) or ``'vector_norm'`` (eq 13 as
+  printed: lambda_y = -mu .* e_y / max(||e_y||, xi1_norm));
+* ``injection_map``: ``'output'`` (Issue A fix, Gamma = C', default) or ``'steering_matched'``
+  (Gamma = [b1/b2 0 0; 1 0 0; 0 1 0; 0 0 1], also injects on beta for faults that act
+  through the steering column, g ~ [b1 b2 0 0]');
+* ``mu_law``: ``'plestan'`` (eq 15', default) or ``'product_crossing'`` (eq 15 with the lost
+  operator read as '-': sgn((|e_k| - xi0)*(|e_k-1| - xi0)));
+* ``measurement_hold``: ``'foh'`` (default) or ``'zoh'``, see "Time index" below.
+
+H (output injection) is placed by pole placement on the linearisation A(vx) = df/dx,
+eig(A - H*C) = {-10, -12, -14, -16} rad/s (EQUATIONS.md 1.5, [proposed]), gain-scheduled on
+vx: one H per speed bin (width ``speed_bin``), designed at the bin centre and cached.
+
+Substeps (the 10 ms period): eq 15's clamp mu_max = xi1/dt and the discrete boundary layer
+(forward Euler of e_dot = -(mu/xi1)*e needs mu*dt/xi1 < 2) are stated for the integration
+step dt. At dt = 10 ms the clamp would cap mu at [1, 0.5, 5], at or below EQUATIONS.md
+1.11's mu0 = [1, 0.05, 0.2] on the yaw channel, so the switching term could no longer
+dominate a case-1 fault (~1.4 rad/s^2). Each period is therefore integrated with n =
+ceil(period / max_substep) forward-Euler substeps (10 x 1 ms by default), with u held (the
+plant holds it too: ZOH) and mu updated every substep; K_i = Kbar_i*dt_sub and mu_max_i =
+mu_max_scale * xi1_i/dt_sub are formed with the substep, so all 1.11 defaults (stated for
+dt = 1 ms) apply unchanged.
+
+Time index: ``step()`` at sample k receives y_k (measured at t_k), vx_k, rho_k and
+u_{k-1} (the command applied by the plant over [t_{k-1}, t_k]) and integrates the observer
+over that same interval, so the returned x_hat_k is the estimate AT t_k (the measurement's
+stamp) and has used y_k. With ``'foh'`` (default) the measurement (and rho) seen by the
+substeps is the straight line from y_{k-1} to y_k (causal: both samples are known when step
+k runs), sampled at each substep's midpoint, i.e. the exact mean of that line over the
+substep; this approximates the continuous-time observer (12) fed with the continuous output
+(on the exact linear model: 0.002 deg sideslip error vs 0.03 deg with ``'zoh'``). With
+``'zoh'`` y_k is held over the whole interval (the newest sample throughout, half a period
+early on average). Either way y_k enters x_hat_k, also with a single substep. The first
+call has no interval behind it: it only initialises and returns x0 (or [0, y_0] if x0 is
+None); the estimation proper starts with the second call.
+
+Pure numpy/scipy, no ROS.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+from typing import Optional
+
+from ftc_common.design_model import A, B, C, Coefficients, coefficients, DesignParams, f, V_MIN
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+import scipy.signal
+
+FloatArray = NDArray[np.float64]
+Vec3 = tuple[float, float, float]
+
+SWITCHING_MODES = ('componentwise', 'vector_norm')
+INJECTION_MAPS = ('output', 'steering_matched')
+MU_LAWS = ('plestan', 'product_crossing')
+MEASUREMENT_HOLDS = ('foh', 'zoh')
+
+
+def _positive(name: str, values: tuple[float, ...]) -> None:
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) \
+                or not (math.isfinite(v) and v > 0.0):
+            raise ValueError(f'{name} must hold finite numbers > 0, got {values!r}')
+
+
+def _choice(name: str, value: str, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ValueError(f'{name} = {value!r} is not allowed; allowed: {", ".join(allowed)}')
+
+
+@dataclass(frozen=True)
+class SmoParams:
+    """
+    Gains and options of the sliding-mode observer (EQUATIONS.md 1.5, 1.11; SI units).
+
+    Channel order of the 3-vectors: yaw rate [rad/s], heading error [rad], lateral offset [m].
+    ``mu*`` have the units of the channel per second, ``k_bar`` per second squared. The 1.11
+    defaults are stated for dt = 1 ms and are used with dt_sub = period/n <= max_substep.
+    """
+
+    poles: tuple[float, float, float, float] = (-10.0, -12.0, -14.0, -16.0)  # [rad/s] eig(A-HC)
+    speed_bin: float = 0.5                  # [m/s] H gain-scheduling bin width
+    v_min: float = V_MIN                    # [m/s] coefficients evaluated at max(vx, v_min)
+    max_substep: float = 1e-3               # [s] longest Euler substep (1.11: dt = 1 ms)
+    xi1: Vec3 = (0.01, 0.005, 0.05)         # boundary layer, ~3x sensor noise (1.11)
+    xi0: Vec3 = (0.005, 0.0025, 0.025)      # adaptation threshold, 0 < xi0 <= xi1 (1.11: xi1/2)
+    mu0: Vec3 = (1.0, 0.05, 0.2)            # initial switching gain (1.11)
+    mu_min: Vec3 = (0.1, 0.005, 0.02)       # lower clamp, 0.1*mu0 (1.11)
+    mu_max_scale: float = 1.0               # mu_max = scale*xi1/dt_sub, scale < 2 (1.5)
+    k_bar: Vec3 = (200.0, 5.0, 20.0)        # [1/s^2] adaptation, K_i = k_bar_i*dt_sub (1.11)
+    switching: str = 'componentwise'        # | 'vector_norm' (eq 13 literal), Issue C
+    xi1_norm: float = 0.05                  # scalar layer of 'vector_norm' (mixed units)
+    injection_map: str = 'output'           # Gamma = C' | 'steering_matched', Issue A
+    mu_law: str = 'plestan'                 # eq 15' | 'product_crossing' (eq 15 literal)
+    measurement_hold: str = 'foh'           # | 'zoh' (module docstring, "Time index")
+
+    def __post_init__(self) -> None:
+        if len(self.poles) != 4 or len(set(self.poles)) != 4 \
+                or not all(math.isfinite(p) and p < 0.0 for p in self.poles):
+            raise ValueError(f'poles must be 4 distinct finite negative numbers, '
+                             f'got {self.poles!r}')
+        for name in ('xi1', 'xi0', 'mu0', 'mu_min', 'k_bar'):
+            values = getattr(self, name)
+            if len(values) != 3:
+                raise ValueError(f'{name} must have 3 entries (yaw rate, heading, offset)')
+            _positive(name, values)
+        _positive('speed_bin, v_min, max_substep, xi1_norm',
+                  (self.speed_bin, self.v_min, self.max_substep, self.xi1_norm))
+        if any(x0 > x1 for x0, x1 in zip(self.xi0, self.xi1)):
+            raise ValueError('eq 15 needs 0 < xi0 <= xi1 in every channel')
+        if not 0.0 < self.mu_max_scale < 2.0:
+            raise ValueError('mu_max_scale must be in (0, 2): the Euler boundary-layer loop '
+                             'needs mu*dt/xi1 < 2 (EQUATIONS.md 1.5)')
+        _choice('switching', self.switching, SWITCHING_MODES)
+        _choice('injection_map', self.injection_map, INJECTION_MAPS)
+        _choice('mu_law', self.mu_law, MU_LAWS)
+        _choice('measurement_hold', self.measurement_hold, MEASUREMENT_HOLDS)
+
+
+@dataclass(frozen=True)
+class ObserverOutput:
+    """
+    One sample of an observer, valid at the measurement time t_k.
+
+    x_hat: state estimate [beta, gamma, psi, e] [rad, rad/s, rad, m] (4,).
+    output_error: e_y = C*x_hat - y_k (y_hat - y) [rad/s, rad, m] (3,).
+    switching_gain: mu after the update [rad/s^2, rad/s, m/s] (3,); zeros for Luenberger.
+    injection: mean correction rate over the last period, H*(y - y_hat) + Gamma*lambda_y
+        for the SMO [units of x_dot] (4,); the "equivalent injection" of EQUATIONS.md 1.6,
+        consumed by the TDE's 'injection' form. Zeros on the first sample.
+    """
+
+    x_hat: FloatArray
+    output_error: FloatArray
+    switching_gain: FloatArray
+    injection: FloatArray = field(default_factory=lambda: np.zeros(4))
+
+
+def _frozen(a: ArrayLike) -> FloatArray:
+    out = np.array(a, dtype=float)
+    out.flags.writeable = False
+    return out
+
+
+def output_injection_gain(c: Coefficients, poles: tuple[float, ...]) -> FloatArray:
+    """
+    H (4x3) with eig(A(c) - H*C) = poles (EQUATIONS.md 1.5, [proposed]).
+
+    scipy.signal.place_poles(A', C', poles).gain_matrix' (YT method, not unique for 3
+    outputs); at vx = 20 m/s and the default poles this is the H printed in EQUATIONS.md 1.5.
+    """
+    return scipy.signal.place_poles(A(c).T, C.T, np.asarray(poles)).gain_matrix.T
+
+
+def injection_map(c: Coefficients, mode: str) -> FloatArray:
+    """
+    Gamma (4x3) of lambda = Gamma*lambda_y (EQUATIONS.md 1.5 Issue A).
+
+    'output': Gamma = C'. 'steering_matched': Gamma = [b1/b2 0 0; 1 0 0; 0 1 0; 0 0 1], i.e.
+    the yaw-rate channel's switching term is also applied to beta in the ratio b1/b2 [s] of a
+    steering-column fault g = [b1 b2 0 0]'*d_delta.
+    """
+    gamma = C.T.copy()
+    if mode == 'steering_matched':
+        gamma[0, 0] = c.b1 / c.b2
+    elif mode != 'output':
+        raise ValueError(f'injection_map {mode!r} is not allowed; allowed: '
+                         f'{", ".join(INJECTION_MAPS)}')
+    return gamma
+
+
+def _as_vector(name: str, value: ArrayLike, n: int) -> FloatArray:
+    a = np.asarray(value, dtype=float).reshape(-1)
+    if a.shape != (n,):
+        raise ValueError(f'{name} must have {n} entries, got shape {np.shape(value)}')
+    return a
+
+
+class SlidingModeObserver:
+    """
+    Sliding-mode observer of eqs 12-15 stepped once per control period (module docstring).
+
+    ``step(y_k, vx_k, rho_k, u_{k-1})`` returns the estimate at t_k. Non-finite inputs are
+    not integrated: the previous output is returned and ``invalid_inputs`` is incremented.
+    """
+
+    def __init__(self, design: DesignParams, params: SmoParams = SmoParams(),
+                 period: float = 0.01, x0: Optional[ArrayLike] = None) -> None:
+        if not (math.isfinite(period) and period > 0.0):
+            raise ValueError(f'period must be finite and > 0, got {period!r}')
+        self.design = design
+        self.params = params
+        self.period = float(period)
+        self.substeps = max(1, math.ceil(period / params.max_substep - 1e-9))
+        self.dt_sub = self.period / self.substeps
+        self._xi1 = np.asarray(params.xi1, dtype=float)
+        self._xi0 = np.asarray(params.xi0, dtype=float)
+        self._k = np.asarray(params.k_bar, dtype=float) * self.dt_sub
+        self._mu_min = np.asarray(params.mu_min, dtype=float)
+        layer = self._xi1 if params.switching == 'componentwise' \
+            else np.full(3, params.xi1_norm)
+        self.mu_max = params.mu_max_scale * layer / self.dt_sub
+        if np.any(self._mu_min > self.mu_max):
+            raise ValueError(f'mu_min {params.mu_min} exceeds mu_max = '
+                             f'{tuple(self.mu_max)} at dt_sub = {self.dt_sub:g} s')
+        self._gains: dict[int, FloatArray] = {}
+        self.invalid_inputs = 0
+        self.reset(x0)
+
+    def reset(self, x0: Optional[ArrayLike] = None) -> None:
+        """Forget the history; the next step() initialises from x0 (or [0, y] if None)."""
+        self._x0 = None if x0 is None else _as_vector('x0', x0, 4).copy()
+        self._x: Optional[FloatArray] = None
+        self._y_prev = np.zeros(3)
+        self._rho_prev = 0.0
+        self._e_prev = np.zeros(3)
+        self._mu = np.clip(np.asarray(self.params.mu0, dtype=float), self._mu_min, self.mu_max)
+        self._last: Optional[ObserverOutput] = None
+        self.invalid_inputs = 0
+
+    def gain(self, vx: float) -> FloatArray:
+        """Output-injection gain H (4x3) used at speed vx (per speed bin, cached; a copy)."""
+        p = self.params
+        index = round(max(vx, p.v_min) / p.speed_bin)
+        h = self._gains.get(index)
+        if h is None:
+            c = coefficients(self.design, max(index * p.speed_bin, p.v_min), p.v_min)
+            h = output_injection_gain(c, p.poles)
+            self._gains[index] = h
+        return h.copy()
+
+    def _switching(self, e_y: FloatArray) -> FloatArray:
+        """lambda_y of eq 13: componentwise sat (Issue C) or the printed vector-norm form."""
+        if self.params.switching == 'componentwise':
+            return -self._mu * np.clip(e_y / self._xi1, -1.0, 1.0)
+        return -self._mu * e_y / max(float(np.linalg.norm(e_y)), self.params.xi1_norm)
+
+    def _adapt(self, e_y: FloatArray) -> None:
+        """Switching-gain law, eq 15' (Plestan) or eq 15 literal (product crossing)."""
+        mag = np.abs(e_y)
+        if self.params.mu_law == 'plestan':
+            sign = np.sign(mag - self._xi0)
+        else:
+            sign = np.sign((mag - self._xi0) * (np.abs(self._e_prev) - self._xi0))
+        self._mu = np.clip(self._mu + self._k * mag * sign, self._mu_min, self.mu_max)
+        self._e_prev = e_y
+
+    def step(self, y: ArrayLike, vx: float, rho: float, u_prev: ArrayLike) -> ObserverOutput:
+        """
+        Advance the estimate from t_{k-1} to t_k (eq 12 with 13 and 15', substepped).
+
+        :param y: measured [yaw rate, heading error, lateral offset] at t_k [rad/s, rad, m]
+        :param vx: measured forward speed at t_k [m/s]
+        :param rho: path curvature at the projection of t_k [1/m]
+        :param u_prev: command [delta_f, DeltaMz] applied over [t_{k-1}, t_k] [rad, N m]
+        :return: the estimate at t_k
+        """
+        y = _as_vector('y', y, 3)
+        u = _as_vector('u_prev', u_prev, 2)
+        if not (np.all(np.isfinite(y)) and np.all(np.isfinite(u))
+                and math.isfinite(vx) and math.isfinite(rho)):
+            self.invalid_inputs += 1
+            if self._last is None:
+                raise ValueError('the first observer sample must be finite')
+            return self._last
+        if self._x is None:
+            x = self._x0.copy() if self._x0 is not None else np.concatenate(([0.0], y))
+            self._x = x
+            self._y_prev, self._rho_prev = y, float(rho)
+            self._e_prev = x[1:] - y
+            return self._publish(x, y, np.zeros(4))
+        p = self.params
+        c = coefficients(self.design, vx, p.v_min)
+        h = self.gain(vx)
+        gam = injection_map(c, p.injection_map)
+        bu = B(c) @ u
+        n = self.substeps
+        x = self._x
+        inj_sum = np.zeros(4)
+        for j in range(n):
+            if p.measurement_hold == 'foh':
+                w = (j + 0.5) / n  # sample at the substep midpoint
+                y_j = self._y_prev + w * (y - self._y_prev)
+                rho_j = self._rho_prev + w * (rho - self._rho_prev)
+            else:
+                y_j, rho_j = y, rho
+            e_y = x[1:] - y_j
+            inj = -(h @ e_y) + gam @ self._switching(e_y)
+            x = x + self.dt_sub * (f(x, rho_j, c) + bu + inj)
+            inj_sum += inj
+            self._adapt(e_y)
+        self._x = x
+        self._y_prev, self._rho_prev = y, float(rho)
+        return self._publish(x, y, inj_sum / n)
+
+    def _publish(self, x: FloatArray, y: FloatArray, injection: FloatArray) -> ObserverOutput:
+        out = ObserverOutput(x_hat=_frozen(x), output_error=_frozen(x[1:] - y),
+                             switching_gain=_frozen(self._mu), injection=_frozen(injection))
+        self._last = out
+        return out
+
+
+__all__ = ['INJECTION_MAPS', 'MEASUREMENT_HOLDS', 'MU_LAWS', 'ObserverOutput', 'SWITCHING_MODES',
+           'SlidingModeObserver', 'SmoParams', 'injection_map', 'output_injection_gain']

@@ -1,0 +1,75 @@
+"""``scripts/ftc run`` end to end: separate processes, bad input, Ctrl-C."""
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "src" / "vehicle_sim" / "scenarios"
+
+
+def ftc(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "ftc_tools.cli", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def test_bad_scenario_is_refused_in_one_sentence_before_anything_starts(tmp_path):
+    data = yaml.safe_load((SCENARIOS / "chen2019_case1_lane_change.yaml").read_text())
+    data["mu"] = 7.0
+    bad = tmp_path / "bad_mu.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    result = ftc("run", str(bad), "--out", str(tmp_path / "out"))
+    assert result.returncode == 2
+    assert "bad_mu.yaml" in result.stderr and "mu" in result.stderr and "1.5" in result.stderr
+    assert "Traceback" not in result.stderr
+    assert not (tmp_path / "out").exists()      # refused before anything started
+
+
+def test_unknown_configuration_is_refused(tmp_path):
+    result = ftc("run", "steady_state_circle", "--config", "bogus", "--out", str(tmp_path / "o"))
+    assert result.returncode == 2 and "bogus" in result.stderr and "nominal" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_multiprocess_run_equals_in_process_run(tmp_path):
+    """Lockstep makes the run deterministic: the same metrics whichever way the graph runs."""
+    runs = {}
+    for mode in ("multi", "in"):
+        out = tmp_path / mode
+        extra = ["--in-process"] if mode == "in" else []
+        result = ftc("run", "chen2019_case1_lane_change_nofault", "--config", "nominal", "--out",
+                     str(out), *extra, timeout=300)
+        assert result.returncode == 0, result.stderr[-2000:]
+        runs[mode] = json.loads((out / "metrics.json").read_text())
+    for key in ("max_abs_lateral_offset_m", "rms_lateral_offset_m", "max_abs_heading_error_deg",
+                "max_abs_sideslip_deg", "samples"):
+        assert runs["multi"][key] == runs["in"][key], key
+    assert "max |lateral offset|" in result.stdout      # the summary is printed
+
+
+def test_ctrl_c_leaves_a_complete_bag(tmp_path):
+    from ftc_tools.bag_io import bag_counts
+
+    out = tmp_path / "interrupted"
+    proc = subprocess.Popen([sys.executable, "-m", "ftc_tools.cli", "run", "chen2019_case2_circle",
+                             "--config", "nominal", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    # wait until the simulator is stepping (its log and the bag's data file exist) ...
+    while time.monotonic() < deadline and not list((out / "bag").glob("*.mcap")):
+        time.sleep(0.1)
+    time.sleep(1.5)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr[-2000:]
+    assert (out / "bag" / "metadata.yaml").exists()
+    counts = bag_counts(out / "bag")
+    assert counts.get("/sensors/path_measurement", 0) > 10
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["interrupted"] is True and metrics["duration_s"] < 12.0

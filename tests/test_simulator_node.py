@@ -1,0 +1,177 @@
+"""The simulator node on the real middleware: lockstep, held commands, faults at run time."""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ftc_common import topics
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "src" / "vehicle_sim" / "scenarios"
+
+
+def short_scenario(tmp_path: Path, duration_s: float = 0.3, **changes) -> Path:
+    """The fault-free lane change cut to ``duration_s``, written to a temporary file."""
+    data = yaml.safe_load((SCENARIOS / "chen2019_case1_lane_change_nofault.yaml").read_text())
+    data.update(duration_s=duration_s, **changes)
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+class Answerer:
+    """A stand-in controller: answers each path measurement with a front steer from ``steer(k)``."""
+
+    def __init__(self, node, steer, send_torques: bool = True) -> None:
+        from ftc_msgs.msg import PathMeasurement, SteeringCommand, WheelTorques
+
+        from ftc_common.ros_io import qos_for
+
+        self.k = 0
+        self.steer = steer
+        self.send_torques = send_torques
+        self.steer_pub = node.create_publisher(SteeringCommand, topics.FRONT_STEER_CMD, qos_for(topics.FRONT_STEER_CMD))
+        self.torque_pub = node.create_publisher(WheelTorques, topics.WHEEL_TORQUE_CMD, qos_for(topics.WHEEL_TORQUE_CMD))
+        node.create_subscription(PathMeasurement, topics.PATH_MEASUREMENT, self.on_measurement,
+                                 qos_for(topics.PATH_MEASUREMENT))
+        self._classes = SteeringCommand, WheelTorques
+
+    def on_measurement(self, msg) -> None:
+        steering_cls, torques_cls = self._classes
+        cmd = steering_cls(angle=self.steer(self.k))
+        cmd.header = msg.header
+        self.steer_pub.publish(cmd)
+        if self.send_torques:
+            torques = torques_cls()
+            torques.header = msg.header
+            self.torque_pub.publish(torques)
+        self.k += 1
+
+
+def spin_graph(context, nodes, until, timeout_s: float = 30.0) -> None:
+    from ftc_common.ros_io import make_executor
+
+    executor = make_executor(context)
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        deadline = time.monotonic() + timeout_s
+        while not until() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        executor.shutdown()
+    assert until(), "the graph did not finish in time"
+
+
+def make_sim(context, scenario: Path, **params):
+    from rclpy.parameter import Parameter
+
+    from vehicle_sim.simulator_node import SimulatorNode
+
+    overrides = [Parameter("scenario", value=str(scenario)), Parameter("startup_subscribers", value=1)]
+    overrides += [Parameter(k, value=v) for k, v in params.items()]
+    return SimulatorNode(context=context, parameter_overrides=overrides)
+
+
+def diagnostics_collector(node, messages: list):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from ftc_common.ros_io import qos_for
+
+    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
+                             lambda m: messages.extend(m.status), qos_for(topics.DIAGNOSTICS))
+
+
+def test_nan_command_is_not_integrated(ros_context, tmp_path):
+    from rclpy.node import Node
+
+    sim = make_sim(ros_context, short_scenario(tmp_path))
+    helper = Node("answerer", context=ros_context)
+    # 0.02 rad for 5 periods, then NaN for the rest: the plant must keep 0.02 rad.
+    Answerer(helper, lambda k: 0.02 if k < 5 else math.nan)
+    statuses: list = []
+    diagnostics_collector(helper, statuses)
+    spin_graph(ros_context, [sim, helper], lambda: sim.done and any("non-finite" in s.message for s in statuses))
+    assert sim.inputs.front_steer == 0.02
+    assert sim.counters["nan_commands"] == sim.sim.k - 5
+    assert sim.counters["timeouts"] == 0          # a NaN command still completes the period
+    truth = sim.sim.plant.truth()
+    # the servo (30 ms lag) has settled near the held 0.02 rad after 0.25 s, never at NaN
+    assert math.isfinite(truth.front_steer_angle) and abs(truth.front_steer_angle - 0.02) < 0.005
+    assert any(s.level == b"\x01" and "non-finite" in s.message for s in statuses)  # WARN
+    sim.destroy_node()
+    helper.destroy_node()
+
+
+def test_missing_command_is_held_after_the_timeout(ros_context, tmp_path):
+    from rclpy.node import Node
+
+    sim = make_sim(ros_context, short_scenario(tmp_path, duration_s=0.05), command_timeout_s=0.05)
+    helper = Node("answerer", context=ros_context)
+    Answerer(helper, lambda k: 0.01, send_torques=False)   # wheel torques never arrive
+    statuses: list = []
+    diagnostics_collector(helper, statuses)
+    # the simulator starts once its required command topics have publishers: give it one
+    from ftc_msgs.msg import WheelTorques
+
+    from ftc_common.ros_io import qos_for
+    helper.create_publisher(WheelTorques, topics.WHEEL_TORQUE_CMD, qos_for(topics.WHEEL_TORQUE_CMD))
+    spin_graph(ros_context, [sim, helper], lambda: sim.done)
+    assert sim.counters["timeouts"] == sim.sim.k == 5
+    assert any("no wheel_torques command" in s.message for s in statuses)
+    sim.destroy_node()
+    helper.destroy_node()
+
+
+def test_fault_injected_at_run_time_changes_the_plant_and_is_announced(ros_context, tmp_path):
+    from ftc_msgs.msg import FaultEvent
+    from ftc_msgs.srv import InjectFault
+    from rclpy.node import Node
+
+    from ftc_common.ros_io import qos_for
+
+    sim = make_sim(ros_context, short_scenario(tmp_path, duration_s=0.5))
+    helper = Node("answerer", context=ros_context)
+    Answerer(helper, lambda k: 0.01)
+    events: list = []
+    helper.create_subscription(FaultEvent, topics.FAULT_EVENTS, events.append, qos_for(topics.FAULT_EVENTS))
+    client = helper.create_client(InjectFault, topics.FAULT_INJECT_SERVICE)
+    replies = []
+
+    def until():
+        if client.service_is_ready() and not replies:
+            replies.append(client.call_async(InjectFault.Request(
+                kind="front_steer_gain", target="front_steer", magnitude=2.0, delay=0.1)))
+            bad = InjectFault.Request(kind="front_steer_gain", target="rear_left", magnitude=2.0)
+            replies.append(client.call_async(bad))
+        return sim.done and len(replies) == 2 and all(r.done() for r in replies)
+
+    spin_graph(ros_context, [sim, helper], until)
+    assert replies[0].result().accepted
+    assert not replies[1].result().accepted and "target" in replies[1].result().message
+    kinds = [(e.kind, e.active) for e in events]
+    assert ("front_steer_gain", False) in kinds and ("front_steer_gain", True) in kinds
+    # the applied angle doubles the command once the fault acts
+    assert sim.sim.plant.truth().front_steer_applied == pytest.approx(0.02)
+    sim.destroy_node()
+    helper.destroy_node()
+
+
+def test_realtime_mode_advances_on_the_wall_clock(ros_context, tmp_path):
+    from rclpy.node import Node
+
+    sim = make_sim(ros_context, short_scenario(tmp_path, duration_s=0.5), mode="realtime",
+                   realtime_rate=5.0, required_commands=["front_steer"])
+    helper = Node("answerer", context=ros_context)
+    Answerer(helper, lambda k: 0.0)
+    start = time.monotonic()
+    spin_graph(ros_context, [sim, helper], lambda: sim.done)
+    wall = time.monotonic() - start
+    # 0.5 s of sim time at 5x real time is 0.1 s of stepping; a lockstep run would take
+    # ~0.05 s, so a wall time of at least 0.09 s shows the timer paced it.
+    assert sim.sim.k == 50 and wall >= 0.09
+    sim.destroy_node()
+    helper.destroy_node()
