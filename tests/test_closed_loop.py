@@ -19,7 +19,7 @@ def lane_change_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("lane_change")
     scenario = load_scenario("chen2019_case1_lane_change_nofault")
     config = configuration("nominal")
-    params = write_params(out, str(scenario.source), config, out / "bag")
+    params = write_params(out, scenario, config, out / "bag")
     result = run_in_process(config, params, scenario.duration_s, "test")
     metrics = metrics_from_bag(out / "bag", scenario, config.name, result.wall_time_s)
     return scenario, result, metrics, out

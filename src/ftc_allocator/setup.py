@@ -22,6 +22,7 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'torque_allocator = ftc_allocator.allocator_node:main',
         ],
     },
 )

@@ -22,6 +22,7 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'smc_controller = ftc_controller.smc_node:main',
             'baseline_controller = ftc_controller.baseline_node:main',
         ],
     },

@@ -22,6 +22,8 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'observer = ftc_observer.observer_node:main',
+            'fault_estimator = ftc_observer.fault_estimator_node:main',
         ],
     },
 )

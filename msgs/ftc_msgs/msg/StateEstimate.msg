@@ -17,3 +17,6 @@ float64[3] output_error
 # mu = [mu1, mu2, mu3]: adaptive switching gains of eq 15 for the same three channels
 # [rad/s^2, rad/s, m/s] (units of the channel per second); all zero for LUENBERGER
 float64[3] switching_gain
+# Mean output-injection rate over the last period, H*(y - y_hat) + Gamma*lambda_y
+# [rad/s, rad/s^2, rad/s, m/s]: the "injection" form of the fault estimate (EQUATIONS.md 1.6)
+float64[4] injection

@@ -209,3 +209,16 @@ def spin_until(node, done=lambda: False, linger_s: float = 0.0, kind: str = "eve
             executor.spin_once(timeout_sec=0.05)
     finally:
         executor.shutdown()
+
+
+def dataclass_from_params(cls, p: dict, **extra):
+    """``cls(**...)`` from the node parameters named like its fields (lists become tuples).
+
+    The pure parameter dataclass validates the values and raises ValueError with the reason,
+    which the node reports at startup (arrays have no range in a ROS descriptor).
+    """
+    import dataclasses
+    names = {f.name for f in dataclasses.fields(cls)}
+    values = {k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in p.items() if k in names}
+    values.update(extra)
+    return cls(**values)

@@ -44,7 +44,7 @@ def closed_loop(duration_s: float = 20.0, repeat: int = 1) -> list[Figure]:
         for _ in range(max(1, min(repeat, 3))):
             out = Path(tempfile.mkdtemp(prefix="ftc-bench-"))
             try:
-                params = write_params(out, str(scenario.source), config, out / "bag")
+                params = write_params(out, scenario, config, out / "bag")
                 if in_process:
                     result = run_in_process(config, params, scenario.duration_s, f"bench {label}")
                 else:

@@ -68,7 +68,7 @@ def cmd_run(args) -> int:
         print(f"scripts/ftc run: {out / 'bag'} already exists; choose another --out", file=sys.stderr)
         return 2
     out.mkdir(parents=True, exist_ok=True)
-    params = write_params(out, str(scenario.source), config, out / "bag")
+    params = write_params(out, scenario, config, out / "bag")
     label = f"{scenario.name} [{config.name}{', in-process' if args.in_process else ''}]"
     print(f"running {label}: {scenario.duration_s:g} s of sim time -> {out}", file=sys.stderr)
     if args.in_process:

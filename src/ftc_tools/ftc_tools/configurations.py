@@ -18,6 +18,8 @@ class NodeSpec:
     module: str               # python module with main() (multi-process) ...
     cls: str                  # ... and the Node subclass (in-process)
     params: dict = field(default_factory=dict)   # run-time parameter overrides
+    #: parameters filled in from the scenario: any of vehicle, period, mu_road
+    scenario_params: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -34,18 +36,45 @@ SIMULATOR = NodeSpec("vehicle_sim", "vehicle_sim", "simulator.yaml",
                      "vehicle_sim.simulator_node", "SimulatorNode")
 RECORDER = NodeSpec("recorder", "ftc_tools", "recorder.yaml", "ftc_tools.recorder", "Recorder")
 
+SEED000 = ("vehicle", "period", "mu_road")
+
+
+def _seed000_chain(without_ftc: bool) -> tuple[NodeSpec, ...]:
+    """Observer -> fault estimator -> SMC -> allocator (EQUATIONS.md 1.9), optionally "without FTC"."""
+    smc = {"use_fault_estimate": False} if without_ftc else {}
+    allocator = {"kf_mode": "fixed"} if without_ftc else {}
+    return (
+        NodeSpec("observer", "ftc_observer", "observer.yaml", "ftc_observer.observer_node",
+                 "ObserverNode", scenario_params=("vehicle", "period")),
+        NodeSpec("fault_estimator", "ftc_observer", "fault_estimator.yaml",
+                 "ftc_observer.fault_estimator_node", "FaultEstimatorNode",
+                 scenario_params=("vehicle", "period")),
+        NodeSpec("smc_controller", "ftc_controller", "smc_controller.yaml",
+                 "ftc_controller.smc_node", "SmcNode", params=smc, scenario_params=SEED000),
+        NodeSpec("torque_allocator", "ftc_allocator", "torque_allocator.yaml",
+                 "ftc_allocator.allocator_node", "AllocatorNode", params=allocator,
+                 scenario_params=SEED000),
+    )
+
+
 CONFIGURATIONS: dict[str, Configuration] = {
     "nominal": Configuration(
         "nominal", "baseline LQR path follower with speed keeping, no fault tolerance",
         (NodeSpec("baseline_controller", "ftc_controller", "baseline_controller.yaml",
-                  "ftc_controller.baseline_node", "BaselineControllerNode"),),
+                  "ftc_controller.baseline_node", "BaselineControllerNode",
+                  scenario_params=("vehicle",)),),
         ("front_steer", "wheel_torques")),
+    "passive_ftc": Configuration(
+        "passive_ftc", "seed 000: sliding-mode observer, time-delay fault estimator, SMC, "
+        "orientated tyre-force allocation", _seed000_chain(without_ftc=False),
+        ("front_steer", "wheel_torques")),
+    "no_ftc": Configuration(
+        "no_ftc", "seed 000 pipeline without FTC: g_hat forced to 0 (tau = epsilon), fixed kf",
+        _seed000_chain(without_ftc=True), ("front_steer", "wheel_torques")),
 }
 
 #: Configurations named by the issues that later work implements: name -> where.
 PLANNED: dict[str, str] = {
-    "no_ftc": "issue 4 (seed-000 pipeline with g_hat forced to 0)",
-    "passive_ftc": "issue 4 (observer, fault estimator, SMC, allocator)",
     "active_ftc": "issue 5 (monitor + rear steering)",
     "combined_ftc": "issue 5 (passive chain + monitor + rear steering)",
 }

@@ -59,25 +59,51 @@ class Progress:
             sys.stderr.flush()
 
 
-def write_params(out_dir: Path, scenario_path: str, config: Configuration,
+def write_params(out_dir: Path, scenario, config: Configuration,
                  recorder_output: Path) -> dict[str, Path]:
-    """Per-node ``--params-file`` YAMLs for this run; returns node name -> file."""
+    """Per-node ``--params-file`` YAMLs for this run of ``scenario``; returns node name -> file.
+
+    Nodes get the scenario's vehicle (a merged file when it overrides parameters), control
+    period and road friction where they take them, then the scenario's
+    ``controller.params`` overrides (a mapping node name -> parameters).
+    """
     params_dir = out_dir / "params"
     params_dir.mkdir(parents=True, exist_ok=True)
+    vehicle = scenario.vehicle
+    if scenario.vehicle_overrides:
+        from dataclasses import asdict
+
+        from ftc_common.vehicle import load_vehicle_params
+        merged = asdict(load_vehicle_params(scenario.vehicle, scenario.vehicle_overrides))
+        vehicle = str(params_dir / "vehicle.yaml")
+        Path(vehicle).write_text(yaml.safe_dump(merged, sort_keys=False))
+    from_scenario = {"vehicle": vehicle, "period": scenario.control_period_s, "mu_road": scenario.mu}
     subscribers = 1 + len(config.nodes)   # the recorder and each controller node take the sensors
     per_node = {
-        SIMULATOR.name: {"use_sim_time": False, "scenario": str(scenario_path),
+        SIMULATOR.name: {"use_sim_time": False, "scenario": str(scenario.source),
                          "required_commands": list(config.required_commands),
                          "startup_subscribers": subscribers},
         RECORDER.name: {"use_sim_time": True, "output": str(recorder_output)},
     }
+    overrides = dict(scenario.controller_params or {})
     for spec in config.nodes:
-        per_node[spec.name] = {"use_sim_time": True, **spec.params}
+        values = {"use_sim_time": True, **{k: from_scenario[k] for k in spec.scenario_params}, **spec.params}
+        values.update(dict(overrides.get(spec.name, {})))
+        per_node[spec.name] = values
     files = {}
     for name, values in per_node.items():
         files[name] = params_dir / f"{name}.yaml"
-        files[name].write_text(yaml.safe_dump({name: {"ros__parameters": values}}, sort_keys=False))
+        files[name].write_text(yaml.safe_dump({name: {"ros__parameters": _plain(values)}}, sort_keys=False))
     return files
+
+
+def _plain(value):
+    """YAML-safe copy (tuples and read-only mappings from the scenario become lists and dicts)."""
+    if isinstance(value, dict) or hasattr(value, "items"):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
 
 
 def _graph(config: Configuration) -> list[NodeSpec]:

@@ -1,0 +1,215 @@
+"""A base for the thin nodes around the pure per-period algorithms (observer, SMC, ...).
+
+A stage computes one output per lockstep period from inputs that all carry the stamp t_k of
+that period's measurement (``current`` inputs) plus, optionally, inputs stamped t_k-1 that
+the previous period produced (``previous`` inputs, e.g. the command the observer needs).
+The base class does what every such node must do the same way:
+
+* collect the inputs of one stamp, in any arrival order and across processes;
+* refuse a stale input (older than ``STALE_PERIODS`` periods behind the newest stamp seen)
+  and an input with a NaN/inf where a number is read: the stage then holds its last valid
+  output, republished with the new stamp so the loop keeps stepping, and reports ERROR on
+  /diagnostics until valid input returns (then OK again);
+* declare the node's parameters from its package's config YAML with descriptors and ranges;
+* count what it publishes (the tests compare the counts with the recorded bag).
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+
+from ftc_common import topics
+from ftc_common.ros_io import ParamSpec, declare_from_config, nanoseconds_from_time, qos_for
+
+STALE_PERIODS = 3
+
+
+class InvalidInput(ValueError):
+    """An input message holds a value the stage must not use (NaN, inf)."""
+
+
+def finite(*values: float) -> None:
+    """Raise InvalidInput unless every value is a finite number."""
+    for v in values:
+        if not math.isfinite(v):
+            raise InvalidInput(f"non-finite value {v!r}")
+
+
+class StageNode(Node):
+    """Lockstep input collection, hold-last-output on bad input, diagnostics (see module doc)."""
+
+    #: subclasses set these
+    package: str = ""
+    config_file: str = ""
+    params: dict[str, ParamSpec] = {}
+
+    def __init__(self, name: str, **kwargs) -> None:
+        super().__init__(name, **kwargs)
+        self.p = declare_from_config(self, self.package, self.config_file, self.params)
+        self.published: dict[str, int] = {}
+        self._pubs = {}
+        self._diag_pub = self._publisher(DiagnosticArray, topics.DIAGNOSTICS)
+        self._current: dict[str, type] = {}
+        self._previous: dict[str, type] = {}
+        self._slots: dict[int, dict[str, object]] = {}
+        self._prev_msgs: dict[str, dict[int, object]] = {}
+        self._newest_ns = -1
+        self._period_ns: int | None = None
+        self._done_ns = -1
+        self._ok_since_ns = 0
+        self.problem = ""
+        self.counters = {"steps": 0, "held": 0, "stale": 0, "invalid": 0}
+
+    # ---- wiring ------------------------------------------------------------------------
+    def _publisher(self, cls, topic: str):
+        pub = self.create_publisher(cls, topic, qos_for(topic))
+        self._pubs[topic] = pub
+        self.published[topic] = 0
+        return pub
+
+    def publish(self, topic: str, msg) -> None:
+        self._pubs[topic].publish(msg)
+        self.published[topic] += 1
+
+    def add_output(self, cls, topic: str) -> None:
+        self._publisher(cls, topic)
+
+    def add_input(self, key: str, cls, topic: str, previous: bool = False) -> None:
+        """Subscribe ``topic``; ``previous`` inputs are matched with stamp t_k-1 (zero at k=0)."""
+        (self._previous if previous else self._current)[key] = cls
+        if previous:
+            self._prev_msgs[key] = {}
+        self.create_subscription(cls, topic, lambda msg, k=key: self._on_input(k, msg), qos_for(topic))
+
+    # ---- to implement ------------------------------------------------------------------
+    def compute(self, stamp, current: dict, previous: dict) -> None:
+        """Compute and publish this period's outputs. ``previous[key]`` is None at the first
+        period. Raise InvalidInput to hold the last output instead."""
+        raise NotImplementedError
+
+    def hold(self, stamp) -> None:
+        """Republish the last valid output with ``stamp`` (called when the inputs are bad)."""
+        raise NotImplementedError
+
+    # ---- machinery ---------------------------------------------------------------------
+    def _on_input(self, key: str, msg) -> None:
+        stamp_ns = nanoseconds_from_time(msg.header.stamp)
+        if self._period_ns and stamp_ns < self._newest_ns - STALE_PERIODS * self._period_ns:
+            self.counters["stale"] += 1
+            self._report_error(f"stale {key} input (stamp {stamp_ns * 1e-9:.3f} s, newest "
+                               f"{self._newest_ns * 1e-9:.3f} s) ignored", msg.header.stamp)
+            return
+        if stamp_ns > self._newest_ns:
+            if self._newest_ns >= 0 and self._period_ns is None:
+                self._period_ns = stamp_ns - self._newest_ns
+            self._newest_ns = stamp_ns
+        if key in self._previous:
+            self._prev_msgs[key][stamp_ns] = msg
+            for old in [s for s in self._prev_msgs[key] if s < stamp_ns - 8 * (self._period_ns or 1)]:
+                del self._prev_msgs[key][old]
+        else:
+            self._slots.setdefault(stamp_ns, {})[key] = msg
+        self._try_compute()
+
+    def _try_compute(self) -> None:
+        for stamp_ns in sorted(self._slots):
+            slot = self._slots[stamp_ns]
+            if stamp_ns <= self._done_ns:
+                del self._slots[stamp_ns]
+                continue
+            if not set(self._current).issubset(slot):
+                continue
+            previous = self._previous_for(stamp_ns)
+            if previous is None:
+                continue   # the previous period's output is still on its way
+            del self._slots[stamp_ns]
+            for older in [s for s in self._slots if s < stamp_ns]:
+                del self._slots[older]
+            self._done_ns = stamp_ns
+            self._run(slot, previous)
+
+    def _previous_for(self, stamp_ns: int) -> dict | None:
+        if not self._previous:
+            return {}
+        if self._done_ns < 0 and stamp_ns == 0:
+            return {key: None for key in self._previous}     # first period: nothing before it
+        out = {}
+        for key, msgs in self._prev_msgs.items():
+            if self._period_ns is not None and stamp_ns - self._period_ns in msgs:
+                out[key] = msgs[stamp_ns - self._period_ns]
+            elif self._done_ns < 0:
+                # Joined a run already going (or a realtime run): use the newest earlier one.
+                earlier = [s for s in msgs if s < stamp_ns]
+                if not earlier:
+                    return None
+                out[key] = msgs[max(earlier)]
+            else:
+                return None
+        return out
+
+    def _run(self, current: dict, previous: dict) -> None:
+        stamp = next(iter(current.values())).header.stamp
+        try:
+            self.compute(stamp, current, previous)
+        except InvalidInput as err:
+            self.counters["invalid"] += 1
+            self.counters["held"] += 1
+            self._report_error(f"invalid input ({err}); holding the last output", stamp)
+            self.hold(stamp)
+            return
+        self.counters["steps"] += 1
+        stamp_ns = nanoseconds_from_time(stamp)
+        if self.problem:
+            self.problem = ""
+            self._ok_since_ns = stamp_ns
+            self._diagnose(DiagnosticStatus.OK, "valid input again", stamp)
+        elif self._period_ns and stamp_ns - self._ok_since_ns >= 100 * self._period_ns:
+            self._ok_since_ns = stamp_ns
+            self._diagnose(DiagnosticStatus.OK, "running", stamp)
+
+    def _report_error(self, message: str, stamp) -> None:
+        self.problem = message
+        self.get_logger().error(message, throttle_duration_sec=1.0)
+        self._diagnose(DiagnosticStatus.ERROR, message, stamp)
+
+    def _diagnose(self, level: bytes, message: str, stamp, values: Iterable[tuple[str, object]] = ()) -> None:
+        status = DiagnosticStatus(level=level, name=f"{self.package}: {self.get_name()}",
+                                  message=message, hardware_id=self.get_name())
+        status.values = [KeyValue(key=k, value=str(v))
+                         for k, v in (*self.counters.items(), *self.diagnostic_values(), *values)]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = stamp
+        self.publish(topics.DIAGNOSTICS, array)
+
+    def diagnostic_values(self) -> Iterable[tuple[str, object]]:
+        """Extra key/values for the node's diagnostics (override)."""
+        return ()
+
+
+def run_stage(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> int:
+    """``main()`` of a stage node process: build it, spin it, report bad parameters in one line."""
+    import sys
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from ftc_common.ros_io import spin_until
+
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = factory()
+        spin_until(node)
+        return 0
+    except ValueError as err:
+        print(f"{name}: {err}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,72 @@
+"""Fault-estimator node: :mod:`ftc_observer.fault_estimator` (eq 16) on the lockstep graph.
+
+Per period k it takes the state estimate x_hat_k, the path curvature rho_k and the
+upper-layer command u_k-1 of the previous period, and publishes g_hat_k stamped t_k.
+"""
+from __future__ import annotations
+
+import numpy as np
+from ftc_msgs.msg import FaultEstimate, PathMeasurement, StateEstimate, UpperLayerCommand
+
+from ftc_common import topics
+from ftc_common.design_model import DesignParams
+from ftc_common.ros_io import ParamSpec
+from ftc_common.stage_node import StageNode, finite, run_stage
+from ftc_common.vehicle import load_vehicle_params
+from ftc_observer.fault_estimator import TdeParams, TimeDelayEstimator
+
+PARAMS = {
+    "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
+    "period": ParamSpec("control period [s]", 1e-4, 1.0),
+    "form": ParamSpec("estimate form", choices=("paper", "injection")),
+    "lowpass_tau": ParamSpec("low-pass time constant on g_hat [s], 0 = off", 0.0, 10.0),
+}
+
+
+def estimator_from_params(p: dict) -> TimeDelayEstimator:
+    """The pure estimator a parameter set describes (also used by offline reprocessing)."""
+    design = DesignParams.from_vehicle(load_vehicle_params(p["vehicle"]))
+    return TimeDelayEstimator(design, TdeParams(form=p["form"], lowpass_tau=p["lowpass_tau"]),
+                              period=p["period"])
+
+
+def fault_estimate_message(g_hat: np.ndarray) -> FaultEstimate:
+    return FaultEstimate(g_hat=g_hat.tolist(), g_hat_norm=float(np.linalg.norm(g_hat)),
+                         g1_hat_norm=float(np.linalg.norm(g_hat[:2])))
+
+
+class FaultEstimatorNode(StageNode):
+    package, config_file, params = "ftc_observer", "fault_estimator.yaml", PARAMS
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("fault_estimator", **kwargs)
+        self.estimator = estimator_from_params(self.p)
+        self.add_output(FaultEstimate, topics.FAULT_ESTIMATE)
+        self.add_input("state", StateEstimate, topics.STATE_ESTIMATE)
+        self.add_input("path", PathMeasurement, topics.PATH_MEASUREMENT)
+        self.add_input("cmd", UpperLayerCommand, topics.UPPER_COMMAND, previous=True)
+        self._last = fault_estimate_message(np.zeros(4))
+
+    def compute(self, stamp, current, previous) -> None:
+        state, path, cmd = current["state"], current["path"], previous["cmd"]
+        x_hat = np.array([state.sideslip, state.yaw_rate, state.heading_error, state.lateral_offset])
+        u = np.array((0.0, 0.0) if cmd is None else (cmd.front_steer, cmd.yaw_moment))
+        injection = np.asarray(state.injection, dtype=float)
+        finite(*x_hat, *u, *injection, state.longitudinal_speed, path.curvature)
+        g_hat = self.estimator.step(x_hat, state.longitudinal_speed, path.curvature, u, injection)
+        msg = fault_estimate_message(g_hat)
+        msg.header.stamp, msg.header.frame_id = stamp, "base_link"
+        self._last = msg
+        self.publish(topics.FAULT_ESTIMATE, msg)
+
+    def hold(self, stamp) -> None:
+        self._last.header.stamp = stamp
+        self.publish(topics.FAULT_ESTIMATE, self._last)
+
+
+def main(args=None) -> int:
+    return run_stage(FaultEstimatorNode, "fault_estimator", args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
