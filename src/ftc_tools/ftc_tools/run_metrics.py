@@ -2,10 +2,17 @@
 
 Reading the bag (not the nodes' memory) keeps ``metrics.json`` honest: it is computed from
 what was recorded, and ``scripts/ftc metrics`` recomputes it for any recorded run.
+
+Besides the path-following figures of :mod:`ftc_tools.metrics`, it scores the estimators
+(EQUATIONS.md 1.10, issue 4): the sideslip estimate against the true sideslip (RMS error
+and lag, :mod:`ftc_observer.estimation_metrics`), the Luenberger baseline (seed 002,
+EQUATIONS.md 3.2) replayed offline on the same recorded inputs, and the fault estimate's
+yaw-rate channel g_hat[1] against the injected effect after the onset.
 """
 from __future__ import annotations
 
 import math
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -14,44 +21,188 @@ from ftc_common import topics
 from ftc_tools.bag_io import read_bag
 from ftc_tools.metrics import RunInfo, RunSeries, compute_run_metrics
 
+#: estimate lag search range [s]: several times the paper's 0.12 s
+MAX_LAG_S = 0.5
+
+
+def _stamp(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def _wheels(values) -> list[float]:
+    return [values.front_left, values.front_right, values.rear_left, values.rear_right]
+
+
+class RecordedRun:
+    """The topics of one bag the metrics use, keyed by header stamp [s]."""
+
+    def __init__(self, bag: str | Path) -> None:
+        self.rows: dict[str, dict[float, object]] = defaultdict(dict)
+        self.fault_events = []
+        wanted = {topics.GROUND_TRUTH_PATH_MEASUREMENT, topics.GROUND_TRUTH_ODOM, topics.FAULT_EVENTS,
+                  topics.STATE_ESTIMATE, topics.FAULT_ESTIMATE, topics.UPPER_COMMAND,
+                  topics.FRONT_STEER_CMD, topics.WHEEL_TORQUE_CMD, topics.PATH_MEASUREMENT,
+                  topics.IMU, topics.ACTUATOR_STATE}
+        for topic, _, msg in read_bag(bag, wanted):
+            if topic == topics.FAULT_EVENTS:
+                self.fault_events.append(msg)
+            else:
+                self.rows[topic][_stamp(msg)] = msg
+        self.t = np.array(sorted(self.rows[topics.GROUND_TRUTH_PATH_MEASUREMENT]))
+
+    def series(self, topic: str, field) -> np.ndarray:
+        """``field(msg)`` of ``topic`` at every ground-truth sample (NaN where absent)."""
+        rows = self.rows.get(topic, {})
+        return np.array([float(field(rows[t])) if t in rows else math.nan for t in self.t])
+
+    def has(self, topic: str) -> bool:
+        return bool(self.rows.get(topic))
+
+    @property
+    def onsets(self) -> list[float]:
+        return sorted({ev.onset.sec + ev.onset.nanosec * 1e-9 for ev in self.fault_events})
+
 
 def series_from_bag(bag: str | Path) -> tuple[RunSeries, float | None]:
     """Ground-truth time series of a recorded run, and the earliest fault onset (None if none)."""
-    path_rows, odom_rows, onsets = [], {}, []
-    wanted = {topics.GROUND_TRUTH_PATH_MEASUREMENT, topics.GROUND_TRUTH_ODOM, topics.FAULT_EVENTS}
-    for topic, _, msg in read_bag(bag, wanted):
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        if topic == topics.GROUND_TRUTH_PATH_MEASUREMENT:
-            path_rows.append((stamp, msg.lateral_offset, msg.heading_error, msg.curvature,
-                              msg.longitudinal_speed))
-        elif topic == topics.GROUND_TRUTH_ODOM:
-            tw = msg.twist.twist
-            odom_rows[stamp] = (math.atan2(tw.linear.y, tw.linear.x), tw.angular.z)
-        else:
-            onsets.append(msg.onset.sec + msg.onset.nanosec * 1e-9)
-    path_rows.sort()
-    t = np.array([r[0] for r in path_rows])
-    odom = np.array([odom_rows.get(r[0], (math.nan, math.nan)) for r in path_rows]).reshape(-1, 2)
-    rho = np.array([r[3] for r in path_rows])
-    vx = np.array([r[4] for r in path_rows])
-    series = RunSeries(t=t, lateral_offset=np.array([r[1] for r in path_rows]),
-                       heading_error=np.array([r[2] for r in path_rows]),
-                       sideslip=odom[:, 0], yaw_rate=odom[:, 1], reference_yaw_rate=vx * rho)
-    return series, (min(onsets) if onsets else None)
+    run = RecordedRun(bag)
+    return _truth_series(run), (run.onsets[0] if run.onsets else None)
+
+
+def _truth_series(run: RecordedRun) -> RunSeries:
+    truth = topics.GROUND_TRUTH_PATH_MEASUREMENT
+    odom = topics.GROUND_TRUTH_ODOM
+    vx = run.series(truth, lambda m: m.longitudinal_speed)
+    return RunSeries(t=run.t, lateral_offset=run.series(truth, lambda m: m.lateral_offset),
+                     heading_error=run.series(truth, lambda m: m.heading_error),
+                     sideslip=run.series(odom, lambda m: math.atan2(m.twist.twist.linear.y,
+                                                                    m.twist.twist.linear.x)),
+                     yaw_rate=run.series(odom, lambda m: m.twist.twist.angular.z),
+                     reference_yaw_rate=vx * run.series(truth, lambda m: m.curvature))
 
 
 def metrics_from_bag(bag: str | Path, scenario, configuration: str, wall_time_s: float | None) -> dict:
     """metrics.json content for a run of ``scenario`` recorded in ``bag``."""
-    series, onset = series_from_bag(bag)
-    vehicle_width = _vehicle_width(scenario)
+    from ftc_common.vehicle import load_vehicle_params
+
+    run = RecordedRun(bag)
+    vehicle = load_vehicle_params(scenario.vehicle, scenario.vehicle_overrides)
     info = RunInfo(scenario=scenario.name, configuration=configuration, seed=scenario.seed,
-                   lane_width_m=scenario.lane_width_m, vehicle_width_m=vehicle_width,
-                   fault_onset_s=onset, wall_time_s=wall_time_s)
-    metrics = compute_run_metrics(series, info)
+                   lane_width_m=scenario.lane_width_m, vehicle_width_m=float(vehicle.width),
+                   fault_onset_s=run.onsets[0] if run.onsets else None, wall_time_s=wall_time_s)
+    truth = _truth_series(run)
+    metrics = compute_run_metrics(truth, info)
+    metrics.update(command_metrics(run))
+    metrics.update(estimate_metrics(run, truth, vehicle, scenario))
     metrics["scenario_file"] = str(scenario.source)
     return metrics
 
 
-def _vehicle_width(scenario) -> float:
-    from ftc_common.vehicle import load_vehicle_params
-    return float(load_vehicle_params(scenario.vehicle, scenario.vehicle_overrides).width)
+def _max_abs(values: np.ndarray) -> float | None:
+    values = values[np.isfinite(values)]
+    return float(np.max(np.abs(values))) if values.size else None
+
+
+def command_metrics(run: RecordedRun) -> dict:
+    """Largest commands: front steer [deg], external yaw moment [N m], wheel torque [N m]."""
+    steer = run.series(topics.FRONT_STEER_CMD, lambda m: m.angle)
+    moment = run.series(topics.UPPER_COMMAND, lambda m: m.yaw_moment)
+    torques = np.array([_wheels(m.torque) for m in run.rows.get(topics.WHEEL_TORQUE_CMD, {}).values()])
+    deg = _max_abs(steer)
+    return {
+        "max_abs_front_steer_deg": None if deg is None else math.degrees(deg),
+        "max_abs_yaw_moment_nm": _max_abs(moment),
+        "max_abs_wheel_torque_nm": _max_abs(torques.reshape(-1)) if torques.size else None,
+    }
+
+
+def estimate_metrics(run: RecordedRun, truth: RunSeries, vehicle, scenario) -> dict:
+    """Sideslip-estimate RMS error and lag (observer in the loop, and the Luenberger baseline
+    replayed offline), and the fault-estimate correlation after the onset."""
+    from ftc_observer.estimation_metrics import correlation, estimate_lag_s, rms_error
+
+    out: dict = {"sideslip_estimate_rms_error_deg": None, "sideslip_estimate_lag_s": None,
+                 "luenberger_sideslip_rms_error_deg": None, "luenberger_sideslip_lag_s": None,
+                 "fault_estimate_correlation": None}
+    t, beta = truth.t, truth.sideslip
+
+    def score(estimate: np.ndarray) -> tuple[float | None, float | None]:
+        ok = np.isfinite(estimate) & np.isfinite(beta)
+        if ok.sum() < 10:
+            return None, None
+        rms = math.degrees(rms_error(estimate[ok], beta[ok]))
+        if not ok.all():
+            return rms, None
+        return rms, estimate_lag_s(t, estimate, beta, MAX_LAG_S)
+
+    if run.has(topics.STATE_ESTIMATE):
+        out["sideslip_estimate_rms_error_deg"], out["sideslip_estimate_lag_s"] = \
+            score(run.series(topics.STATE_ESTIMATE, lambda m: m.sideslip))
+    if run.has(topics.PATH_MEASUREMENT) and run.has(topics.IMU):
+        baseline = replay_luenberger(run, vehicle, scenario.control_period_s)
+        out["luenberger_sideslip_rms_error_deg"], out["luenberger_sideslip_lag_s"] = score(baseline)
+    injected = injected_yaw_channel(run, vehicle)
+    if injected is not None and run.has(topics.FAULT_ESTIMATE):
+        g1 = run.series(topics.FAULT_ESTIMATE, lambda m: m.g_hat[1])
+        after = (t >= run.onsets[0]) & np.isfinite(g1) & np.isfinite(injected)
+        if after.sum() >= 10 and np.std(injected[after]) > 0.0:
+            out["fault_estimate_correlation"] = correlation(g1[after], injected[after])
+    return out
+
+
+def injected_yaw_channel(run: RecordedRun, vehicle) -> np.ndarray | None:
+    """The injected fault's effect in the yaw-rate channel of eq 11 [rad/s^2], per sample.
+
+    dynamic_input: magnitude/Iz * sin(2 pi f (t - onset)) while active (exact, the plant adds
+    this moment). Steering faults: b2 * (actual - commanded front angle), the yaw
+    acceleration the steering error adds in the design model (b2 = Cf*lf/Iz, eq 11).
+    None when the run has no fault.
+    """
+    if not run.fault_events:
+        return None
+    t = run.t
+    total = np.zeros_like(t)
+    steering = False
+    for ev in {(e.kind, e.target, e.magnitude, e.frequency, e.onset.sec, e.onset.nanosec,
+                e.end.sec, e.end.nanosec): e for e in run.fault_events}.values():
+        onset = ev.onset.sec + ev.onset.nanosec * 1e-9
+        end = ev.end.sec + ev.end.nanosec * 1e-9 or math.inf
+        active = (t >= onset) & (t < end)
+        if ev.kind == "dynamic_input":
+            total += np.where(active, ev.magnitude / vehicle.Iz
+                              * np.sin(2 * math.pi * ev.frequency * (t - onset)), 0.0)
+        elif ev.target == "front_steer":
+            steering = True
+    if steering:
+        actual = run.series(topics.ACTUATOR_STATE, lambda m: m.front_steer_angle)
+        command = run.series(topics.FRONT_STEER_CMD, lambda m: m.angle)
+        # the angle acting over [t_k, t_k+1] answers the command of t_k: compare with the
+        # command one sample earlier
+        command = np.concatenate(([math.nan], command[:-1]))
+        total += vehicle.tyre_factor * vehicle.Cf * vehicle.lf / vehicle.Iz * (actual - command)
+    return total
+
+
+def replay_luenberger(run: RecordedRun, vehicle, period: float) -> np.ndarray:
+    """Sideslip of the Luenberger baseline (default parameters) on the recorded inputs.
+
+    The same inputs as the observer node: y = [IMU yaw rate, heading error, lateral offset],
+    vx, rho, and the previous period's upper-layer command (zeros without an SMC).
+    """
+    from ftc_common.design_model import DesignParams
+    from ftc_observer.luenberger import LuenbergerObserver, LuenbergerParams
+
+    observer = LuenbergerObserver(DesignParams.from_vehicle(vehicle), LuenbergerParams(), period=period)
+    path, imu = run.rows[topics.PATH_MEASUREMENT], run.rows[topics.IMU]
+    cmd = run.rows.get(topics.UPPER_COMMAND, {})
+    out = np.full(run.t.size, math.nan)
+    u_prev = np.zeros(2)
+    for i, ts in enumerate(run.t):
+        if ts not in path or ts not in imu:
+            continue
+        p = path[ts]
+        y = np.array([imu[ts].angular_velocity.z, p.heading_error, p.lateral_offset])
+        out[i] = observer.step(y, p.longitudinal_speed, p.curvature, u_prev).x_hat[0]
+        if ts in cmd:
+            u_prev = np.array([cmd[ts].front_steer, cmd[ts].yaw_moment])
+    return out

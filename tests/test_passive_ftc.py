@@ -1,0 +1,78 @@
+"""Seed 000 (Chen et al. 2019) through the node graph, in process: the acceptance figures.
+
+The figures are issue 4's (EQUATIONS.md 1.10 for the cases). They are asserted as stated;
+where the chain does not reach one yet, the test is an ``xfail(strict=True)`` naming the
+measured value, so it turns red (and must be promoted) once the figure is reached.
+"""
+from __future__ import annotations
+
+import pytest
+
+RUNS = {
+    ("chen2019_case1_lane_change", "passive_ftc"),
+    ("chen2019_case1_lane_change", "no_ftc"),
+    ("chen2019_case2_circle", "passive_ftc"),
+    ("chen2019_case2_circle", "no_ftc"),
+}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """metrics.json content of each (scenario, configuration), run once for the module."""
+    from vehicle_sim.scenario import load_scenario
+
+    from ftc_tools.configurations import configuration
+    from ftc_tools.launcher import run_in_process, write_params
+    from ftc_tools.run_metrics import metrics_from_bag
+
+    out = {}
+    for name, config_name in sorted(RUNS):
+        scenario = load_scenario(name)
+        config = configuration(config_name)
+        run_dir = tmp_path_factory.mktemp(f"{name}-{config_name}")
+        params = write_params(run_dir, scenario, config, run_dir / "bag")
+        result = run_in_process(config, params, scenario.duration_s, f"{name} {config_name}")
+        assert result.status == "complete", result.message
+        out[name, config_name] = metrics_from_bag(run_dir / "bag", scenario, config_name, result.wall_time_s)
+    return out
+
+
+def test_case1_passive_ftc_keeps_the_lane_change(runs):
+    m = runs["chen2019_case1_lane_change", "passive_ftc"]
+    assert m["max_abs_lateral_offset_m"] <= 0.15
+    assert m["max_abs_heading_error_deg"] <= 2.0     # within [-2, 2] deg
+    assert m["max_abs_sideslip_deg"] <= 1.0          # within +-1 deg
+    assert not m["left_lane"]
+
+
+def test_case2_passive_ftc_follows_the_circle(runs):
+    m = runs["chen2019_case2_circle", "passive_ftc"]
+    assert m["max_abs_lateral_offset_m"] <= 0.2
+
+
+@pytest.mark.parametrize("case", ["chen2019_case1_lane_change", "chen2019_case2_circle"])
+def test_no_ftc_does_worse_than_passive_ftc(runs, case):
+    passive, without = runs[case, "passive_ftc"], runs[case, "no_ftc"]
+    assert without["max_abs_lateral_offset_m"] > passive["max_abs_lateral_offset_m"]
+    assert without["rms_lateral_offset_after_fault_m"] > passive["rms_lateral_offset_after_fault_m"]
+
+
+def test_case1_sideslip_estimate(runs):
+    m = runs["chen2019_case1_lane_change", "passive_ftc"]
+    assert m["sideslip_estimate_rms_error_deg"] <= 0.2
+    assert m["sideslip_estimate_lag_s"] <= 0.05       # the paper reports about 0.12 s
+
+
+def test_case2_fault_estimate_tracks_the_injected_disturbance(runs):
+    m = runs["chen2019_case2_circle", "passive_ftc"]
+    assert m["fault_estimate_correlation"] >= 0.95
+
+
+def test_metrics_carry_the_command_and_estimate_figures(runs):
+    m = runs["chen2019_case1_lane_change", "passive_ftc"]
+    for key in ("max_abs_front_steer_deg", "max_abs_yaw_moment_nm", "max_abs_wheel_torque_nm",
+                "luenberger_sideslip_rms_error_deg"):
+        assert m[key] is not None and m[key] > 0.0, key
+    assert -1.0 <= m["fault_estimate_correlation"] <= 1.0
+    # the allocator respects the 400 N m motor limit (EQUATIONS.md 1.8)
+    assert m["max_abs_wheel_torque_nm"] <= 400.0 + 1e-9

@@ -1,0 +1,173 @@
+"""The seed-000 stage nodes on the middleware: bad input is held, reported and recovered from.
+
+Each test feeds a node hand-made messages of one lockstep period at a time and reads its
+output and its /diagnostics, as the graph would.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+from rclpy.parameter import Parameter
+
+from ftc_common import topics
+
+PERIOD = 0.01
+
+
+class Feeder:
+    """Publishes a node's inputs for period k and collects what the node answers."""
+
+    def __init__(self, context, node, output_topic: str, output_cls) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from ftc_msgs.msg import PathMeasurement, UpperLayerCommand
+        from rclpy.node import Node
+        from sensor_msgs.msg import Imu
+
+        from ftc_common.ros_io import make_executor, qos_for
+
+        self.node = node
+        self.feeder = Node("feeder", context=context)
+        self.outputs, self.statuses = [], []
+        self.feeder.create_subscription(output_cls, output_topic, self.outputs.append, qos_for(output_topic))
+        self.feeder.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
+                                        lambda m: self.statuses.extend(s for s in m.status
+                                                                       if s.hardware_id == node.get_name()),
+                                        qos_for(topics.DIAGNOSTICS))
+        self.pubs = {t: self.feeder.create_publisher(c, t, qos_for(t)) for t, c in (
+            (topics.PATH_MEASUREMENT, PathMeasurement), (topics.IMU, Imu),
+            (topics.UPPER_COMMAND, UpperLayerCommand))}
+        self.classes = PathMeasurement, Imu, UpperLayerCommand
+        self.executor = make_executor(context)
+        self.executor.add_node(node)
+        self.executor.add_node(self.feeder)
+        self.spin_until(lambda: all(p.get_subscription_count() > 0 for t, p in self.pubs.items()
+                                    if t != topics.UPPER_COMMAND or node.get_name() == "observer"))
+
+    def spin_until(self, done, timeout_s: float = 10.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not done() and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.02)
+        assert done(), "timed out"
+
+    def period(self, k: int, e: float = 0.1, yaw_rate: float = 0.01, stamp_k: int | None = None) -> None:
+        """Publish path measurement + IMU of period k (stamped ``stamp_k`` if given) and the
+        command of period k-1."""
+        from ftc_common.ros_io import time_from_seconds
+
+        path_cls, imu_cls, cmd_cls = self.classes
+        stamp = time_from_seconds((k if stamp_k is None else stamp_k) * PERIOD)
+        path = path_cls(lateral_offset=e, heading_error=0.0, curvature=0.0, longitudinal_speed=20.0,
+                        reference_speed=20.0)
+        path.header.stamp = stamp
+        imu = imu_cls()
+        imu.header.stamp = stamp
+        imu.angular_velocity.z = yaw_rate
+        if k > 0 and stamp_k is None:
+            cmd = cmd_cls(front_steer=0.0, yaw_moment=0.0)
+            cmd.header.stamp = time_from_seconds((k - 1) * PERIOD)
+            self.pubs[topics.UPPER_COMMAND].publish(cmd)
+        self.pubs[topics.PATH_MEASUREMENT].publish(path)
+        self.pubs[topics.IMU].publish(imu)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.feeder.destroy_node()
+        self.node.destroy_node()
+
+
+def stamp_s(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_observer_holds_its_last_estimate_on_non_finite_input_and_recovers(ros_context, bad):
+    from ftc_msgs.msg import StateEstimate
+
+    from ftc_observer.observer_node import ObserverNode
+
+    feed = Feeder(ros_context, ObserverNode(context=ros_context), topics.STATE_ESTIMATE, StateEstimate)
+    try:
+        for k in range(3):
+            feed.period(k)
+            feed.spin_until(lambda: len(feed.outputs) == k + 1)
+        feed.period(3, yaw_rate=bad)
+        feed.spin_until(lambda: len(feed.outputs) == 4)
+        held = feed.outputs[3]
+        # the held output is the last valid estimate, restamped for the bad period
+        assert stamp_s(held) == pytest.approx(3 * PERIOD)
+        assert held.sideslip == feed.outputs[2].sideslip and held.yaw_rate == feed.outputs[2].yaw_rate
+        assert all(math.isfinite(v) for v in (held.sideslip, held.yaw_rate, held.lateral_offset))
+        feed.spin_until(lambda: any(s.level == b"\x02" for s in feed.statuses))   # ERROR
+        feed.period(4)
+        feed.spin_until(lambda: len(feed.outputs) == 5)
+        assert feed.outputs[4].yaw_rate != feed.outputs[2].yaw_rate   # computing again
+        feed.spin_until(lambda: feed.statuses[-1].level == b"\x00")   # OK: recovered
+        assert "valid input again" in feed.statuses[-1].message
+    finally:
+        feed.close()
+
+
+def test_stale_input_is_not_used(ros_context):
+    from ftc_msgs.msg import StateEstimate
+
+    from ftc_observer.observer_node import ObserverNode
+
+    feed = Feeder(ros_context, ObserverNode(context=ros_context), topics.STATE_ESTIMATE, StateEstimate)
+    try:
+        for k in range(6):
+            feed.period(k)
+            feed.spin_until(lambda: len(feed.outputs) == k + 1)
+        feed.period(6, e=5.0, stamp_k=1)     # five periods old: beyond the 3-period limit
+        feed.spin_until(lambda: any("stale" in s.message for s in feed.statuses))
+        time.sleep(0.1)
+        feed.executor.spin_once(timeout_sec=0.05)
+        assert len(feed.outputs) == 6        # nothing was computed from it
+        assert feed.node.counters["stale"] >= 1
+    finally:
+        feed.close()
+
+
+@pytest.mark.parametrize("name, value, words", [
+    ("wn", 100.0, ["wn", "20.0"]),                  # outside the descriptor range
+    ("switching", "bogus", ["switching", "vector_norm"]),
+    ("epsilon_componentwise", [0.1, -1.0], ["epsilon_componentwise"]),   # refused by SmcParams
+])
+def test_parameter_outside_its_range_is_refused_with_the_reason(ros_context, name, value, words):
+    from ftc_controller.smc_node import SmcNode
+
+    with pytest.raises(ValueError) as err:
+        SmcNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
+    for word in words:
+        assert word in str(err.value)
+
+
+def test_config_defaults_equal_the_algorithm_defaults():
+    """One source of truth: each node's config YAML repeats its dataclass defaults exactly."""
+    import dataclasses
+
+    from ftc_common.ros_io import config_defaults
+    from ftc_allocator.allocation import AllocatorParams
+    from ftc_controller.baseline import BaselineParams
+    from ftc_controller.smc import SmcParams
+    from ftc_observer.fault_estimator import TdeParams
+    from ftc_observer.smo import SmoParams
+
+    for package, file, node, cls in (
+            ("ftc_observer", "observer.yaml", "observer", SmoParams),
+            ("ftc_observer", "fault_estimator.yaml", "fault_estimator", TdeParams),
+            ("ftc_controller", "smc_controller.yaml", "smc_controller", SmcParams),
+            ("ftc_allocator", "torque_allocator.yaml", "torque_allocator", AllocatorParams),
+            ("ftc_controller", "baseline_controller.yaml", "baseline_controller", BaselineParams)):
+        yaml_values = config_defaults(package, file, node)
+        defaults = {f.name: f.default for f in dataclasses.fields(cls)}
+        shared = set(yaml_values) & set(defaults)
+        assert len(shared) >= 2, (file, shared)
+        for key in shared:
+            want = defaults[key]
+            got = yaml_values[key]
+            got = tuple(got) if isinstance(got, list) else got
+            if key == "mu_road":
+                continue   # set per run from the scenario
+            assert got == want, f"{file}: {key} = {got!r}, {cls.__name__} default {want!r}"
