@@ -3,6 +3,7 @@
     scripts/ftc run SCENARIO [--config CONFIG] [--out DIR] [--in-process]
     scripts/ftc scenarios
     scripts/ftc metrics BAG_OR_RUN_DIR
+    scripts/ftc replay BAG [--rate R] [--loop] [--topics T ...] [--exclude T ...] ...
 """
 from __future__ import annotations
 
@@ -31,6 +32,21 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--in-process", action="store_true", help="run every node in this one process")
 
     sub.add_parser("scenarios", help="list the shipped scenarios and the controller configurations")
+
+    replay = sub.add_parser(
+        "replay", help="republish a recorded bag into the live graph (as ros2 bag play)",
+        description="Republish BAG's messages with their recorded timing (scaled by --rate) and "
+                    "each topic's recorded QoS. Ctrl-C stops.")
+    replay.add_argument("bag", help="a rosbag2 bag directory (DIR/bag of a run, or any MCAP bag)")
+    replay.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
+    replay.add_argument("--loop", action="store_true", help="play again from the start at the end")
+    replay.add_argument("--topics", nargs="+", default=[], metavar="T", help="replay only these topics")
+    replay.add_argument("--exclude", nargs="+", default=[], metavar="T", help="do not replay these topics")
+    replay.add_argument("--start-offset", type=float, default=0.0, metavar="S",
+                        help="skip the first S seconds of the bag")
+    replay.add_argument("--clock", action="store_true",
+                        help="publish /clock from the bag's time (100 Hz; the recorded /clock is not replayed)")
+    replay.add_argument("--start-paused", action="store_true", help="wait for Enter before playing")
 
     metrics = sub.add_parser("metrics", help="recompute metrics.json of a recorded run from its bag")
     metrics.add_argument("path", type=Path, help="a run directory (with bag/) or a bag directory")
@@ -106,6 +122,17 @@ def cmd_scenarios(args) -> int:
     return 0
 
 
+def cmd_replay(args) -> int:
+    from ftc_tools.replay import ReplayOptions, main as replay_main
+
+    if args.rate <= 0.0 or args.start_offset < 0.0:
+        print("scripts/ftc replay: --rate must be > 0 and --start-offset >= 0", file=sys.stderr)
+        return 2
+    return replay_main(args.bag, ReplayOptions(
+        rate=args.rate, loop=args.loop, topics=args.topics, exclude=args.exclude,
+        start_offset=args.start_offset, clock=args.clock, start_paused=args.start_paused))
+
+
 def cmd_metrics(args) -> int:
     from vehicle_sim.scenario import ScenarioError, load_scenario
 
@@ -136,7 +163,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    return {"run": cmd_run, "scenarios": cmd_scenarios, "metrics": cmd_metrics}[args.command](args)
+    return {"run": cmd_run, "scenarios": cmd_scenarios, "metrics": cmd_metrics,
+            "replay": cmd_replay}[args.command](args)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,185 @@
+"""Replay a recorded rosbag2 bag into the live graph, as ``ros2 bag play`` would.
+
+The recorded CDR bytes are published unchanged (rclpy publishes serialized bytes), each topic
+with the QoS it was recorded with (``offered_qos_profiles`` of the bag's metadata), at the
+recorded timing scaled by ``rate``. With ``clock`` the bag's time is published on /clock
+(the recorded /clock, if any, is then not replayed), so nodes with ``use_sim_time`` follow the
+replay. Works on any rosbag2 bag whose message types are importable here (ROS 2 Jazzy
+standard types and ftc_msgs); topics of unknown types are skipped with a warning.
+
+The pacing loop runs in the replay's own main thread, not in a ROS callback.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ftc_common import topics
+
+
+@dataclass
+class ReplayOptions:
+    rate: float = 1.0                       # recorded seconds per wall second
+    loop: bool = False
+    topics: list[str] = field(default_factory=list)    # only these (empty: all)
+    exclude: list[str] = field(default_factory=list)
+    start_offset: float = 0.0               # [s] skip this much of the bag's start
+    clock: bool = False
+    clock_hz: float = 100.0
+    start_paused: bool = False
+
+
+def qos_from_bag(profiles) -> QoSProfile:
+    """rclpy QoS of the first offered profile recorded for a topic (reliable, volatile if none)."""
+    if not profiles:
+        return QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    q = profiles[0]
+    name = lambda policy: getattr(policy, "name", str(policy)).upper()  # noqa: E731 (enum or str)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_ALL if name(q.history) == "KEEP_ALL" else HistoryPolicy.KEEP_LAST,
+        depth=max(int(q.depth), 1),
+        reliability=(ReliabilityPolicy.BEST_EFFORT if name(q.reliability) == "BEST_EFFORT"
+                     else ReliabilityPolicy.RELIABLE),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if name(q.durability) == "TRANSIENT_LOCAL"
+                    else DurabilityPolicy.VOLATILE))
+
+
+class BagPlayer:
+    """Publish the messages of ``bag`` from ``node`` (an rclpy node of the caller's)."""
+
+    def __init__(self, node, bag: str | Path, options: ReplayOptions) -> None:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+
+        from ftc_common.ros_io import message_class
+
+        if options.rate <= 0.0:
+            raise ValueError(f"--rate must be > 0, got {options.rate}")
+        self.node, self.options = node, options
+        self.bag = Path(bag)
+        if not (self.bag / "metadata.yaml").exists():
+            raise ValueError(f"{self.bag} is not a rosbag2 bag (no metadata.yaml)")
+        self.reader = AnyReader([self.bag], default_typestore=get_typestore(Stores.ROS2_JAZZY))
+        self.reader.open()
+        self.publishers = {}
+        self.connections = []
+        for conn in self.reader.connections:
+            if options.topics and conn.topic not in options.topics:
+                continue
+            if conn.topic in options.exclude or (options.clock and conn.topic == topics.CLOCK):
+                continue
+            try:
+                cls = message_class(conn.msgtype)
+            except (ImportError, AttributeError, ValueError):
+                print(f"replay: skipping {conn.topic}: type {conn.msgtype} is not known here", file=sys.stderr)
+                continue
+            if conn.topic not in self.publishers:
+                self.publishers[conn.topic] = node.create_publisher(
+                    cls, conn.topic, qos_from_bag(conn.ext.offered_qos_profiles))
+            self.connections.append(conn)
+        missing = set(options.topics) - {c.topic for c in self.connections}
+        if missing:
+            raise ValueError(f"topics not in {self.bag} (or of unknown type): {', '.join(sorted(missing))}")
+        self.clock_pub = None
+        if options.clock:
+            from rosgraph_msgs.msg import Clock
+            from ftc_common.ros_io import qos_for
+            self.clock_pub = node.create_publisher(Clock, topics.CLOCK, qos_for(topics.CLOCK))
+        self.published = 0
+
+    def close(self) -> None:
+        self.reader.close()
+
+    def flush(self, timeout_s: float = 2.0) -> None:
+        """Wait until reliable subscribers have acknowledged what was published."""
+        from rclpy.duration import Duration
+        for pub in self.publishers.values():
+            pub.wait_for_all_acked(Duration(seconds=timeout_s))
+
+    def _publish_clock(self, t_ns: int) -> None:
+        from rosgraph_msgs.msg import Clock
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(int(t_ns), 1_000_000_000)
+        self.clock_pub.publish(msg)
+
+    def play(self, should_stop=lambda: False, progress=None) -> None:
+        """Play once (or until stopped; repeatedly with ``loop``)."""
+        opts = self.options
+        start_ns = self.reader.start_time + int(round(opts.start_offset * 1e9))
+        while True:
+            wall0 = time.monotonic()
+            next_clock = 0.0
+            for conn, t_ns, raw in self.reader.messages(connections=self.connections, start=start_ns):
+                target = wall0 + (t_ns - start_ns) * 1e-9 / opts.rate
+                while True:
+                    now = time.monotonic()
+                    if should_stop():
+                        return
+                    if self.clock_pub is not None and now >= next_clock:
+                        bag_now = start_ns + int((now - wall0) * opts.rate * 1e9)
+                        self._publish_clock(min(bag_now, t_ns))
+                        next_clock = now + 1.0 / opts.clock_hz
+                    if now >= target:
+                        break
+                    time.sleep(min(target - now, 1.0 / opts.clock_hz if self.clock_pub else 0.05))
+                if self.clock_pub is not None:
+                    self._publish_clock(t_ns)
+                self.publishers[conn.topic].publish(bytes(raw))
+                self.published += 1
+                if progress is not None:
+                    progress((t_ns - self.reader.start_time) * 1e-9)
+            if not opts.loop:
+                return
+
+
+def main(bag: str, options: ReplayOptions) -> int:
+    """``scripts/ftc replay``: play ``bag`` until its end (or Ctrl-C)."""
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    node = rclpy.create_node("ftc_replay", context=context)
+    player = None
+    try:
+        player = BagPlayer(node, bag, options)
+        duration = player.reader.duration * 1e-9
+        print(f"replay: {bag}: {len(player.connections)} topics, {duration:.2f} s at rate {options.rate:g}"
+              f"{' (looping)' if options.loop else ''}", file=sys.stderr)
+        # give subscribers a moment to match the new publishers before the first message
+        deadline = time.monotonic() + 1.0
+        while time.monotonic() < deadline and not any(
+                p.get_subscription_count() for p in player.publishers.values()):
+            time.sleep(0.02)
+        if options.start_paused:
+            print("replay: paused; press Enter to start", file=sys.stderr)
+            sys.stdin.readline()
+        last = [0.0]
+
+        def progress(t: float) -> None:
+            if sys.stderr.isatty() and t - last[0] >= 0.25:
+                last[0] = t
+                sys.stderr.write(f"\rreplay: t = {t:7.2f} / {duration:.2f} s")
+                sys.stderr.flush()
+
+        player.play(progress=progress)
+        player.flush()
+        if sys.stderr.isatty():
+            sys.stderr.write("\n")
+        print(f"replay: {player.published} messages published", file=sys.stderr)
+        return 0
+    except ValueError as err:
+        print(f"scripts/ftc replay: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"\nreplay: stopped ({player.published if player else 0} messages published)", file=sys.stderr)
+        return 130
+    finally:
+        if player is not None:
+            player.close()
+        node.destroy_node()
+        rclpy.shutdown(context=context)

@@ -1,0 +1,107 @@
+"""``scripts/ftc replay``: recorded timing, rate, start offset, loop, topic selection."""
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+PERIOD_S = 0.05          # recorded spacing of the test messages
+N = 20
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory):
+    """A bag of N path measurements 50 ms apart (values = index) plus a second topic."""
+    from ftc_msgs.msg import PathMeasurement
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Header
+
+    from ftc_tools.bag_io import BagWriter
+
+    path = tmp_path_factory.mktemp("replay") / "bag"
+    writer = BagWriter(path)
+    writer.add_topic("/sensors/path_measurement", "ftc_msgs/msg/PathMeasurement")
+    writer.add_topic("/other", "std_msgs/msg/Header")
+    try:
+        for i in range(N):
+            t_ns = int(1e9 + i * PERIOD_S * 1e9)
+            msg = PathMeasurement(arc_length=float(i))
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+            writer.write("/sensors/path_measurement", t_ns, serialize_message(msg))
+            writer.write("/other", t_ns, serialize_message(Header(frame_id=str(i))))
+    finally:
+        writer.close()
+    return path
+
+
+def replay(ros_context, bag, *args, topic="/sensors/path_measurement", expect=N, timeout=20.0):
+    """Run ``scripts/ftc replay`` in a subprocess; return (arc_length values, arrival times)."""
+    from ftc_msgs.msg import PathMeasurement
+    from rclpy.node import Node
+
+    from ftc_common.ros_io import make_executor, qos_for
+
+    node = Node("replay_listener", context=ros_context)
+    got = []
+    node.create_subscription(PathMeasurement, topic, lambda m: got.append((m.arc_length, time.monotonic())),
+                             qos_for(topic))
+    executor = make_executor(ros_context)
+    executor.add_node(node)
+    proc = subprocess.Popen([sys.executable, "-m", "ftc_tools.cli", "replay", str(bag), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + timeout
+        while len(got) < expect and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.005)
+        end = time.monotonic() + 0.3            # nothing more should come
+        while time.monotonic() < end and proc.poll() is None:
+            executor.spin_once(timeout_sec=0.005)
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+        proc.communicate(timeout=20)
+        executor.shutdown()
+        node.destroy_node()
+    return [v for v, _ in got], np.array([t for _, t in got])
+
+
+def test_every_message_arrives_in_order_with_the_recorded_spacing(ros_context, bag):
+    values, arrivals = replay(ros_context, bag)
+    assert values == [float(i) for i in range(N)]
+    gaps = np.diff(arrivals)
+    # each inter-arrival time within 20 % of the recorded 50 ms (the issue's figure)
+    assert np.all(np.abs(gaps - PERIOD_S) <= 0.2 * PERIOD_S), gaps
+
+
+def test_rate_two_halves_the_spacing(ros_context, bag):
+    values, arrivals = replay(ros_context, bag, "--rate", "2")
+    assert values == [float(i) for i in range(N)]
+    assert np.median(np.diff(arrivals)) == pytest.approx(PERIOD_S / 2, rel=0.2)
+
+
+def test_start_offset_skips_the_beginning(ros_context, bag):
+    # 0.5 s into a bag of 50 ms steps skips the first 10 messages
+    values, _ = replay(ros_context, bag, "--start-offset", "0.5", expect=N - 10)
+    assert values == [float(i) for i in range(10, N)]
+
+
+def test_loop_repeats(ros_context, bag):
+    values, _ = replay(ros_context, bag, "--loop", "--rate", "4", expect=2 * N + 5)
+    assert values[:N] == values[N:2 * N] == [float(i) for i in range(N)]
+
+
+def test_topic_selection(ros_context, bag):
+    values, _ = replay(ros_context, bag, "--exclude", "/sensors/path_measurement", expect=1, timeout=3.0)
+    assert values == []
+    values, _ = replay(ros_context, bag, "--topics", "/sensors/path_measurement")
+    assert len(values) == N
+
+
+def test_not_a_bag_is_refused(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "ftc_tools.cli", "replay", str(tmp_path)],
+                            capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2 and "not a rosbag2 bag" in result.stderr
+    assert "Traceback" not in result.stderr
