@@ -12,9 +12,10 @@ from sensor_msgs.msg import Imu
 
 from ftc_common import topics
 from ftc_common.ros_io import ParamSpec, dataclass_from_params, wheel_values
-from ftc_common.stage_node import StageNode, finite, run_stage
+from ftc_common.stage_node import StageNode, run_stage
 from ftc_common.vehicle import load_vehicle_params
 from ftc_allocator.allocation import AllocatorParams, TorqueAllocator
+from ftc_allocator.stages import allocator_step
 
 PARAMS = {
     "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
@@ -61,19 +62,11 @@ class AllocatorNode(StageNode):
         self._last = WheelTorques()
 
     def compute(self, stamp, current, previous) -> None:
-        cmd, state, fault = current["cmd"], current["state"], current["fault"]
-        path, imu, act = current["path"], current["imu"], current["actuators"]
-        a = imu.linear_acceleration
-        inputs = (cmd.yaw_moment, act.front_steer_angle, a.x, a.y, path.longitudinal_speed,
-                  path.reference_speed, state.sideslip, fault.g1_hat_norm, act.rear_steer_angle)
-        finite(*inputs)
-        r = self.allocator.step(*inputs)
-        msg = WheelTorques(torque=wheel_values(r.torque), longitudinal_force=wheel_values(r.force),
-                           vertical_load=wheel_values(r.vertical_load), kf=float(r.kf),
-                           yaw_moment_demand=float(r.yaw_moment_demand),
-                           yaw_moment_achieved=float(r.yaw_moment_achieved),
-                           total_force_demand=float(r.total_force_demand), saturated=bool(r.saturated))
-        self._last = msg
+        fields = allocator_step(self.allocator, current["cmd"], current["state"], current["fault"],
+                                current["path"], current["imu"], current["actuators"])
+        for key in ("torque", "longitudinal_force", "vertical_load"):
+            fields[key] = wheel_values(fields[key])
+        self._last = WheelTorques(**fields)
         self.hold(stamp)
 
     def hold(self, stamp) -> None:

@@ -15,7 +15,6 @@ The base class does what every such node must do the same way:
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -23,19 +22,9 @@ from rclpy.node import Node
 
 from ftc_common import topics
 from ftc_common.ros_io import ParamSpec, declare_from_config, nanoseconds_from_time, qos_for
+from ftc_common.validation import InvalidInput, finite  # noqa: F401 (re-exported for the nodes)
 
 STALE_PERIODS = 3
-
-
-class InvalidInput(ValueError):
-    """An input message holds a value the stage must not use (NaN, inf)."""
-
-
-def finite(*values: float) -> None:
-    """Raise InvalidInput unless every value is a finite number."""
-    for v in values:
-        if not math.isfinite(v):
-            raise InvalidInput(f"non-finite value {v!r}")
 
 
 class StageNode(Node):

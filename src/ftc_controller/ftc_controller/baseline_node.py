@@ -19,6 +19,7 @@ from ftc_common import topics
 from ftc_common.ros_io import ParamSpec, StampSync, declare_from_config, qos_for, spin_until, wheel_values
 from ftc_common.vehicle import load_vehicle_params
 from ftc_controller.baseline import BaselineController, BaselineParams
+from ftc_controller.stages import baseline_step
 
 PARAMS = {
     "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
@@ -53,8 +54,7 @@ class BaselineControllerNode(Node):
 
     def _on_sample(self, stamp_ns: int, msgs: dict) -> None:
         path, imu = msgs["path"], msgs["imu"]
-        out = self.controller.step(path.lateral_offset, path.heading_error, path.curvature,
-                                   path.longitudinal_speed, imu.angular_velocity.z, path.reference_speed)
+        out = baseline_step(self.controller, path, imu)
         steer = SteeringCommand(angle=out.front_steer)
         steer.header = path.header
         torques = WheelTorques(torque=wheel_values(out.wheel_torque), total_force_demand=out.total_force,

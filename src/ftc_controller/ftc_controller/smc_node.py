@@ -8,16 +8,16 @@ stamped t_k.
 """
 from __future__ import annotations
 
-import numpy as np
 from ftc_msgs.msg import FaultEstimate, PathMeasurement, StateEstimate, SteeringCommand, UpperLayerCommand
 from sensor_msgs.msg import Imu
 
 from ftc_common import topics
 from ftc_common.design_model import DesignParams
 from ftc_common.ros_io import ParamSpec, dataclass_from_params
-from ftc_common.stage_node import StageNode, finite, run_stage
+from ftc_common.stage_node import StageNode, run_stage
 from ftc_common.vehicle import load_vehicle_params
 from ftc_controller.smc import SlidingModeController, SmcParams
+from ftc_controller.stages import smc_step
 
 PARAMS = {
     "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
@@ -64,18 +64,9 @@ class SmcNode(StageNode):
         self._last = (UpperLayerCommand(), SteeringCommand())
 
     def compute(self, stamp, current, previous) -> None:
-        state, fault, path, imu = current["state"], current["fault"], current["path"], current["imu"]
-        x_c = np.array([state.sideslip, imu.angular_velocity.z, path.heading_error, path.lateral_offset])
-        g_hat = np.asarray(fault.g_hat, dtype=float) if self.use_fault_estimate else np.zeros(4)
-        finite(*x_c, *g_hat, path.longitudinal_speed, path.curvature)
-        out = self.controller.step(x_c, path.longitudinal_speed, path.curvature, g_hat)
-        cmd = UpperLayerCommand(front_steer=float(out.front_steer), yaw_moment=float(out.yaw_moment),
-                                sliding_surface=np.asarray(out.surface, dtype=float).tolist(),
-                                switching_gain=float(out.tau),
-                                reference_yaw_rate=float(out.reference_yaw_rate),
-                                saturated=bool(out.saturated))
-        steer = SteeringCommand(angle=float(out.front_steer))
-        self._last = (cmd, steer)
+        upper, steer = smc_step(self.controller, self.use_fault_estimate, current["state"],
+                                current["fault"], current["path"], current["imu"])
+        self._last = (UpperLayerCommand(**upper), SteeringCommand(**steer))
         self._send(stamp)
 
     def _send(self, stamp) -> None:

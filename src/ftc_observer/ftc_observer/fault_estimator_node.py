@@ -11,9 +11,10 @@ from ftc_msgs.msg import FaultEstimate, PathMeasurement, StateEstimate, UpperLay
 from ftc_common import topics
 from ftc_common.design_model import DesignParams
 from ftc_common.ros_io import ParamSpec
-from ftc_common.stage_node import StageNode, finite, run_stage
+from ftc_common.stage_node import StageNode, run_stage
 from ftc_common.vehicle import load_vehicle_params
 from ftc_observer.fault_estimator import TdeParams, TimeDelayEstimator
+from ftc_observer.stages import fault_estimate_fields, fault_estimator_step
 
 PARAMS = {
     "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
@@ -30,11 +31,6 @@ def estimator_from_params(p: dict) -> TimeDelayEstimator:
                               period=p["period"])
 
 
-def fault_estimate_message(g_hat: np.ndarray) -> FaultEstimate:
-    return FaultEstimate(g_hat=g_hat.tolist(), g_hat_norm=float(np.linalg.norm(g_hat)),
-                         g1_hat_norm=float(np.linalg.norm(g_hat[:2])))
-
-
 class FaultEstimatorNode(StageNode):
     package, config_file, params = "ftc_observer", "fault_estimator.yaml", PARAMS
 
@@ -45,16 +41,11 @@ class FaultEstimatorNode(StageNode):
         self.add_input("state", StateEstimate, topics.STATE_ESTIMATE)
         self.add_input("path", PathMeasurement, topics.PATH_MEASUREMENT)
         self.add_input("cmd", UpperLayerCommand, topics.UPPER_COMMAND, previous=True)
-        self._last = fault_estimate_message(np.zeros(4))
+        self._last = FaultEstimate(**fault_estimate_fields(np.zeros(4)))
 
     def compute(self, stamp, current, previous) -> None:
-        state, path, cmd = current["state"], current["path"], previous["cmd"]
-        x_hat = np.array([state.sideslip, state.yaw_rate, state.heading_error, state.lateral_offset])
-        u = np.array((0.0, 0.0) if cmd is None else (cmd.front_steer, cmd.yaw_moment))
-        injection = np.asarray(state.injection, dtype=float)
-        finite(*x_hat, *u, *injection, state.longitudinal_speed, path.curvature)
-        g_hat = self.estimator.step(x_hat, state.longitudinal_speed, path.curvature, u, injection)
-        msg = fault_estimate_message(g_hat)
+        fields = fault_estimator_step(self.estimator, current["state"], current["path"], previous["cmd"])
+        msg = FaultEstimate(**fields)
         msg.header.stamp, msg.header.frame_id = stamp, "base_link"
         self._last = msg
         self.publish(topics.FAULT_ESTIMATE, msg)

@@ -7,17 +7,17 @@ the SMC published for the previous period (zero at k = 0), and publishes the est
 """
 from __future__ import annotations
 
-import numpy as np
 from ftc_msgs.msg import PathMeasurement, StateEstimate, UpperLayerCommand
 from sensor_msgs.msg import Imu
 
 from ftc_common import topics
 from ftc_common.design_model import DesignParams
 from ftc_common.ros_io import ParamSpec, dataclass_from_params
-from ftc_common.stage_node import StageNode, finite, run_stage
+from ftc_common.stage_node import StageNode, run_stage
 from ftc_common.vehicle import load_vehicle_params
 from ftc_observer.luenberger import LuenbergerObserver, LuenbergerParams
 from ftc_observer.smo import SlidingModeObserver, SmoParams
+from ftc_observer.stages import observer_step
 
 PARAMS = {
     "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
@@ -61,18 +61,8 @@ class ObserverNode(StageNode):
         self._last: StateEstimate | None = None
 
     def compute(self, stamp, current, previous) -> None:
-        path, imu, cmd = current["path"], current["imu"], previous["cmd"]
-        y = (imu.angular_velocity.z, path.heading_error, path.lateral_offset)
-        u = (0.0, 0.0) if cmd is None else (cmd.front_steer, cmd.yaw_moment)
-        finite(*y, *u, path.longitudinal_speed, path.curvature)
-        out = self.observer.step(np.array(y), path.longitudinal_speed, path.curvature, np.array(u))
-        msg = StateEstimate(estimator=self.estimator, sideslip=float(out.x_hat[0]),
-                            yaw_rate=float(out.x_hat[1]), heading_error=float(out.x_hat[2]),
-                            lateral_offset=float(out.x_hat[3]),
-                            longitudinal_speed=float(path.longitudinal_speed),
-                            output_error=out.output_error.tolist(),
-                            switching_gain=out.switching_gain.tolist(),
-                            injection=out.injection.tolist())
+        fields = observer_step(self.observer, current["path"], current["imu"], previous["cmd"])
+        msg = StateEstimate(estimator=self.estimator, **fields)
         msg.header.stamp, msg.header.frame_id = stamp, "base_link"
         self._last = msg
         self.publish(topics.STATE_ESTIMATE, msg)
