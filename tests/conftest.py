@@ -21,3 +21,31 @@ def ros_context():
     finally:
         if context.ok():
             rclpy.shutdown(context=context)
+
+
+@pytest.fixture(scope="session")
+def recorded_run(tmp_path_factory):
+    """``recorded_run(scenario, configuration)`` -> (run dir, metrics), each run once per session
+    (in process), so tests of one run's bag share it."""
+    cache: dict[tuple[str, str], tuple] = {}
+
+    def run(scenario_name: str, configuration_name: str):
+        key = (scenario_name, configuration_name)
+        if key not in cache:
+            from vehicle_sim.scenario import load_scenario
+
+            from ftc_tools.configurations import configuration
+            from ftc_tools.launcher import run_in_process, write_params
+            from ftc_tools.run_metrics import metrics_from_bag
+
+            scenario = load_scenario(scenario_name)
+            config = configuration(configuration_name)
+            out = tmp_path_factory.mktemp(f"{scenario_name}-{configuration_name}")
+            params = write_params(out, scenario, config, out / "bag")
+            result = run_in_process(config, params, scenario.duration_s, f"{scenario_name} {configuration_name}")
+            assert result.status == "complete", result.message
+            cache[key] = (out, metrics_from_bag(out / "bag", scenario, configuration_name, result.wall_time_s),
+                          result)
+        return cache[key]
+
+    return run

@@ -17,24 +17,9 @@ RUNS = {
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    """metrics.json content of each (scenario, configuration), run once for the module."""
-    from vehicle_sim.scenario import load_scenario
-
-    from ftc_tools.configurations import configuration
-    from ftc_tools.launcher import run_in_process, write_params
-    from ftc_tools.run_metrics import metrics_from_bag
-
-    out = {}
-    for name, config_name in sorted(RUNS):
-        scenario = load_scenario(name)
-        config = configuration(config_name)
-        run_dir = tmp_path_factory.mktemp(f"{name}-{config_name}")
-        params = write_params(run_dir, scenario, config, run_dir / "bag")
-        result = run_in_process(config, params, scenario.duration_s, f"{name} {config_name}")
-        assert result.status == "complete", result.message
-        out[name, config_name] = metrics_from_bag(run_dir / "bag", scenario, config_name, result.wall_time_s)
-    return out
+def runs(recorded_run):
+    """metrics.json content of each (scenario, configuration), run once per session."""
+    return {key: recorded_run(*key)[1] for key in sorted(RUNS)}
 
 
 def test_case1_passive_ftc_keeps_the_lane_change(runs):

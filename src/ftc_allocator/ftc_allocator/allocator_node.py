@@ -11,11 +11,9 @@ from ftc_msgs.msg import (ActuatorState, FaultEstimate, PathMeasurement, StateEs
 from sensor_msgs.msg import Imu
 
 from ftc_common import topics
-from ftc_common.ros_io import ParamSpec, dataclass_from_params, wheel_values
+from ftc_common.ros_io import ParamSpec, wheel_values
 from ftc_common.stage_node import StageNode, run_stage
-from ftc_common.vehicle import load_vehicle_params
-from ftc_allocator.allocation import AllocatorParams, TorqueAllocator
-from ftc_allocator.stages import allocator_step
+from ftc_allocator.stages import allocator_from_params, allocator_step
 
 PARAMS = {
     "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
@@ -38,12 +36,6 @@ PARAMS = {
     "fz_min_fraction": ParamSpec("wheel-lift clamp of the vertical loads [-]", 0.0, 1.0),
     "passes": ParamSpec("saturate / re-solve passes", 1, 10),
 }
-
-
-def allocator_from_params(p: dict) -> TorqueAllocator:
-    """The pure allocator a parameter set describes (also used by offline reprocessing)."""
-    return TorqueAllocator(load_vehicle_params(p["vehicle"]), dataclass_from_params(AllocatorParams, p),
-                           period=p["period"])
 
 
 class AllocatorNode(StageNode):

@@ -5,7 +5,10 @@ Wheel arrays are in ``ftc_common.wheels.WHEELS`` order; the node names them.
 """
 from __future__ import annotations
 
+from ftc_common.node_config import dataclass_from_params
 from ftc_common.validation import finite
+from ftc_common.vehicle import load_vehicle_params
+from ftc_allocator.allocation import AllocatorParams, TorqueAllocator
 
 
 def allocator_step(allocator, cmd, state, fault, path, imu, actuators) -> dict:
@@ -19,3 +22,9 @@ def allocator_step(allocator, cmd, state, fault, path, imu, actuators) -> dict:
             "kf": float(r.kf), "yaw_moment_demand": float(r.yaw_moment_demand),
             "yaw_moment_achieved": float(r.yaw_moment_achieved),
             "total_force_demand": float(r.total_force_demand), "saturated": bool(r.saturated)}
+
+
+def allocator_from_params(p: dict) -> TorqueAllocator:
+    """The pure allocator a parameter set describes (also used by offline reprocessing)."""
+    return TorqueAllocator(load_vehicle_params(p["vehicle"]), dataclass_from_params(AllocatorParams, p),
+                           period=p["period"])

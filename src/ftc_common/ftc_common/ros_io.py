@@ -115,21 +115,7 @@ class ParamSpec:
         self.description, self.lo, self.hi, self.choices = description, lo, hi, choices
 
 
-def config_path(package: str, filename: str) -> Path:
-    """``share/<package>/config/<filename>`` of the installed package."""
-    from ament_index_python.packages import get_package_share_directory
-    return Path(get_package_share_directory(package)) / "config" / filename
-
-
-def config_defaults(package: str, filename: str, node_name: str) -> dict:
-    """The ``ros__parameters`` of ``node_name`` in a package's config YAML."""
-    import yaml
-    path = config_path(package, filename)
-    data = yaml.safe_load(path.read_text()) or {}
-    try:
-        return dict(data[node_name]["ros__parameters"])
-    except (KeyError, TypeError):
-        raise ValueError(f"{path}: no '{node_name}: ros__parameters:' section") from None
+from ftc_common.node_config import config_defaults, config_path, dataclass_from_params  # noqa: E402,F401
 
 
 def declare_from_config(node, package: str, filename: str, specs: dict[str, ParamSpec]) -> dict:
@@ -209,16 +195,3 @@ def spin_until(node, done=lambda: False, linger_s: float = 0.0, kind: str = "eve
             executor.spin_once(timeout_sec=0.05)
     finally:
         executor.shutdown()
-
-
-def dataclass_from_params(cls, p: dict, **extra):
-    """``cls(**...)`` from the node parameters named like its fields (lists become tuples).
-
-    The pure parameter dataclass validates the values and raises ValueError with the reason,
-    which the node reports at startup (arrays have no range in a ROS descriptor).
-    """
-    import dataclasses
-    names = {f.name for f in dataclasses.fields(cls)}
-    values = {k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in p.items() if k in names}
-    values.update(extra)
-    return cls(**values)

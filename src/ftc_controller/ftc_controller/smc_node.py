@@ -12,12 +12,9 @@ from ftc_msgs.msg import FaultEstimate, PathMeasurement, StateEstimate, Steering
 from sensor_msgs.msg import Imu
 
 from ftc_common import topics
-from ftc_common.design_model import DesignParams
-from ftc_common.ros_io import ParamSpec, dataclass_from_params
+from ftc_common.ros_io import ParamSpec
 from ftc_common.stage_node import StageNode, run_stage
-from ftc_common.vehicle import load_vehicle_params
-from ftc_controller.smc import SlidingModeController, SmcParams
-from ftc_controller.stages import smc_step
+from ftc_controller.stages import smc_from_params, smc_step
 
 PARAMS = {
     "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
@@ -40,12 +37,6 @@ PARAMS = {
     "steer_limit": ParamSpec("|delta_f| limit [rad]", 0.01, 1.0),
     "yaw_moment_limit": ParamSpec("|DeltaMz| limit [N m]", 1.0, 1e5),
 }
-
-
-def smc_from_params(p: dict) -> SlidingModeController:
-    """The pure controller a parameter set describes (also used by offline reprocessing)."""
-    design = DesignParams.from_vehicle(load_vehicle_params(p["vehicle"]))
-    return SlidingModeController(design, dataclass_from_params(SmcParams, p), period=p["period"])
 
 
 class SmcNode(StageNode):

@@ -6,7 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ftc_common.design_model import DesignParams
+from ftc_common.node_config import dataclass_from_params
 from ftc_common.validation import finite
+from ftc_common.vehicle import load_vehicle_params
+from ftc_controller.smc import SlidingModeController, SmcParams
 
 
 def smc_step(controller, use_fault_estimate: bool, state, fault, path, imu) -> tuple[dict, dict]:
@@ -28,3 +32,9 @@ def baseline_step(controller, path, imu):
     """The baseline follower's output for period k (front steer, wheel torques in WHEELS order)."""
     return controller.step(path.lateral_offset, path.heading_error, path.curvature,
                            path.longitudinal_speed, imu.angular_velocity.z, path.reference_speed)
+
+
+def smc_from_params(p: dict) -> SlidingModeController:
+    """The pure controller a parameter set describes (also used by offline reprocessing)."""
+    design = DesignParams.from_vehicle(load_vehicle_params(p["vehicle"]))
+    return SlidingModeController(design, dataclass_from_params(SmcParams, p), period=p["period"])

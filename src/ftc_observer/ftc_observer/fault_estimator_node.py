@@ -9,12 +9,9 @@ import numpy as np
 from ftc_msgs.msg import FaultEstimate, PathMeasurement, StateEstimate, UpperLayerCommand
 
 from ftc_common import topics
-from ftc_common.design_model import DesignParams
 from ftc_common.ros_io import ParamSpec
 from ftc_common.stage_node import StageNode, run_stage
-from ftc_common.vehicle import load_vehicle_params
-from ftc_observer.fault_estimator import TdeParams, TimeDelayEstimator
-from ftc_observer.stages import fault_estimate_fields, fault_estimator_step
+from ftc_observer.stages import estimator_from_params, fault_estimate_fields, fault_estimator_step
 
 PARAMS = {
     "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
@@ -22,13 +19,6 @@ PARAMS = {
     "form": ParamSpec("estimate form", choices=("paper", "injection")),
     "lowpass_tau": ParamSpec("low-pass time constant on g_hat [s], 0 = off", 0.0, 10.0),
 }
-
-
-def estimator_from_params(p: dict) -> TimeDelayEstimator:
-    """The pure estimator a parameter set describes (also used by offline reprocessing)."""
-    design = DesignParams.from_vehicle(load_vehicle_params(p["vehicle"]))
-    return TimeDelayEstimator(design, TdeParams(form=p["form"], lowpass_tau=p["lowpass_tau"]),
-                              period=p["period"])
 
 
 class FaultEstimatorNode(StageNode):

@@ -11,13 +11,9 @@ from ftc_msgs.msg import PathMeasurement, StateEstimate, UpperLayerCommand
 from sensor_msgs.msg import Imu
 
 from ftc_common import topics
-from ftc_common.design_model import DesignParams
-from ftc_common.ros_io import ParamSpec, dataclass_from_params
+from ftc_common.ros_io import ParamSpec
 from ftc_common.stage_node import StageNode, run_stage
-from ftc_common.vehicle import load_vehicle_params
-from ftc_observer.luenberger import LuenbergerObserver, LuenbergerParams
-from ftc_observer.smo import SlidingModeObserver, SmoParams
-from ftc_observer.stages import observer_step
+from ftc_observer.stages import observer_from_params, observer_step
 
 PARAMS = {
     "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
@@ -36,15 +32,6 @@ PARAMS = {
     "measurement_hold": ParamSpec("measurement between samples", choices=("foh", "zoh")),
     "luenberger_form": ParamSpec("Luenberger form", choices=("current", "predictor")),
 }
-
-
-def observer_from_params(p: dict):
-    """The pure observer a parameter set describes (also used by offline reprocessing)."""
-    design = DesignParams.from_vehicle(load_vehicle_params(p["vehicle"]))
-    if p["estimator"] == "luenberger":
-        params = LuenbergerParams(poles=tuple(p["poles"]), form=p["luenberger_form"])
-        return LuenbergerObserver(design, params, period=p["period"])
-    return SlidingModeObserver(design, dataclass_from_params(SmoParams, p), period=p["period"])
 
 
 class ObserverNode(StageNode):

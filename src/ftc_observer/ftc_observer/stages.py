@@ -8,7 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ftc_common.design_model import DesignParams
+from ftc_common.node_config import dataclass_from_params
 from ftc_common.validation import finite
+from ftc_common.vehicle import load_vehicle_params
+from ftc_observer.fault_estimator import TdeParams, TimeDelayEstimator
+from ftc_observer.luenberger import LuenbergerObserver, LuenbergerParams
+from ftc_observer.smo import SlidingModeObserver, SmoParams
 
 
 def previous_command(cmd) -> np.ndarray:
@@ -43,3 +49,19 @@ def fault_estimator_step(estimator, state, path, cmd) -> dict:
     finite(*x_hat, *u, *injection, state.longitudinal_speed, path.curvature)
     g_hat = estimator.step(x_hat, state.longitudinal_speed, path.curvature, u, injection)
     return fault_estimate_fields(g_hat)
+
+
+def observer_from_params(p: dict):
+    """The pure observer a parameter set describes (also used by offline reprocessing)."""
+    design = DesignParams.from_vehicle(load_vehicle_params(p["vehicle"]))
+    if p["estimator"] == "luenberger":
+        params = LuenbergerParams(poles=tuple(p["poles"]), form=p["luenberger_form"])
+        return LuenbergerObserver(design, params, period=p["period"])
+    return SlidingModeObserver(design, dataclass_from_params(SmoParams, p), period=p["period"])
+
+
+def estimator_from_params(p: dict) -> TimeDelayEstimator:
+    """The pure estimator a parameter set describes (also used by offline reprocessing)."""
+    design = DesignParams.from_vehicle(load_vehicle_params(p["vehicle"]))
+    return TimeDelayEstimator(design, TdeParams(form=p["form"], lowpass_tau=p["lowpass_tau"]),
+                              period=p["period"])

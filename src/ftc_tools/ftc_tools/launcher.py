@@ -90,6 +90,12 @@ def write_params(out_dir: Path, scenario, config: Configuration,
         values = {"use_sim_time": True, **{k: from_scenario[k] for k in spec.scenario_params}, **spec.params}
         values.update(dict(overrides.get(spec.name, {})))
         per_node[spec.name] = values
+    # Write each node's complete parameter set (its config defaults, then this run's values),
+    # so the run directory documents exactly what ran, whatever the defaults become later.
+    from ftc_common.node_config import config_defaults
+    for spec in (SIMULATOR, RECORDER, *config.nodes):
+        per_node[spec.name] = {**config_defaults(spec.package, spec.config_file, spec.name),
+                               **per_node[spec.name]}
     files = {}
     for name, values in per_node.items():
         files[name] = params_dir / f"{name}.yaml"

@@ -1,0 +1,265 @@
+"""Re-run one stage's pure algorithm over a recorded bag and compare with what was recorded.
+
+``scripts/ftc reprocess BAG --stage S [--params FILE] [--out BAG2]`` feeds the recorded inputs
+of stage S, period by period, to the same stage function its node runs
+(``<package>/stages.py``), built from the same parameters (the package's config defaults,
+the run's ``DIR/params/<node>.yaml``, then ``--params``). It reports the largest absolute
+difference per output field between the recomputed and the recorded outputs: zero (to
+1e-9) with unchanged parameters, which shows the pure code and the nodes agree. With
+``--out`` it writes a copy of the bag whose stage outputs are the recomputed ones, so another
+tuning can be tried on yesterday's drive. Pure: no rclpy (messages are rosbags' own).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ftc_common import topics
+from ftc_common.node_config import config_defaults, read_ros_parameters
+from ftc_common.validation import InvalidInput
+
+
+@dataclass(frozen=True)
+class StageSpec:
+    """How to rebuild and step one stage from a bag."""
+
+    node: str                       # node name (config section, DIR/params/<node>.yaml)
+    package: str
+    config_file: str
+    outputs: dict[str, str]         # output name -> topic
+    current: dict[str, str]         # input key -> topic, stamp t_k
+    previous: dict[str, str]        # input key -> topic, stamp t_k-1
+    build: Callable[[dict], object]
+    step: Callable[[object, dict, dict, dict], dict]   # -> output name -> fields
+
+
+def _observer_build(p):
+    from ftc_observer.stages import observer_from_params
+    return observer_from_params(p)
+
+
+def _observer_step(alg, p, cur, prev):
+    from ftc_observer.stages import observer_step
+    return {"state": observer_step(alg, cur["path"], cur["imu"], prev["cmd"])}
+
+
+def _tde_build(p):
+    from ftc_observer.stages import estimator_from_params
+    return estimator_from_params(p)
+
+
+def _tde_step(alg, p, cur, prev):
+    from ftc_observer.stages import fault_estimator_step
+    return {"fault": fault_estimator_step(alg, cur["state"], cur["path"], prev["cmd"])}
+
+
+def _smc_build(p):
+    from ftc_controller.stages import smc_from_params
+    return smc_from_params(p)
+
+
+def _smc_step(alg, p, cur, prev):
+    from ftc_controller.stages import smc_step
+    upper, steer = smc_step(alg, bool(p["use_fault_estimate"]), cur["state"], cur["fault"],
+                            cur["path"], cur["imu"])
+    return {"upper": upper, "steer": steer}
+
+
+def _allocator_build(p):
+    from ftc_allocator.stages import allocator_from_params
+    return allocator_from_params(p)
+
+
+def _allocator_step(alg, p, cur, prev):
+    from ftc_allocator.stages import allocator_step
+    return {"torques": allocator_step(alg, cur["cmd"], cur["state"], cur["fault"], cur["path"],
+                                      cur["imu"], cur["actuators"])}
+
+
+STAGES: dict[str, StageSpec] = {
+    "observer": StageSpec(
+        "observer", "ftc_observer", "observer.yaml", {"state": topics.STATE_ESTIMATE},
+        {"path": topics.PATH_MEASUREMENT, "imu": topics.IMU}, {"cmd": topics.UPPER_COMMAND},
+        _observer_build, _observer_step),
+    "fault_estimator": StageSpec(
+        "fault_estimator", "ftc_observer", "fault_estimator.yaml", {"fault": topics.FAULT_ESTIMATE},
+        {"state": topics.STATE_ESTIMATE, "path": topics.PATH_MEASUREMENT}, {"cmd": topics.UPPER_COMMAND},
+        _tde_build, _tde_step),
+    "controller": StageSpec(
+        "smc_controller", "ftc_controller", "smc_controller.yaml",
+        {"upper": topics.UPPER_COMMAND, "steer": topics.FRONT_STEER_CMD},
+        {"state": topics.STATE_ESTIMATE, "fault": topics.FAULT_ESTIMATE,
+         "path": topics.PATH_MEASUREMENT, "imu": topics.IMU}, {}, _smc_build, _smc_step),
+    "allocator": StageSpec(
+        "torque_allocator", "ftc_allocator", "torque_allocator.yaml", {"torques": topics.WHEEL_TORQUE_CMD},
+        {"cmd": topics.UPPER_COMMAND, "state": topics.STATE_ESTIMATE, "fault": topics.FAULT_ESTIMATE,
+         "path": topics.PATH_MEASUREMENT, "imu": topics.IMU, "actuators": topics.ACTUATOR_STATE}, {},
+        _allocator_build, _allocator_step),
+}
+
+
+def stage_parameters(stage: StageSpec, bag: Path, params_file: Path | None) -> dict:
+    """Config defaults, then the run's own ``params/<node>.yaml``, then ``params_file``."""
+    p = config_defaults(stage.package, stage.config_file, stage.node)
+    run_params = bag.parent / "params" / f"{stage.node}.yaml"
+    if run_params.exists():
+        p.update(read_ros_parameters(run_params, stage.node, required=False))
+    if params_file is not None:
+        extra = read_ros_parameters(params_file, stage.node, required=False)
+        if not extra:   # a flat mapping name -> value is accepted too
+            import yaml
+            extra = yaml.safe_load(Path(params_file).read_text()) or {}
+        unknown = set(extra) - set(p) - {"use_sim_time"}
+        if unknown:
+            raise ValueError(f"{params_file}: unknown parameters of {stage.node}: {sorted(unknown)}")
+        p.update(extra)
+    p.pop("use_sim_time", None)
+    return p
+
+
+@dataclass
+class ReprocessResult:
+    stage: str
+    periods: int
+    held: int
+    max_abs_diff: dict[str, float]          # "<topic>.<field>" -> max |recomputed - recorded|
+    recomputed: dict[str, dict[int, dict]]   # output name -> stamp ns -> fields
+
+    @property
+    def max_diff(self) -> float:
+        return max(self.max_abs_diff.values(), default=0.0)
+
+
+def _stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def _numbers(value) -> np.ndarray | None:
+    """Numeric content of a field (scalars, arrays, WheelValues); None if not numeric."""
+    if hasattr(value, "front_left"):
+        return np.array([value.front_left, value.front_right, value.rear_left, value.rear_right], float)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    return arr.reshape(-1)
+
+
+def reprocess(bag: str | Path, stage_name: str, params_file: str | Path | None = None) -> ReprocessResult:
+    """Recompute ``stage_name``'s outputs over ``bag`` (see the module docstring)."""
+    from ftc_tools.bag_io import read_bag
+
+    if stage_name not in STAGES:
+        raise ValueError(f"unknown stage {stage_name!r}; choose one of {', '.join(STAGES)}")
+    stage = STAGES[stage_name]
+    bag = Path(bag)
+    params = stage_parameters(stage, bag, Path(params_file) if params_file else None)
+    algorithm = stage.build(params)
+    wanted = {*stage.current.values(), *stage.previous.values(), *stage.outputs.values()}
+    by_topic: dict[str, dict[int, object]] = {t: {} for t in wanted}
+    for topic, _, msg in read_bag(bag, wanted):
+        by_topic[topic][_stamp_ns(msg)] = msg
+    recorded_out = {name: by_topic[t] for name, t in stage.outputs.items()}
+    if not any(recorded_out.values()):
+        raise ValueError(f"{bag} has no recorded output of stage {stage_name} "
+                         f"({', '.join(stage.outputs.values())}); was it in the run's configuration?")
+    stamps = sorted(set.intersection(*(set(by_topic[t]) for t in stage.current.values())))
+    period = int(np.median(np.diff(stamps))) if len(stamps) > 1 else 0
+    diffs: dict[str, float] = {}
+    recomputed: dict[str, dict[int, dict]] = {name: {} for name in stage.outputs}
+    last = None
+    held = 0
+    for i, ts in enumerate(stamps):
+        current = {k: by_topic[t][ts] for k, t in stage.current.items()}
+        previous = {}
+        for k, t in stage.previous.items():
+            previous[k] = None if i == 0 else by_topic[t].get(ts - period)
+        if i > 0 and any(v is None for v in previous.values()):
+            continue   # the node waits for the previous command too
+        try:
+            last = stage.step(algorithm, params, current, previous)
+        except InvalidInput:
+            held += 1   # the node republishes its last output
+            if last is None:
+                continue
+        for name, fields in last.items():
+            recomputed[name][ts] = fields
+            rec = recorded_out[name].get(ts)
+            if rec is None:
+                continue
+            for field, value in fields.items():
+                new, old = _numbers(value), _numbers(getattr(rec, field))
+                if new is None or old is None or new.shape != old.shape:
+                    continue
+                key = f"{stage.outputs[name]}.{field}"
+                d = float(np.max(np.abs(new - old))) if new.size else 0.0
+                if math.isnan(d):
+                    d = 0.0 if np.array_equal(np.isnan(new), np.isnan(old)) else math.inf
+                diffs[key] = max(diffs.get(key, 0.0), d)
+    return ReprocessResult(stage_name, len(stamps), held, diffs, recomputed)
+
+
+def write_reprocessed_bag(src: str | Path, dst: str | Path, result: ReprocessResult) -> int:
+    """Copy ``src`` to a new bag ``dst`` with the stage's outputs replaced by the recomputed ones.
+
+    Returns the number of messages replaced. Timestamps and every other message are kept.
+    """
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from ftc_tools.bag_io import make_typestore
+
+    stage = STAGES[result.stage]
+    out_topics = {t: name for name, t in stage.outputs.items()}
+    dst = Path(dst)
+    if dst.exists():
+        raise ValueError(f"{dst} already exists; choose another --out")
+    store = make_typestore()
+    replaced = 0
+    with AnyReader([Path(src)], default_typestore=store) as reader:
+        writer = Writer(dst, version=Writer.VERSION_LATEST, storage_plugin=StoragePlugin.MCAP)
+        writer.open()
+        try:
+            conns = {}
+            for c in reader.connections:
+                conns[c.id] = writer.add_connection(c.topic, c.msgtype, typestore=store,
+                                                    offered_qos_profiles=c.ext.offered_qos_profiles)
+            for conn, t_ns, raw in reader.messages():
+                if conn.topic in out_topics:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                    fields = result.recomputed[out_topics[conn.topic]].get(_stamp_ns(msg))
+                    if fields is not None:
+                        _apply(msg, fields)
+                        raw = store.serialize_cdr(msg, conn.msgtype)
+                        replaced += 1
+                writer.write(conns[conn.id], t_ns, raw)
+        finally:
+            writer.close()
+    return replaced
+
+
+def _apply(msg, fields: dict) -> None:
+    for field, value in fields.items():
+        current = getattr(msg, field)
+        if hasattr(current, "front_left"):
+            current.front_left, current.front_right, current.rear_left, current.rear_right = \
+                (float(v) for v in value)
+        elif isinstance(current, np.ndarray):
+            setattr(msg, field, np.asarray(value, dtype=current.dtype).copy())
+        else:
+            setattr(msg, field, type(current)(value))
+
+
+def format_result(result: ReprocessResult) -> str:
+    lines = [f"stage {result.stage}: {result.periods} periods recomputed"
+             f"{f', {result.held} held on invalid input' if result.held else ''}",
+             f"{'field':<52} {'max |recomputed - recorded|':>28}"]
+    for key, d in sorted(result.max_abs_diff.items()):
+        lines.append(f"{key:<52} {d:>28.3e}")
+    lines.append(f"largest difference: {result.max_diff:.3e}"
+                 f" ({'identical to 1e-9' if result.max_diff <= 1e-9 else 'differs'})")
+    return "\n".join(lines)

@@ -1,0 +1,55 @@
+"""Offline reprocessing of a recorded case-1 run: the pure stages reproduce the nodes exactly."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+STAGES = ["observer", "fault_estimator", "controller", "allocator"]
+
+
+@pytest.fixture(scope="module")
+def case1(recorded_run):
+    run_dir, _, _ = recorded_run("chen2019_case1_lane_change", "passive_ftc")
+    return run_dir
+
+
+@pytest.mark.parametrize("stage", STAGES)
+def test_recomputed_outputs_equal_the_recorded_ones(case1, stage):
+    from ftc_tools.reprocess import reprocess
+
+    result = reprocess(case1 / "bag", stage)
+    assert result.periods >= 2000          # 20 s at 10 ms, every period recomputed
+    assert result.max_abs_diff, "no field was compared"
+    # the issue's figure: recorded and recomputed agree to 1e-9
+    assert result.max_diff <= 1e-9, {k: v for k, v in result.max_abs_diff.items() if v > 1e-9}
+
+
+def test_changed_gain_differs_and_the_new_bag_reads_back(case1, tmp_path):
+    from ftc_tools.bag_io import bag_counts, read_bag
+    from ftc_tools.reprocess import reprocess, write_reprocessed_bag
+
+    params = tmp_path / "smc.yaml"
+    params.write_text(yaml.safe_dump({"smc_controller": {"ros__parameters": {"wn": 2.0}}}))
+    result = reprocess(case1 / "bag", "controller", params)
+    assert result.max_abs_diff["/ftc/upper_command.yaw_moment"] > 1.0   # N m: another tuning
+    out = tmp_path / "bag2"
+    replaced = write_reprocessed_bag(case1 / "bag", out, result)
+    assert replaced == 2 * result.periods          # upper command + front steer per period
+    assert bag_counts(out) == bag_counts(case1 / "bag")
+    new = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec: m.yaw_moment
+           for _, _, m in read_bag(out, {"/ftc/upper_command"})}
+    recomputed = result.recomputed["upper"]
+    assert all(new[t] == f["yaw_moment"] for t, f in recomputed.items())
+
+
+def test_cli_reports_and_refuses_bad_input(case1, tmp_path):
+    ok = subprocess.run([sys.executable, "-m", "ftc_tools.cli", "reprocess", str(case1),
+                         "--stage", "observer"], capture_output=True, text=True, timeout=120)
+    assert ok.returncode == 0, ok.stderr
+    assert "identical to 1e-9" in ok.stdout
+    bad = subprocess.run([sys.executable, "-m", "ftc_tools.cli", "reprocess", str(tmp_path),
+                          "--stage", "observer"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
