@@ -8,7 +8,6 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
 import yaml
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "src" / "vehicle_sim" / "scenarios"

@@ -3,8 +3,6 @@ from __future__ import annotations
 
 import time
 
-import pytest
-
 from msg_samples import differences, filled, ftc_message_names, message_class
 
 

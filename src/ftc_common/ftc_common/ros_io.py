@@ -115,7 +115,7 @@ class ParamSpec:
         self.description, self.lo, self.hi, self.choices = description, lo, hi, choices
 
 
-from ftc_common.node_config import config_defaults, config_path, dataclass_from_params  # noqa: E402,F401
+from ftc_common.node_config import config_defaults, config_path  # noqa: E402 (used below)
 
 
 def declare_from_config(node, package: str, filename: str, specs: dict[str, ParamSpec]) -> dict:

@@ -22,7 +22,7 @@ from rclpy.node import Node
 
 from ftc_common import topics
 from ftc_common.ros_io import ParamSpec, declare_from_config, nanoseconds_from_time, qos_for
-from ftc_common.validation import InvalidInput, finite  # noqa: F401 (re-exported for the nodes)
+from ftc_common.validation import InvalidInput
 
 STALE_PERIODS = 3
 

@@ -4,6 +4,8 @@
     scripts/ftc scenarios
     scripts/ftc metrics BAG_OR_RUN_DIR
     scripts/ftc replay BAG [--rate R] [--loop] [--topics T ...] [--exclude T ...] ...
+    scripts/ftc plot RUN_DIR [RUN_DIR ...] [--out DIR]
+    scripts/ftc reprocess BAG --stage STAGE [--params FILE] [--out BAG2]
 """
 from __future__ import annotations
 
@@ -48,8 +50,31 @@ def build_parser() -> argparse.ArgumentParser:
                         help="publish /clock from the bag's time (100 Hz; the recorded /clock is not replayed)")
     replay.add_argument("--start-paused", action="store_true", help="wait for Enter before playing")
 
+    reprocess = sub.add_parser(
+        "reprocess", help="re-run one stage's algorithm over a recorded bag and compare",
+        description="Feed the recorded inputs of STAGE to its pure algorithm (the code its node "
+                    "runs), with the run's parameters (and --params on top), and print the largest "
+                    "difference per output field between recomputed and recorded outputs.")
+    reprocess.add_argument("bag", type=Path, help="a run directory (with bag/) or a bag directory")
+    reprocess.add_argument("--stage", required=True,
+                           choices=["observer", "fault_estimator", "controller", "allocator"])
+    reprocess.add_argument("--params", type=Path, metavar="FILE",
+                           help="parameter YAML (ros__parameters of the node, or a flat mapping)")
+    reprocess.add_argument("--out", type=Path, metavar="BAG2",
+                           help="write a copy of the bag with the recomputed outputs")
+
     metrics = sub.add_parser("metrics", help="recompute metrics.json of a recorded run from its bag")
     metrics.add_argument("path", type=Path, help="a run directory (with bag/) or a bag directory")
+
+    plot = sub.add_parser(
+        "plot", help="plot recorded runs (path, errors, yaw rate, sideslip, fault estimate, actuators)",
+        description="Write PNG figures of one or more recorded runs, overlaid (Chen et al. 2019 "
+                    "Figs 4-11 style: path, lateral offset, heading error, yaw rate, sideslip, "
+                    "fault estimate, front steering, yaw moment, wheel torques, summary.png).")
+    plot.add_argument("runs", nargs="+", type=Path, metavar="RUN_DIR",
+                      help="run directories written by scripts/ftc run (with bag/)")
+    plot.add_argument("--out", type=Path, metavar="DIR",
+                      help="output directory (default: FIRST_RUN_DIR/plots/)")
     return parser
 
 
@@ -60,7 +85,7 @@ def _root() -> Path:
 def cmd_run(args) -> int:
     from vehicle_sim.scenario import ScenarioError, load_scenario
 
-    from ftc_tools.configurations import CONFIGURATIONS, PLANNED, configuration
+    from ftc_tools.configurations import PLANNED, configuration
     from ftc_tools.launcher import run_in_process, run_multiprocess, write_params
     from ftc_tools.run_metrics import metrics_from_bag
 
@@ -157,6 +182,43 @@ def cmd_metrics(args) -> int:
     return 0
 
 
+def cmd_plot(args) -> int:
+    from ftc_tools.plots import NotARunDir, plot_runs, resolve_run_dir
+
+    try:
+        run_dirs = [resolve_run_dir(p)[0] for p in args.runs]
+    except NotARunDir as err:
+        print(f"scripts/ftc plot: {err}", file=sys.stderr)
+        return 2
+    out = args.out or run_dirs[0] / "plots"
+    for path in plot_runs(run_dirs, out):
+        print(path)
+    return 0
+
+
+def cmd_reprocess(args) -> int:
+    from ftc_tools.reprocess import format_result, reprocess, write_reprocessed_bag
+
+    bag = args.bag / "bag" if (args.bag / "bag").is_dir() else args.bag
+    if not (bag / "metadata.yaml").exists():
+        print(f"scripts/ftc reprocess: {args.bag} is not a run directory or rosbag2 bag "
+              "(no metadata.yaml)", file=sys.stderr)
+        return 2
+    if args.params is not None and not args.params.is_file():
+        print(f"scripts/ftc reprocess: --params {args.params}: no such file", file=sys.stderr)
+        return 2
+    try:
+        result = reprocess(bag, args.stage, args.params)
+        print(format_result(result))
+        if args.out:
+            n = write_reprocessed_bag(bag, args.out, result)
+            print(f"wrote {args.out} ({n} messages recomputed)")
+    except ValueError as err:
+        print(f"scripts/ftc reprocess: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -164,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     return {"run": cmd_run, "scenarios": cmd_scenarios, "metrics": cmd_metrics,
-            "replay": cmd_replay}[args.command](args)
+            "replay": cmd_replay, "plot": cmd_plot, "reprocess": cmd_reprocess}[args.command](args)
 
 
 if __name__ == "__main__":

@@ -155,7 +155,9 @@ def stage_params(scenario: Scenario, configuration: str,
     The parameter dataclasses a configuration runs with on a scenario.
 
     Defaults of each module, then the graph's run-time settings (mu_road = scenario mu in the
-    SMC and the allocator, kf_mode 'fixed' for no_ftc), then ``overrides`` per stage.
+    SMC and the allocator, kf_mode 'fixed' for no_ftc), then ``overrides`` per stage. The
+    result holds 'vehicle', 'design' and the stages the configuration runs; overrides of the
+    other stages are validated but unused. Unknown stages or fields raise ValueError.
     """
     if configuration not in CONFIGURATIONS:
         raise ValueError(f'configuration {configuration!r} is not allowed; allowed: '
@@ -168,18 +170,23 @@ def stage_params(scenario: Scenario, configuration: str,
     from ftc_common.vehicle import load_vehicle_params
 
     vehicle = load_vehicle_params(scenario.vehicle, scenario.vehicle_overrides)
-    out: dict[str, Any] = {'vehicle': vehicle, 'design': DesignParams.from_vehicle(vehicle)}
-    if configuration == 'nominal':
-        out['baseline'] = BaselineParams.from_vehicle(vehicle, **{
-            k: _as_field_value(v) for k, v in overrides.get('baseline', {}).items()})
-        return out
-    out['observer'] = _with(SmoParams(), overrides.get('observer'), 'observer')
-    out['tde'] = _with(TdeParams(), overrides.get('tde'), 'tde')
-    out['smc'] = _with(SmcParams(mu_road=scenario.mu), overrides.get('smc'), 'smc')
     alloc = AllocatorParams(mu_road=scenario.mu)
     if configuration == 'no_ftc':
         alloc = replace(alloc, kf_mode='fixed')
-    out['allocator'] = _with(alloc, overrides.get('allocator'), 'allocator')
+    # Every stage is built (and its overrides checked) whatever the configuration, so one
+    # overrides dict serves a whole matrix; a configuration uses only its own stages.
+    built = {
+        'observer': _with(SmoParams(), overrides.get('observer'), 'observer'),
+        'tde': _with(TdeParams(), overrides.get('tde'), 'tde'),
+        'smc': _with(SmcParams(mu_road=scenario.mu), overrides.get('smc'), 'smc'),
+        'allocator': _with(alloc, overrides.get('allocator'), 'allocator'),
+        'baseline': _with(BaselineParams.from_vehicle(vehicle), overrides.get('baseline'),
+                          'baseline'),
+    }
+    used = ('baseline',) if configuration == 'nominal' else ('observer', 'tde', 'smc',
+                                                              'allocator')
+    out: dict[str, Any] = {'vehicle': vehicle, 'design': DesignParams.from_vehicle(vehicle)}
+    out.update((name, built[name]) for name in used)
     return out
 
 
@@ -282,7 +289,9 @@ def acceptance_metrics(run: HeadlessRun, lag_window_s: float = 0.5) -> dict[str,
 
     max_abs_e_m, heading_min_deg / heading_max_deg, max_abs_sideslip_deg (truth);
     sideslip_rms_err_deg and sideslip_lag_s (beta_hat vs the true sideslip over the whole
-    run, estimation_metrics.rms_error / estimate_lag_s within +-lag_window_s);
+    run, estimation_metrics.rms_error / estimate_lag_s within +-lag_window_s;
+    sideslip_lag_at_edge = 1.0 when the best shift is at the edge of that window, i.e. the
+    estimate has no correlation peak with the truth and the lag means nothing);
     g_corr: correlation of g_hat[1] with the injected yaw-moment disturbance / Iz from the
     fault onset on (dynamic_input faults only);
     max_abs_steer_deg (command), max_abs_yaw_moment_nm (SMC DeltaMz command),
@@ -294,7 +303,8 @@ def acceptance_metrics(run: HeadlessRun, lag_window_s: float = 0.5) -> dict[str,
         'heading_min_deg': _deg(float(np.min(run.heading_error))),
         'heading_max_deg': _deg(float(np.max(run.heading_error))),
         'max_abs_sideslip_deg': _deg(float(np.max(np.abs(run.sideslip)))),
-        'sideslip_rms_err_deg': None, 'sideslip_lag_s': None, 'g_corr': None,
+        'sideslip_rms_err_deg': None, 'sideslip_lag_s': None, 'sideslip_lag_at_edge': None,
+        'g_corr': None,
         'max_abs_steer_deg': _deg(float(np.max(np.abs(run.front_steer_cmd)))),
         'max_abs_yaw_moment_nm': None,
         'max_abs_torque_nm': float(np.max(np.abs(run.wheel_torque_cmd))),
@@ -303,7 +313,9 @@ def acceptance_metrics(run: HeadlessRun, lag_window_s: float = 0.5) -> dict[str,
     if np.all(np.isfinite(beta_hat)):
         m['sideslip_rms_err_deg'] = _deg(rms_error(beta_hat, run.sideslip))
         try:
-            m['sideslip_lag_s'] = estimate_lag_s(run.t, beta_hat, run.sideslip, lag_window_s)
+            lag = estimate_lag_s(run.t, beta_hat, run.sideslip, lag_window_s)
+            m['sideslip_lag_s'] = lag
+            m['sideslip_lag_at_edge'] = float(abs(lag) >= lag_window_s - 0.5 * run.period)
         except ValueError:
             pass
         m['max_abs_yaw_moment_nm'] = float(np.max(np.abs(run.yaw_moment_cmd)))
@@ -339,11 +351,16 @@ def format_matrix(rows: Sequence[tuple[str, str, Mapping[str, Optional[float]]]]
         f'  {h:>9}' for _, h, _ in COLUMNS)
     lines = [head, '-' * len(head)]
     for scen, conf, met in rows:
-        cells = ''.join(f"  {(fmt.format(met[k]) if met.get(k) is not None else '-'):>9}"
-                        for k, _, fmt in COLUMNS)
+        def cell(key: str, fmt: str) -> str:
+            if met.get(key) is None:
+                return '-'
+            mark = '*' if key == 'sideslip_lag_s' and met.get('sideslip_lag_at_edge') else ''
+            return fmt.format(met[key]) + mark
+        cells = ''.join(f'  {cell(k, fmt):>9}' for k, _, fmt in COLUMNS)
         lines.append(f'{scen:<{name_w}}  {conf:<{conf_w}}{cells}')
     lines.append('units: e m; psi, beta, beta rms, df deg; beta lag s; Mz, T N m. '
-                 'beta rms/lag: SMO estimate vs truth; g corr: g_hat[1] vs M_d/Iz from onset.')
+                 'beta rms/lag: SMO estimate vs truth (* lag at the search edge: no '
+                 'correlation peak); g corr: g_hat[1] vs M_d/Iz from onset.')
     return '\n'.join(lines)
 
 

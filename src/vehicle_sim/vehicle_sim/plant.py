@@ -136,7 +136,6 @@ def pack_params(params: VehicleParams, mu: float) -> FloatArray:
     """
     if not (math.isfinite(mu) and 0.05 <= mu <= 2.0):
         raise ValueError(f"road friction mu = {mu!r} is out of range [0.05, 2.0]")
-    fz0 = static_wheel_loads(params)
     p = np.zeros(K.N_PARAM)
     p[K.P_M] = params.m
     p[K.P_IZ] = params.Iz
