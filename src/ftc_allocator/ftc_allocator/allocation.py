@@ -96,6 +96,13 @@ class AllocatorParams:
     integral_force_max: float = 6500.0  # [N] |m*k_i*int(e)| clamp (~4*T_max/r, the whole car)
     f_r: float = 0.015                 # [-] rolling-resistance feed-forward f_r*m*g
     force_row_weight: float = 100.0    # [-] Q = diag(force_row_weight*b_s^2, 1) [proposed]; 1.8: 1
+    # [proposed] scales the whole demand term of (23): J = kf*Fx'WFx + (1-kf)*q_M*|Ba Fx - v|^2_Q.
+    # (23) as printed (q_M = 1) adds N^2 to N^2 m^2 and so delivers only ~11 % of DeltaMz at
+    # kf = 0.95, the clamp the adaptive law (32') sits at whenever |beta_hat|*||g1_hat|| is
+    # small, i.e. in every fault-free run: the SMC, whose path errors act through DeltaMz, then
+    # cannot follow a lane change (5.5 m). q_M = 100 1/m^2 delivers 93 % at kf = 0.95 and
+    # 99.6 % at kf = 0.5, so kf still trades tyre effort against the moment, as the paper says.
+    moment_row_weight: float = 100.0   # [1/m^2] q_M; 1 = (23) as printed
     torque_limit: float = 400.0        # [N m] T_max per in-wheel motor (1.8)
     mu_road: float = 0.8               # [-] road friction for |Fx_i| <= mu_road*Fz_i
     fz_min_fraction: float = 0.05      # [-] Fz_i >= fz_min_fraction*m*g/4 (1.8, wheel lift)
@@ -111,6 +118,7 @@ class AllocatorParams:
         for name in ('k_v', 'k_i', 'integral_force_max', 'f_r'):
             _check(name, getattr(self, name), lo=0.0)
         _check('force_row_weight', self.force_row_weight, lo=0.0, lo_open=True)
+        _check('moment_row_weight', self.moment_row_weight, lo=0.0, lo_open=True)
         for name in ('kf_min', 'kf_max', 'kf_fixed'):
             _check(name, getattr(self, name), lo=0.0, hi=1.0, lo_open=True, hi_open=True)
         if self.kf_min > self.kf_max:
@@ -515,7 +523,7 @@ class TorqueAllocator:
         if p.speed_keeping == 'augmented':
             b_s = 0.5 * (self._vehicle.bf + self._vehicle.br)
             rows = np.vstack((fr, bx))
-            q = np.array([p.force_row_weight * b_s * b_s, 1.0])
+            q = p.moment_row_weight * np.array([p.force_row_weight * b_s * b_s, 1.0])
 
             def solve(free: NDArray[np.bool_], v: FloatArray) -> FloatArray:
                 return allocate_augmented(rows[:, free], w[free], kf, v, q)
@@ -527,12 +535,13 @@ class TorqueAllocator:
             def solve(free: NDArray[np.bool_], v: FloatArray) -> FloatArray:
                 # eq 30 split of the remaining force plus (27) of the remaining moment
                 return (load_proportional_split(fz[free], v[0])
-                        + allocate_closed_form(bx[free], w[free], kf, v[1]))
+                        + allocate_augmented(bx[free], w[free], kf, v[1:], [p.moment_row_weight]))
 
             return rows, np.array([total, yaw_moment]), solve
 
         def solve(free: NDArray[np.bool_], v: FloatArray) -> FloatArray:
-            return allocate_closed_form(bx[free], w[free], kf, v[0])
+            # (27) when moment_row_weight = 1
+            return allocate_augmented(bx[free], w[free], kf, v, [p.moment_row_weight])
 
         return bx[np.newaxis, :], np.array([yaw_moment]), solve
 

@@ -49,6 +49,11 @@ def allocator(**changes) -> TorqueAllocator:
     return TorqueAllocator(VEH, dataclasses.replace(AllocatorParams(), **changes))
 
 
+#: J (23) as printed: the demand term unscaled (q_M = 1); the EQUATIONS.md numeric data of
+#: eq 27 assume it. The default is AllocatorParams.moment_row_weight = 100 1/m^2.
+PRINTED = {'moment_row_weight': 1.0}
+
+
 # --- eqs 29, 31: loads and weights -------------------------------------------------------
 
 def test_seed_order_mapping_is_the_documented_one():
@@ -195,10 +200,10 @@ def test_augmented_is_the_minimiser_of_its_cost():
 
 
 def test_augmented_meets_the_force_and_the_moment():
-    # delta = 0, ay = 0: the rows are W^-1-orthogonal, so the moment row is exactly (27)
-    # (706 N m of 1000 at kf = 0.5) and the force row delivers
-    # s_F = 4/(kf/(1-kf)/(100*b_s^2) + 4) = 0.9958 of its demand (default weight 100).
-    result = allocator(kf_mode='fixed', kf_fixed=0.5, k_i=0.0).step(
+    # delta = 0, ay = 0: the rows are W^-1-orthogonal, so with (23) as printed (q_M = 1) the
+    # moment row is exactly (27) (706 N m of 1000 at kf = 0.5) and the force row delivers
+    # s_F = 4/(kf/(1-kf)/(100*b_s^2) + 4) = 0.9958 of its demand (force_row_weight 100).
+    result = allocator(kf_mode='fixed', kf_fixed=0.5, k_i=0.0, **PRINTED).step(
         1000.0, 0.0, 0.0, 0.0, 19.5, 20.0, 0.0, 0.0)
     demand = VEH.m * 1.0 * 0.5 + 0.015 * MG
     assert result.total_force_demand == pytest.approx(demand, rel=1e-12)
@@ -212,22 +217,63 @@ def test_augmented_meets_the_force_and_the_moment():
     assert result.total_force_achieved == pytest.approx(result.total_force_demand, rel=1e-2)
     assert result.yaw_moment_achieved == pytest.approx(1000.0, rel=1e-2)
     # The EQUATIONS.md weight (1) shrinks the force row like the moment row (same q = 4 b_s^2).
-    result = allocator(kf_mode='fixed', kf_fixed=0.5, k_i=0.0, force_row_weight=1.0).step(
-        1000.0, 0.0, 0.0, 0.0, 19.5, 20.0, 0.0, 0.0)
+    result = allocator(kf_mode='fixed', kf_fixed=0.5, k_i=0.0, force_row_weight=1.0,
+                       **PRINTED).step(1000.0, 0.0, 0.0, 0.0, 19.5, 20.0, 0.0, 0.0)
     assert result.total_force_achieved / demand == pytest.approx(0.7061, abs=1e-4)
+    # Default q_M = 100 1/m^2 scales both rows: q = 4*b_s^2 = 2.4025 m^2 gives the moment
+    # fraction q/(kf/(1-kf)/q_M + q) = 0.99585 and the force fraction
+    # 4/(kf/(1-kf)/(q_M*100*b_s^2) + 4) = 0.99996 at kf = 0.5.
+    result = allocator(kf_mode='fixed', kf_fixed=0.5, k_i=0.0).step(
+        1000.0, 0.0, 0.0, 0.0, 19.5, 20.0, 0.0, 0.0)
+    q = 4.0 * VEH.bf ** 2
+    assert result.yaw_moment_achieved == pytest.approx(1000.0 * q / (0.01 + q), rel=1e-9)
+    assert result.total_force_achieved == pytest.approx(
+        demand * 4.0 / (1.0 / (1e4 * VEH.bf ** 2) + 4.0), rel=1e-9)
+
+
+@pytest.mark.parametrize('speed_keeping', ['augmented', 'none', 'load_proportional'])
+@pytest.mark.parametrize('df, ay', [(0.0, 0.0), (0.1, 3.0), (-0.08, -4.0)])
+def test_default_delivers_the_moment_at_the_nominal_kf(speed_keeping, df, ay):
+    # moment_row_weight [proposed]: at the kf = 0.95 clamp where the adaptive law (32') sits in
+    # fault-free driving (|beta_hat|*||g1_hat|| small) the default must deliver >= 90 % of
+    # DeltaMz (measured 92.7 % at delta = 0: q/(19/100 + q), q = 4*b_s^2), where (23) as
+    # printed delivers ~11 % (q/(19 + q)).
+    kw = dict(speed_keeping=speed_keeping, k_i=0.0)
+    nominal = allocator(**kw).step(2000.0, df, 0.0, ay, 20.0, 20.0, 0.0, 0.0)
+    assert nominal.kf == pytest.approx(0.95)        # adaptive kf at its upper clamp
+    assert not nominal.saturated
+    assert nominal.yaw_moment_achieved >= 0.9 * 2000.0
+    printed = allocator(**kw, **PRINTED).step(2000.0, df, 0.0, ay, 20.0, 20.0, 0.0, 0.0)
+    assert printed.yaw_moment_achieved < 0.15 * 2000.0
+    if df == 0.0 and ay == 0.0:
+        q = 4.0 * VEH.bf ** 2
+        assert nominal.yaw_moment_achieved == pytest.approx(
+            2000.0 * q / (19.0 / 100.0 + q), rel=1e-9)
+        assert printed.yaw_moment_achieved == pytest.approx(2000.0 * q / (19.0 + q), rel=1e-9)
 
 
 def test_speed_keeping_modes():
     step_args = (1000.0, 0.0, 0.0, 2.0, 19.0, 20.0, 0.0, 0.0)
-    none = allocator(speed_keeping='none', kf_mode='fixed').step(*step_args)
+    none = allocator(speed_keeping='none', kf_mode='fixed', **PRINTED).step(*step_args)
     assert none.total_force_demand == 0.0
     w = weights(vertical_loads(VEH, 0.0, 2.0), VEH.m)
     np.testing.assert_allclose(none.force, allocate_closed_form(bx_row(VEH, 0.0), w, 0.5,
                                                                 1000.0), rtol=1e-12)
-    lp = allocator(speed_keeping='load_proportional', kf_mode='fixed', k_i=0.0).step(*step_args)
+    lp = allocator(speed_keeping='load_proportional', kf_mode='fixed', k_i=0.0,
+                   **PRINTED).step(*step_args)
     assert lp.total_force_demand == pytest.approx(VEH.m * 1.0 + 0.015 * MG, rel=1e-12)
     np.testing.assert_allclose(lp.force, none.force + load_proportional_split(
         vertical_loads(VEH, 0.0, 2.0), lp.total_force_demand), rtol=1e-12)
+    # Default q_M: (27) of J = kf*Fx'WFx + (1-kf)*q_M*(Bx*Fx - DeltaMz)^2, i.e. (27) with kf
+    # replaced by kf' = kf/(kf + (1-kf)*q_M) (the same minimiser, J scaled by a constant).
+    q_m = AllocatorParams().moment_row_weight
+    kf_eq = 0.5 / (0.5 + 0.5 * q_m)
+    none = allocator(speed_keeping='none', kf_mode='fixed').step(*step_args)
+    np.testing.assert_allclose(none.force, allocate_closed_form(bx_row(VEH, 0.0), w, kf_eq,
+                                                                1000.0), rtol=1e-10)
+    lp = allocator(speed_keeping='load_proportional', kf_mode='fixed', k_i=0.0).step(*step_args)
+    np.testing.assert_allclose(lp.force, none.force + load_proportional_split(
+        vertical_loads(VEH, 0.0, 2.0), lp.total_force_demand), rtol=1e-10)
 
 
 def test_adaptive_kf_clamps_and_falls_with_fault():
@@ -248,8 +294,8 @@ def test_adaptive_kf_clamps_and_falls_with_fault():
 # --- limits and re-allocation ------------------------------------------------------------
 
 def test_dead_wheel_share_moves_to_the_others():
-    kf, dmz = 0.1, 1000.0
-    healthy = allocator(kf_mode='fixed', kf_fixed=kf, speed_keeping='none')
+    kf, dmz = 0.1, 1000.0   # (23) as printed, so that the numbers are EQUATIONS.md 1.8 data
+    healthy = allocator(kf_mode='fixed', kf_fixed=kf, speed_keeping='none', **PRINTED)
     free = healthy.step(dmz, 0.0, 0.0, 0.0, 20.0, 20.0, 0.0, 0.0)
     cap = np.full(4, 400.0)
     cap[FR] = 0.0
@@ -270,8 +316,9 @@ def test_dead_wheel_share_moves_to_the_others():
 
 
 def test_torque_saturation_is_reallocated():
-    kf, dmz = 0.05, 5000.0
-    alloc = allocator(kf_mode='fixed', kf_fixed=kf, speed_keeping='none', mu_road=1.0)
+    kf, dmz = 0.05, 5000.0   # (23) as printed (q_M = 1): compared with cost_23 below
+    alloc = allocator(kf_mode='fixed', kf_fixed=kf, speed_keeping='none', mu_road=1.0,
+                      **PRINTED)
     result = alloc.step(dmz, 0.0, 0.0, 0.0, 20.0, 20.0, 0.0, 0.0)
     limit = np.minimum(400.0 / VEH.r, 1.0 * vertical_loads(VEH, 0.0, 0.0))
     np.testing.assert_allclose(result.force_limit, limit, rtol=1e-12)
@@ -367,7 +414,8 @@ def test_non_finite_inputs_give_zero_torque():
     {'kf_mode': 'auto'}, {'bx_convention': 'literal'}, {'speed_keeping': 'pi'},
     {'kf_min': 0.0}, {'kf_max': 1.0}, {'kf_min': 0.6, 'kf_max': 0.5}, {'kf_fixed': 1.5},
     {'k_i': -1.0}, {'torque_limit': 0.0}, {'mu_road': math.nan}, {'passes': 0},
-    {'passes': 2.0}, {'force_row_weight': 0.0}, {'fz_min_fraction': 1.0}])
+    {'passes': 2.0}, {'force_row_weight': 0.0}, {'moment_row_weight': 0.0},
+    {'moment_row_weight': -1.0}, {'moment_row_weight': math.inf}, {'fz_min_fraction': 1.0}])
 def test_params_are_validated(changes):
     with pytest.raises(ValueError):
         dataclasses.replace(AllocatorParams(), **changes)

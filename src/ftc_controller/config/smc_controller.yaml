@@ -7,7 +7,7 @@ smc_controller:
     period: 0.01                  # [s] control period (scripts/ftc run sets the scenario's)
     use_fault_estimate: true      # false: g_hat forced to 0, tau = epsilon ("without FTC", 1.10)
     mu_road: 1.0                  # [-] road friction for the gamma_d clamp (scripts/ftc run: scenario mu)
-    wn: 3.0                       # [rad/s] path-error natural frequency on s = 0
+    wn: 4.0                       # [rad/s] path-error natural frequency on s = 0 (1.7: 2; smc.py says why)
     zeta: 0.9                     # [-] path-error damping on s = 0
     switching: vector_norm        # vector_norm (eq 21 as printed) | componentwise
     epsilon: 0.3                  # [mixed] tau = ||g1_hat|| + epsilon

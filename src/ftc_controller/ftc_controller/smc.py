@@ -36,7 +36,7 @@ a surface pole at -tau/xi2 [1/s], and s settles at ~g1*xi2/tau. With tau = ||g1_
 epsilon the pole grows with the fault estimate: 1.11's xi2 = 0.05 (or 0.03 here) and a
 case-2 estimate ||g1_hat|| ~ 1.5-4 give 30-130 rad/s, i.e. tau*dt/xi2 = 0.3-1.3 at 10 ms, and
 the 30 ms steering servo, the 20 ms motor lag and the one-period hold cannot follow it (on the
-plant the commands chatter from ~40 rad/s on). The layer is therefore widened when needed,
+plant the commands chatter from ~25 rad/s on). The layer is therefore widened when needed,
 xi2_eff = max(xi2, tau/layer_gain_max), which bounds tau*dt/xi2_eff <= layer_gain_max*dt
 (= 0.2 by default) and leaves tau, hence (22) outside the layer, untouched ([proposed
 here], the controller's analogue of the observer's mu_max = xi1/dt, 1.5). Inside the layer
@@ -92,11 +92,15 @@ class SmcParams:
 
     # Surface matrix k = [0 0; 2*zeta*wn  wn^2/vx] (1.7 [proposed]).
     # [differs] 1.7 proposes wn = 2 rad/s. Inside the layer the surface error is
-    # s2 ~ g1/(layer pole) and the offset it leaves is e ~ s2/k22 = s2*vx/wn^2, so wn = 3
-    # halves the offset a persistent g1 leaves (on the plant: case 2 0.56 -> 0.29 m, case 1
-    # with the fault 0.11 -> 0.07 m) while the observer poles {-10..-16} (1.5) stay 3.3-5x
-    # faster and the layer pole (20 rad/s) 6.7x faster. wn = 2 is one parameter away.
-    wn: float = 3.0                   # [rad/s] path-error natural frequency on s = 0
+    # s2 ~ g1/(layer pole) and the offset it leaves is e ~ s2/k22 = s2*vx/wn^2, so a faster
+    # surface shrinks the offset a persistent g1 (fault or tyre-model mismatch) leaves. On the
+    # plant (ftc_tools.headless, passive_ftc, steering-matched observer) wn = 3 -> 4 gives
+    # case 2 0.27 -> 0.17 m (fault-free 0.22 -> 0.16 m), case 1 0.075 -> 0.048 m (wn = 2 -> 3
+    # had halved it before), while the observer poles {-10..-16} (1.5) stay 2.5-4x faster and
+    # the layer pole (20 rad/s) 5x faster. Sensor noise enters through k22 ~ wn^2: with noise
+    # of ~xi1/3 per channel the DeltaMz period-to-period jitter on case 1 grows 280 -> 400 N m
+    # rms. wn = 2 (or 3) is one parameter away.
+    wn: float = 4.0                   # [rad/s] path-error natural frequency on s = 0
     zeta: float = 0.9                 # [-] path-error damping on s = 0
     # Switching term (21). 'vector_norm': scalar epsilon and xi2 in the mixed units of s.
     switching: str = 'vector_norm'
@@ -113,8 +117,11 @@ class SmcParams:
     epsilon_componentwise: tuple[float, float] = (0.05, 0.2)   # [rad/s, rad/s^2]
     xi2_componentwise: tuple[float, float] = (0.005, 0.02)     # [rad, rad/s]
     # [proposed here] upper bound of the layer pole tau/xi2_eff (the layer is widened beyond
-    # it, module docstring): tau*dt/xi2_eff <= 0.2 at dt = 10 ms; on the plant the commands
-    # chatter from ~40 rad/s on, so 20 keeps a factor 2.
+    # it, module docstring): tau*dt/xi2_eff <= 0.2 at dt = 10 ms. On the plant (case 2,
+    # fault estimate from the true state) DeltaMz starts to chatter between 25 and 27 rad/s
+    # (already at 25 with a 0.1 s-lagged beta_hat); 20 keeps a 25 % margin. Raising it
+    # trades chatter for accuracy (case 2: 0.29 m at 20, 0.24 m at 25, 0.13 m unwidened
+    # with DeltaMz chattering by ~1.4 kN m per period).
     layer_gain_max: float = 20.0      # [1/s]
     # Equivalent control (20): 'fixed' adds x1r_dot = [0, gamma_d_dot]', 'literal' omits it.
     feedforward: str = 'fixed'

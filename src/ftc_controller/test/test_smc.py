@@ -217,19 +217,19 @@ def test_v2_decreases_along_trajectories_until_the_layer(period: float) -> None:
     """
     Eq 22 along a closed-loop trajectory of eq 11 with a bounded, time-varying fault.
 
-    g1(t) = [0.3*sin(2t), 1.5*cos(3t)] (||g1|| <= 1.53), g_hat = g1 one period late (error
-    <= period*||g1_dot|| <= 0.046 < epsilon = 0.3). Start 0.4 m left of the path, outside the
-    layer (larger offsets make the reaching phase ask for more than the 5000 N m limit, and
-    eq 22 holds only unsaturated). While the surface is outside the (effective) layer at two
-    successive samples V2 must drop; eq 22 gives d||s||/dt <= -(epsilon - 0.046), which
-    bounds the reaching time; afterwards the layer is invariant in continuous time, and the
-    hold of one period may only overshoot it by O(period*(tau + ||g1||)/xi2_eff) ~ 5 %
-    (bound 10 %).
+    g1(t) = [0.3*sin(2t), 1.5*cos(3t)] (||g1|| <= 1.53), g_hat = g1 one period late (error <=
+    period*||g1_dot|| <= 0.046 < epsilon = 0.3). Start 0.25 m left of the path, outside the
+    layer (s2 = k22*0.25 = 0.2 rad/s with the default wn = 4; larger offsets make the reaching
+    phase ask for more than the 5000 N m limit, and eq 22 holds only unsaturated). While the
+    surface is outside the (effective) layer at two successive samples V2 must drop; eq 22 gives
+    d||s||/dt <= -(epsilon - 0.046), which bounds the reaching time; afterwards the layer is
+    invariant in continuous time, and the hold of one period may only overshoot it by
+    O(period*(tau + ||g1||)/xi2_eff) ~ 5 % (bound 10 %).
     """
     def g1(t: float) -> np.ndarray:
         return np.array([0.3 * math.sin(2.0 * t), 1.5 * math.cos(3.0 * t)])
     steps = int(round(3.0 / period))
-    x0 = np.array([0.0, 0.0, 0.0, 0.4])
+    x0 = np.array([0.0, 0.0, 0.0, 0.25])
     _, outs = simulate_design_model(x0, g1, P, steps, period=period)
     assert not any(o.saturated for o in outs)
     v2 = np.array([0.5 * o.surface @ o.surface for o in outs])
@@ -256,13 +256,16 @@ def test_discrete_layer_is_sane_at_10_ms() -> None:
     monotone, and s settles at g1*xi2_eff/tau = g1/layer_gain_max. Tolerance 0.02 on the
     ratio: the held equivalent control cancels the drift only at the samples (measured
     offsets ~0.01). (The actuator limits are lifted: 5 rad/s^2 is 5000 N m of yaw moment by
-    itself, and this test is about the layer only.)
+    itself, and this test is about the layer only.) The printed-layer case is run at wn = 3:
+    the ratio neglects the path-error drift k*f2 between samples, which grows with the
+    surface's wn (offsets 0.015 at wn = 3, 0.035 at the default 4, in the chattering case
+    only; the widened default layer stays within 0.004 at wn = 4).
     """
     def g1(_: float) -> np.ndarray:
         return np.array([0.0, 5.0])
     x0 = np.array([0.0, 0.0, 0.0, 0.5])
     unlimited = replace(P, yaw_moment_limit=1e6, steer_limit=10.0)
-    for params in (replace(unlimited, layer_gain_max=1e9), unlimited):
+    for params in (replace(unlimited, layer_gain_max=1e9, wn=3.0), unlimited):
         _, outs = simulate_design_model(x0, g1, params, 300, g_hat_delay=False)
         assert not any(o.saturated for o in outs)
         ratio = max(o.tau * DT / o.layer[0] for o in outs)
@@ -501,7 +504,8 @@ def stand_in_torques(yaw_moment: float, delta: float, total_force: float, vp) ->
 
 def run_plant(scenario: str, tde: bool, params: SmcParams = P) -> dict[str, float]:
     """
-    Drive a scenario with the SMC; return max |e| [m], heading-error range [deg], max |beta|.
+    Drive a scenario with the SMC; return max |e| [m], heading-error range [deg], max |beta|
+    [deg] and the RMS second difference of DeltaMz over 3-7 s [N m] (chatter measure).
 
     tde=False: g_hat = 0 ("without FTC", 1.10). tde=True: a crude stand-in for eq 16 from
     the true state, g_hat_k = (x_k - x_k-1)/dt - f(x_k-1) - B*u_k-1 (g2 set to 0).
@@ -517,7 +521,7 @@ def run_plant(scenario: str, tde: bool, params: SmcParams = P) -> dict[str, floa
     ctl = SlidingModeController(design, replace(params, mu_road=sim.scenario.mu), sim.period)
     g_hat = np.zeros(4)
     previous = None
-    e, psi, beta = [], [], []
+    e, psi, beta, moment, t = [], [], [], [], []
     while not sim.finished:
         out = sim.outputs()
         truth = out.truth
@@ -534,12 +538,16 @@ def run_plant(scenario: str, tde: bool, params: SmcParams = P) -> dict[str, floa
         torque = stand_in_torques(cmd.yaw_moment, truth.front_steer_angle, force, vp)
         previous = (x, np.array([cmd.front_steer, cmd.yaw_moment]), rho, truth.vx)
         e.append(out.true.lateral_offset)
+        moment.append(cmd.yaw_moment)
+        t.append(out.t)
         psi.append(out.true.heading_error)
         beta.append(truth.sideslip)
         sim.step(PlantInputs(front_steer=cmd.front_steer, wheel_torque=torque))
     result = dict(e_max=float(np.max(np.abs(e))), psi_min=math.degrees(min(psi)),
                   psi_max=math.degrees(max(psi)),
                   beta_max=math.degrees(float(np.max(np.abs(beta)))))
+    window = np.array(moment)[(np.array(t) > 3.0) & (np.array(t) < 7.0)]
+    result['moment_chatter'] = float(np.sqrt(np.mean(np.diff(window, 2)**2)))
     print(f'\n{scenario} tde={tde}: ' + ', '.join(f'{k}={v:.3f}' for k, v in result.items()))
     return result
 
@@ -548,7 +556,7 @@ def test_fault_free_lane_change_without_fault_estimate() -> None:
     """
     chen2019_case1_lane_change_nofault, g_hat = 0: the acceptance figures of case 1
     (max |e| <= 0.15 m, heading error in [-2, 2] deg, sideslip within +-1 deg).
-    Measured with the defaults: 0.098 m, [-0.32, 0.30] deg, 0.26 deg.
+    Measured with the defaults: 0.071 m, [-0.30, 0.29] deg, 0.27 deg (wn = 3: 0.098 m).
     """
     r = run_plant('chen2019_case1_lane_change_nofault', tde=False)
     assert r['e_max'] <= 0.15
@@ -560,7 +568,7 @@ def test_faulty_lane_change_without_ftc_loses_the_path() -> None:
     """
     chen2019_case1_lane_change (steering gain x2 from 5 s), g_hat = 0 ("without FTC"): tau
     stays at epsilon and the lane change is lost (paper Fig 6: the offset grows to -15 m).
-    Measured: the car spins, max |e| ~ 4.7 m. Threshold 1 m: an order of magnitude above
+    Measured: the car spins, max |e| ~ 5.5 m. Threshold 1 m: an order of magnitude above
     the with-estimate run below.
     """
     r = run_plant('chen2019_case1_lane_change', tde=False)
@@ -570,7 +578,8 @@ def test_faulty_lane_change_without_ftc_loses_the_path() -> None:
 def test_faulty_lane_change_with_a_true_state_fault_estimate() -> None:
     """
     Same scenario with the crude true-state TDE (passive FTC: tau = ||g1_hat|| + epsilon):
-    the case-1 acceptance figures. Measured: 0.066 m, [-0.27, 0.24] deg, 0.11 deg.
+    the case-1 acceptance figures. Measured: 0.043 m, [-0.20, 0.21] deg, 0.12 deg
+    (wn = 3: 0.066 m).
     """
     r = run_plant('chen2019_case1_lane_change', tde=True)
     assert r['e_max'] <= 0.15
@@ -582,12 +591,17 @@ def test_circle_with_a_true_state_fault_estimate() -> None:
     """
     chen2019_case2_circle (sine yaw-moment fault, mu 0.8) with the crude TDE.
 
-    Measured: max |e| = 0.285 m, above the 0.2 m chain acceptance: holding beta = 0 on the
-    R = 100 m arc drives the front tyres to ~80 % of their friction, which leaves a
-    persistent g1 ~ [0.1, 1.1] that the passive law only reduces to s2 ~ g1/layer_gain_max,
-    i.e. e ~ s2*vx/wn^2 (module docstring). Bound 0.4 m: a regression guard (wn = 2 gives
-    0.56 m, the printed layer without widening chatters), not the acceptance figure.
+    Measured: max |e| = 0.185 m with the default wn = 4 (0.285 m at wn = 3): holding
+    beta = 0 on the R = 100 m arc drives the front tyres to ~80 % of their friction, which
+    leaves a persistent g1 ~ [0.1, 1.1] that the passive law only reduces to
+    s2 ~ g1/layer_gain_max, i.e. e ~ s2*vx/wn^2 (module docstring). Bound 0.4 m: a
+    regression guard (wn = 2 gives 0.56 m), not the acceptance figure (the chain's is checked
+    by ftc_tools' headless runs). Chatter guard: RMS of the second difference of DeltaMz over
+    3-7 s (a smooth 2000 N m, 0.5 Hz sine alone gives 1.4 N m) is 21 N m with the defaults
+    (10 N m at wn = 3), 72 N m with layer_gain_max = 27 and wn = 3, 1.4 kN m with the
+    printed (unwidened) layer; bound 40 N m.
     """
     r = run_plant('chen2019_case2_circle', tde=True)
     assert r['e_max'] <= 0.4
     assert r['beta_max'] <= 1.5
+    assert r['moment_chatter'] <= 40.0

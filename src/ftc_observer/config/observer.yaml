@@ -15,7 +15,7 @@ observer:
     k_bar: [200.0, 5.0, 20.0]     # [1/s^2] adaptation gains, K_i = k_bar_i*dt_sub (1.11)
     max_substep: 0.001            # [s] Euler substep of the 10 ms period (1.11 assumes dt = 1 ms)
     switching: componentwise      # componentwise (Issue C fix) | vector_norm (eq 13 literal)
-    injection_map: output         # output (Gamma = C', Issue A) | steering_matched
+    injection_map: steering_matched   # steering_matched (1.5 Issue A option) | output (Gamma = C')
     mu_law: plestan               # plestan (eq 15') | product_crossing (eq 15 literal)
     measurement_hold: foh         # foh | zoh: measurement between samples
     luenberger_form: current      # current | predictor (seed 002 eq 5 as printed)

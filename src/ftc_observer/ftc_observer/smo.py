@@ -14,9 +14,10 @@ paper-literal forms where one exists, so both can be compared):
 
 * ``switching``: ``'componentwise'`` (Issue C fix, default) or ``'vector_norm'`` (eq 13 as
   printed: lambda_y = -mu .* e_y / max(||e_y||, xi1_norm));
-* ``injection_map``: ``'output'`` (Issue A fix, Gamma = C', default) or ``'steering_matched'``
-  (Gamma = [b1/b2 0 0; 1 0 0; 0 1 0; 0 0 1], also injects on beta for faults that act
-  through the steering column, g ~ [b1 b2 0 0]');
+* ``injection_map``: ``'steering_matched'`` (default here, see SmoParams for the measured
+  reason; Gamma = [b1/b2 0 0; 1 0 0; 0 1 0; 0 0 1], also injects on beta for faults that act
+  through the steering column or the front axle, g ~ [b1 b2 0 0]') or ``'output'`` (Issue A
+  fix, Gamma = C', EQUATIONS.md's default);
 * ``mu_law``: ``'plestan'`` (eq 15', default) or ``'product_crossing'`` (eq 15 with the lost
   operator read as '-': sgn((|e_k| - xi0)*(|e_k-1| - xi0)));
 * ``measurement_hold``: ``'foh'`` (default) or ``'zoh'``, see "Time index" below.
@@ -104,7 +105,16 @@ class SmoParams:
     k_bar: Vec3 = (200.0, 5.0, 20.0)        # [1/s^2] adaptation, K_i = k_bar_i*dt_sub (1.11)
     switching: str = 'componentwise'        # | 'vector_norm' (eq 13 literal), Issue C
     xi1_norm: float = 0.05                  # scalar layer of 'vector_norm' (mixed units)
-    injection_map: str = 'output'           # Gamma = C' | 'steering_matched', Issue A
+    # [differs] Issue A's default is 'output' (Gamma = C'); 'steering_matched' is its 1.5 option,
+    # the default here [proposed]. With 'output' the beta channel of the lumped fault is not
+    # corrected (Issue B), and on the plant both seed-000 front-axle effects leave beta_hat near 0:
+    # the case-1 steering gain x2 (sideslip 0.35 deg, beta_hat ~0.02 deg: RMS error 0.11 deg,
+    # lag 0.17 s) and the front-tyre saturation of a 0.4 g corner (case 2 without the fault:
+    # 0.6 deg bias, RMS 0.50 deg). Both act along [b1 b2]' (a front lateral-force error has
+    # the ratio b1/b2 = Iz/(m*vx*lf) too): case 1 RMS 0.02 deg, lag -0.01 s; case 2 fault-free
+    # 0.18 deg. Cost: a pure yaw-moment fault (case 2's sine) is partly mapped onto beta (case 2
+    # RMS 0.85 deg, 0.67 with 'output'). Measured with ftc_tools.headless (passive_ftc).
+    injection_map: str = 'steering_matched'  # | 'output' (Gamma = C', Issue A)
     mu_law: str = 'plestan'                 # eq 15' | 'product_crossing' (eq 15 literal)
     measurement_hold: str = 'foh'           # | 'zoh' (module docstring, "Time index")
 

@@ -124,9 +124,13 @@ def _simulate(observer: Any, params: TdeParams, t_end: float = 8.0) -> dict[str,
     return {key: np.array(value) for key, value in rows.items()}
 
 
+#: Gamma = C' (Issue A): the injection map matched to a yaw-channel fault g = [0, g, 0, 0]'.
+OUTPUT_MAP = SmoParams(injection_map='output')
+
+
 @pytest.mark.parametrize('form', ['paper', 'injection'])
 def test_tracks_a_matched_sine_fault_on_the_linear_model(form):
-    run = _simulate(SlidingModeObserver(P, SmoParams(), PERIOD), TdeParams(form=form))
+    run = _simulate(SlidingModeObserver(P, OUTPUT_MAP, PERIOD), TdeParams(form=form))
     w = run['t'] >= 2.0
     t, g, gh = run['t'][w], run['g'][w], run['g_hat'][w]
     lag = estimate_lag_s(t, gh[:, 1], g, max_lag_s=0.2)
@@ -144,6 +148,24 @@ def test_tracks_a_matched_sine_fault_on_the_linear_model(form):
     # Nothing leaks into the other channels: < 2.5 % of the 2 rad/s^2 amplitude (measured
     # max 0.031, in the lateral-offset channel [m/s]).
     assert np.max(np.abs(gh[:, [0, 2, 3]])) < 0.05
+
+
+@pytest.mark.parametrize('form', ['paper', 'injection'])
+def test_default_steering_matched_map_on_a_yaw_channel_fault(form):
+    # The default map (SmoParams: 'steering_matched') is matched to front-axle faults; on this
+    # pure yaw-channel fault it still estimates g[1] (measured lag 0.042 / 0.037 s, lagged
+    # correlation 0.99998, zero-shift 0.991 / 0.993), but it also injects (b1/b2)*lambda_gamma
+    # on beta, so the beta channel shows ~(b1/b2)*g_hat[1] (measured deviation 0.049) and the
+    # resulting beta error the lateral-offset channel (measured 0.39 m/s).
+    run = _simulate(SlidingModeObserver(P, SmoParams(), PERIOD), TdeParams(form=form))
+    w = run['t'] >= 2.0
+    t, g, gh = run['t'][w], run['g'][w], run['g_hat'][w]
+    expected = {'paper': 0.035, 'injection': 0.025}[form]
+    assert 0.0 <= estimate_lag_s(t, gh[:, 1], g, max_lag_s=0.2) - expected <= 0.02
+    assert max(lagged_correlation(gh[:, 1], g, k) for k in range(8)) >= 0.999
+    assert correlation(gh[:, 1], g) >= 0.99
+    np.testing.assert_allclose(gh[:, 0], 3.75 / 47.7 * gh[:, 1], atol=0.06)
+    assert np.max(np.abs(gh[:, 2])) < 0.05
 
 
 def test_luenberger_based_tde_lags_more_than_the_smo_based_one():
@@ -224,11 +246,12 @@ def case2() -> dict[str, np.ndarray]:
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    'acceptance figure not reached: corr(g_hat[1], injected) = 0.942 (default, low pass '
-    '0.02 s; 0.947 without it) < 0.95. Limited by the closed loop, not the estimator: the '
+    'acceptance figure not reached: corr(g_hat[1], injected) = 0.936 (default, low pass '
+    '0.02 s; 0.943 without it; 0.942 with the output injection map) < 0.95. Limited by the '
+    'closed loop, not the estimator: the '
     'baseline LQR lets the car reach 8 deg sideslip at 0.69 g on the arc, where the linear '
     'tyres of eq 11 are far off, so the lumped g itself is not the injected sine; eq 16 fed '
-    'with the TRUE state reaches only 0.951 (see the next test).'))
+    'with the TRUE state reaches only 0.950 (0.953 without the low pass; next test).'))
 def test_case2_tde_correlation_acceptance(case2):
     # Project acceptance figure: correlation of g_hat[1] with the injected disturbance
     # >= 0.95 over the fault (t >= 2 s). Not relaxed; marked xfail while it is not reached.
@@ -237,18 +260,25 @@ def test_case2_tde_correlation_acceptance(case2):
 
 
 def test_case2_estimator_is_close_to_the_ideal_tde(case2):
-    ours = tde_figures(estimate_case2(case2, SlidingModeObserver(P, SmoParams(), PERIOD)),
+    # The case-2 fault is a yaw moment: Gamma = C' is its matched injection map.
+    ours = tde_figures(estimate_case2(case2, SlidingModeObserver(P, OUTPUT_MAP, PERIOD)),
                        case2)
+    default = tde_figures(estimate_case2(case2, SlidingModeObserver(P, SmoParams(), PERIOD)),
+                          case2)
     ideal = tde_figures(estimate_case2(case2, None), case2)
-    print(f"\ncase 2 TDE g_hat[1]: SMO-based corr {ours['corr']:.4f} (line {ours['corr_line']:.4f},"
-          f" lag {ours['lag_s']:+.3f} s); true-state eq 16 corr {ideal['corr']:.4f} "
-          f"(line {ideal['corr_line']:.4f})")
+    print(f"\ncase 2 TDE g_hat[1]: SMO-based corr {ours['corr']:.4f} "
+          f"(line {ours['corr_line']:.4f}, lag {ours['lag_s']:+.3f} s); "
+          f"true-state eq 16 corr {ideal['corr']:.4f} (line {ideal['corr_line']:.4f})")
     # The SMO costs at most 0.01 of correlation against eq 16 on perfect state knowledge
-    # (measured 0.942 vs 0.951): the observer is not what limits the acceptance figure.
+    # (measured 0.942 vs 0.950): the observer is not what limits the acceptance figure.
     assert ours['corr'] >= ideal['corr'] - 0.01
+    # The default steering-matched map puts part of this yaw-moment fault on beta and costs
+    # a little more (measured 0.936): at most 0.02.
+    assert default['corr'] >= ideal['corr'] - 0.02
     # Once the car is back in the tyres' linear range (straight line after the arc) the
     # estimate follows the injected sine closely (measured 0.992).
     assert ours['corr_line'] >= 0.98
+    assert default['corr_line'] >= 0.98  # measured 0.991
     # Delay: ~1.5 periods of eq 16 + the 0.02 s low pass (measured 0.05 s, the plant adds
     # its own phase); 0.1 s is the paper's "real time" order (Fig 4(b)).
     assert 0.0 <= ours['lag_s'] <= 0.1
@@ -263,6 +293,7 @@ def print_figures() -> None:
     """Case-2 TDE figures: SMO / Luenberger / true state, both forms, with and without LP."""
     rec = record_case2()
     observers = {'SMO': lambda: SlidingModeObserver(P, SmoParams(), PERIOD),
+                 'SMO output': lambda: SlidingModeObserver(P, OUTPUT_MAP, PERIOD),
                  'Luenberger': lambda: LuenbergerObserver(P, LuenbergerParams(), PERIOD),
                  'true state': lambda: None}
     print('chen2019_case2_circle: g_hat[1] vs injected 2000/Iz*sin(pi*(t - 2)), t >= 2 s')

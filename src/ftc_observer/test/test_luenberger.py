@@ -174,7 +174,9 @@ def test_case1_plant_figures_next_to_the_smo():
     print(f'\ncase 1 sideslip: Luenberger RMS {rms_l:.3f} deg lag {lag_l:+.3f} s | '
           f'SMO RMS {rms_s:.3f} deg lag {lag_s:+.3f} s')
     # The baseline has no acceptance figure of its own; it must at least be a working
-    # estimator on the real plant, held to the SMO's bound (measured 0.044 deg, -0.066 s).
+    # estimator on the real plant: the SMO's RMS bound, and a timing offset within twice the
+    # SMO's lag bound in either direction (measured 0.044 deg, -0.066 s: it leads, like the
+    # SMO, because of the unmatched beta-channel part of the steering fault).
     assert rms_l <= 0.2
     assert abs(lag_l) <= 0.1
     # The SMO is not worse than its baseline on the acceptance case (measured 0.040 vs

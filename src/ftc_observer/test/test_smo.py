@@ -98,8 +98,10 @@ def _hand_step(lam: np.ndarray, gamma_beta: float = 0.0) -> np.ndarray:
     return X0 + 1e-3 * (f + bu + H_REF @ (-E_Y) + lam4)
 
 
-def test_one_substep_default_reference():
-    out = _one_substep(SmoParams())
+def test_one_substep_output_map_reference():
+    # Issue A fix Gamma = C' (EQUATIONS.md's default; SmoParams defaults to 'steering_matched',
+    # next-but-one test): the switching term acts on the measured channels only.
+    out = _one_substep(SmoParams(injection_map='output'))
     # eq 13 componentwise: lambda_i = -mu0_i*sat(e_i/xi1_i), mu0 = [1, 0.05, 0.2],
     # e/xi1 = [0.2, 0.8, 4 -> 1].
     lam = np.array([-0.2, -0.04, -0.2])
@@ -115,17 +117,23 @@ def test_one_substep_default_reference():
 
 
 def test_one_substep_vector_norm_option():
-    out = _one_substep(SmoParams(switching='vector_norm'))
+    out = _one_substep(SmoParams(switching='vector_norm', injection_map='output'))
     # eq 13 as printed: lambda = -mu .* e_y/||e_y|| outside the (scalar) layer xi1_norm.
     lam = -np.array([1.0, 0.05, 0.2]) * E_Y / np.linalg.norm(E_Y)
     np.testing.assert_allclose(out.x_hat, _hand_step(lam), atol=1e-8)
 
 
-def test_one_substep_steering_matched_option():
-    out = _one_substep(SmoParams(injection_map='steering_matched'))
-    # Issue A option: beta also receives (b1/b2)*lambda_gamma = (3.75/47.7)*(-0.2).
+def test_one_substep_steering_matched_default():
+    assert SmoParams().injection_map == 'steering_matched'
+    out = _one_substep(SmoParams())
+    # Issue A option (the default): beta also receives (b1/b2)*lambda_gamma = (3.75/47.7)*(-0.2).
     lam = np.array([-0.2, -0.04, -0.2])
     np.testing.assert_allclose(out.x_hat, _hand_step(lam, gamma_beta=3.75 / 47.7), atol=1e-8)
+    # eq 15' does not depend on the map: the same gains as with Gamma = C'.
+    np.testing.assert_allclose(out.switching_gain, [1.0 - 0.2 * 0.002, 0.05 + 0.005 * 0.004,
+                                                    0.2 + 0.02 * 0.2], rtol=1e-12)
+    np.testing.assert_allclose(out.injection,
+                               H_REF @ (-E_Y) + np.r_[3.75 / 47.7 * lam[0], lam], atol=2e-5)
     np.testing.assert_allclose(injection_map(coefficients(P, VX), 'steering_matched')[0],
                                [3.75 / 47.7, 0.0, 0.0])
 
@@ -244,8 +252,8 @@ def simulate_linear(observer: Any, t_end: float = 5.0, beta_error: float = 0.0,
 
 @pytest.mark.parametrize('params', [SmoParams(), SmoParams(switching='vector_norm'),
                                     SmoParams(mu_law='product_crossing'),
-                                    SmoParams(injection_map='steering_matched')],
-                         ids=['default', 'vector_norm', 'product_crossing', 'steering_matched'])
+                                    SmoParams(injection_map='output')],
+                         ids=['default', 'vector_norm', 'product_crossing', 'output_map'])
 def test_converges_from_a_wrong_initial_sideslip(params):
     run = simulate_linear(SlidingModeObserver(P, params, PERIOD), beta_error=math.radians(2.0))
     err = np.degrees(run['x_hat'][:, 0] - run['x'][:, 0])
@@ -380,8 +388,7 @@ def print_figures() -> None:
     observers = {
         'SMO default': lambda: SlidingModeObserver(P, SmoParams(), PERIOD),
         'SMO vector_norm': lambda: SlidingModeObserver(P, SmoParams(switching='vector_norm')),
-        'SMO steering_matched': lambda: SlidingModeObserver(
-            P, SmoParams(injection_map='steering_matched')),
+        'SMO output map': lambda: SlidingModeObserver(P, SmoParams(injection_map='output')),
         'SMO product_crossing': lambda: SlidingModeObserver(
             P, SmoParams(mu_law='product_crossing')),
         'SMO zoh': lambda: SlidingModeObserver(P, SmoParams(measurement_hold='zoh')),

@@ -50,6 +50,7 @@ from numpy.typing import NDArray
 
 from ftc_allocator.allocation import AllocatorParams, TorqueAllocator
 from ftc_common.design_model import DesignParams
+from ftc_common.vehicle import load_vehicle_params
 from ftc_controller.baseline import BaselineController, BaselineParams
 from ftc_controller.smc import SlidingModeController, SmcParams
 from ftc_observer.estimation_metrics import correlation, estimate_lag_s, rms_error
@@ -167,8 +168,6 @@ def stage_params(scenario: Scenario, configuration: str,
     if unknown:
         raise ValueError(f"overrides: unknown stage(s) {', '.join(unknown)}; allowed: "
                          f"{', '.join(STAGES)}")
-    from ftc_common.vehicle import load_vehicle_params
-
     vehicle = load_vehicle_params(scenario.vehicle, scenario.vehicle_overrides)
     alloc = AllocatorParams(mu_road=scenario.mu)
     if configuration == 'no_ftc':
