@@ -153,13 +153,17 @@ def test_config_defaults_equal_the_algorithm_defaults():
     from ftc_controller.smc import SmcParams
     from ftc_observer.fault_estimator import TdeParams
     from ftc_observer.smo import SmoParams
+    from fault_monitor.monitor import MonitorParams
+    from ftc_controller.front_nominal import FrontNominalParams
 
     for package, file, node, cls in (
             ("ftc_observer", "observer.yaml", "observer", SmoParams),
             ("ftc_observer", "fault_estimator.yaml", "fault_estimator", TdeParams),
             ("ftc_controller", "smc_controller.yaml", "smc_controller", SmcParams),
             ("ftc_allocator", "torque_allocator.yaml", "torque_allocator", AllocatorParams),
-            ("ftc_controller", "baseline_controller.yaml", "baseline_controller", BaselineParams)):
+            ("ftc_controller", "baseline_controller.yaml", "baseline_controller", BaselineParams),
+            ("ftc_controller", "front_nominal_controller.yaml", "front_nominal_controller", FrontNominalParams),
+            ("fault_monitor", "fault_monitor.yaml", "fault_monitor", MonitorParams)):
         yaml_values = config_defaults(package, file, node)
         defaults = {f.name: f.default for f in dataclasses.fields(cls)}
         shared = set(yaml_values) & set(defaults)
@@ -170,4 +174,6 @@ def test_config_defaults_equal_the_algorithm_defaults():
             got = tuple(got) if isinstance(got, list) else got
             if key == "mu_road":
                 continue   # set per run from the scenario
+            if want is None and got == 0.0:
+                continue   # "off" is 0 in a ROS parameter (no None), e.g. fault_estimate_threshold
             assert got == want, f"{file}: {key} = {got!r}, {cls.__name__} default {want!r}"

@@ -22,6 +22,7 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'fault_monitor = fault_monitor.monitor_node:main',
         ],
     },
 )

@@ -22,6 +22,8 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'rear_steer_controller = ftc_controller.rear_steer_node:main',
+            'front_nominal_controller = ftc_controller.front_nominal_node:main',
             'smc_controller = ftc_controller.smc_node:main',
             'baseline_controller = ftc_controller.baseline_node:main',
         ],

@@ -50,6 +50,7 @@ class StageNode(Node):
         self._done_ns = -1
         self._ok_since_ns = 0
         self.problem = ""
+        self._period_problem = False
         self.counters = {"steps": 0, "held": 0, "stale": 0, "invalid": 0}
 
     # ---- wiring ------------------------------------------------------------------------
@@ -141,6 +142,7 @@ class StageNode(Node):
 
     def _run(self, current: dict, previous: dict) -> None:
         stamp = next(iter(current.values())).header.stamp
+        self._period_problem = False
         try:
             self.compute(stamp, current, previous)
         except InvalidInput as err:
@@ -151,16 +153,21 @@ class StageNode(Node):
             return
         self.counters["steps"] += 1
         stamp_ns = nanoseconds_from_time(stamp)
-        if self.problem:
+        if self.problem and not self._period_problem:
             self.problem = ""
             self._ok_since_ns = stamp_ns
             self._diagnose(DiagnosticStatus.OK, "valid input again", stamp)
         elif self._period_ns and stamp_ns - self._ok_since_ns >= 100 * self._period_ns:
             self._ok_since_ns = stamp_ns
-            self._diagnose(DiagnosticStatus.OK, "running", stamp)
+            self._diagnose(*self.periodic_status(), stamp)
+
+    def periodic_status(self) -> tuple[bytes, str]:
+        """Level and message of the once-a-second status (override, e.g. ERROR while alarmed)."""
+        return DiagnosticStatus.OK, "running"
 
     def _report_error(self, message: str, stamp) -> None:
         self.problem = message
+        self._period_problem = True
         self.get_logger().error(message, throttle_duration_sec=1.0)
         self._diagnose(DiagnosticStatus.ERROR, message, stamp)
 

@@ -16,6 +16,7 @@ GROUND_TRUTH_PATH_MEASUREMENT: Final = "/ground_truth/path_measurement"  # ftc_m
 IMU: Final = "/sensors/imu"                                            # sensor_msgs/Imu
 PATH_MEASUREMENT: Final = "/sensors/path_measurement"                  # ftc_msgs/PathMeasurement
 ACTUATOR_STATE: Final = "/sensors/actuator_state"                      # ftc_msgs/ActuatorState
+SENSED_ODOM: Final = "/sensors/odom"        # nav_msgs/Odometry: GNSS pose, velocity (speed, course), gyro
 REFERENCE_PATH: Final = "/reference/path"                              # nav_msgs/Path, transient local
 FAULT_EVENTS: Final = "/faults/events"                                 # ftc_msgs/FaultEvent
 FAULT_INJECT: Final = "/faults/inject"                                 # ftc_msgs/FaultEvent (topic form)
@@ -42,6 +43,7 @@ TOPIC_TYPES: Final[dict[str, str]] = {
     IMU: "sensor_msgs/msg/Imu",
     PATH_MEASUREMENT: "ftc_msgs/msg/PathMeasurement",
     ACTUATOR_STATE: "ftc_msgs/msg/ActuatorState",
+    SENSED_ODOM: "nav_msgs/msg/Odometry",
     REFERENCE_PATH: "nav_msgs/msg/Path",
     FAULT_EVENTS: "ftc_msgs/msg/FaultEvent",
     SIM_DONE: "std_msgs/msg/Header",

@@ -242,6 +242,17 @@ def speed_force(p: BaselineParams, v_ref: float, vx: float) -> float:
     return p.m * p.k_v * (v_ref - vx) + p.f_r * p.m * p.g
 
 
+def speed_keeping_torques(p: BaselineParams, force: float) -> tuple[np.ndarray, np.ndarray]:
+    """Split a total longitudinal force over the wheels by static load, T_i = r*F*share_i.
+
+    Returns (unclipped, clipped to the motor limit, read-only) torques in WHEELS order [N m].
+    """
+    torque = p.wheel_radius * force * np.asarray(p.load_fractions)
+    clipped = np.clip(torque, -p.torque_limit, p.torque_limit)
+    clipped.flags.writeable = False
+    return torque, clipped
+
+
 class BaselineController:
     """
     Gain-scheduled LQR lateral follower with curvature feed-forward and speed keeping.
@@ -325,9 +336,7 @@ class BaselineController:
         delta = delta_fb + feedforward(p, k, rho, vx)
         steer = float(np.clip(delta, -p.steer_limit, p.steer_limit))
         force = speed_force(p, v_ref, vx)
-        torque = p.wheel_radius * force * np.asarray(p.load_fractions)
-        clipped = np.clip(torque, -p.torque_limit, p.torque_limit)
-        clipped.flags.writeable = False
+        torque, clipped = speed_keeping_torques(p, force)
         out = BaselineOutput(front_steer=steer, wheel_torque=clipped, total_force=float(force),
                              saturated=bool(steer != delta or np.any(clipped != torque)))
         self._last = out

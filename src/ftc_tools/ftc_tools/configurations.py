@@ -57,6 +57,23 @@ def _seed000_chain(without_ftc: bool) -> tuple[NodeSpec, ...]:
     )
 
 
+def _monitor_and_rear(fault_estimate_threshold: float = 0.0) -> tuple[NodeSpec, ...]:
+    """Residual-threshold monitor + rear-steer controller (seed 001, EQUATIONS.md 2.2-2.6)."""
+    monitor = {"fault_estimate_threshold": fault_estimate_threshold} if fault_estimate_threshold else {}
+    return (
+        NodeSpec("fault_monitor", "fault_monitor", "fault_monitor.yaml", "fault_monitor.monitor_node",
+                 "MonitorNode", params=monitor, scenario_params=("period", "lane_width_m")),
+        NodeSpec("rear_steer_controller", "ftc_controller", "rear_steer_controller.yaml",
+                 "ftc_controller.rear_steer_node", "RearSteerNode",
+                 scenario_params=("vehicle", "period", "scenario")),
+    )
+
+
+#: ||g_hat|| threshold of combined_ftc's second residual: above the largest fault-free value
+#: measured on the shipped scenarios (2.65 on the double lane change at ~0.7 g, tyre-model
+#: mismatch), below the fault's (front_steer_efficiency 0.5 trips 0.23 s after onset).
+COMBINED_G_HAT_THRESHOLD = 3.0
+
 CONFIGURATIONS: dict[str, Configuration] = {
     "nominal": Configuration(
         "nominal", "baseline LQR path follower with speed keeping, no fault tolerance",
@@ -71,12 +88,21 @@ CONFIGURATIONS: dict[str, Configuration] = {
     "no_ftc": Configuration(
         "no_ftc", "seed 000 pipeline without FTC: g_hat forced to 0 (tau = epsilon), fixed kf",
         _seed000_chain(without_ftc=True), ("front_steer", "wheel_torques")),
+    "active_ftc": Configuration(
+        "active_ftc", "seed 001: nominal front steering + residual-threshold monitor + rear steering "
+        "(flatness reference, backstepping torque)",
+        (NodeSpec("front_nominal_controller", "ftc_controller", "front_nominal_controller.yaml",
+                  "ftc_controller.front_nominal_node", "FrontNominalNode",
+                  scenario_params=("vehicle", "period")), *_monitor_and_rear()),
+        ("front_steer", "wheel_torques", "rear_steer")),
+    "combined_ftc": Configuration(
+        "combined_ftc", "passive seed-000 chain + monitor (lateral and ||g_hat|| residuals) + rear steering",
+        (*_seed000_chain(without_ftc=False), *_monitor_and_rear(COMBINED_G_HAT_THRESHOLD)),
+        ("front_steer", "wheel_torques", "rear_steer")),
 }
 
 #: Configurations named by the issues that later work implements: name -> where.
 PLANNED: dict[str, str] = {
-    "active_ftc": "issue 5 (monitor + rear steering)",
-    "combined_ftc": "issue 5 (passive chain + monitor + rear steering)",
 }
 
 

@@ -77,8 +77,10 @@ def write_params(out_dir: Path, scenario, config: Configuration,
         merged = asdict(load_vehicle_params(scenario.vehicle, scenario.vehicle_overrides))
         vehicle = str(params_dir / "vehicle.yaml")
         Path(vehicle).write_text(yaml.safe_dump(merged, sort_keys=False))
-    from_scenario = {"vehicle": vehicle, "period": scenario.control_period_s, "mu_road": scenario.mu}
-    subscribers = 1 + len(config.nodes)   # the recorder and each controller node take the sensors
+    from_scenario = {"vehicle": vehicle, "period": scenario.control_period_s, "mu_road": scenario.mu,
+                     "scenario": str(scenario.source), "lane_width_m": scenario.lane_width_m}
+    # the recorder and every controller node that takes the path measurement
+    subscribers = 1 + sum(1 for spec in config.nodes if spec.name != "rear_steer_controller")
     per_node = {
         SIMULATOR.name: {"use_sim_time": False, "scenario": str(scenario.source),
                          "required_commands": list(config.required_commands),

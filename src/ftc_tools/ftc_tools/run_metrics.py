@@ -42,7 +42,7 @@ class RecordedRun:
         wanted = {topics.GROUND_TRUTH_PATH_MEASUREMENT, topics.GROUND_TRUTH_ODOM, topics.FAULT_EVENTS,
                   topics.STATE_ESTIMATE, topics.FAULT_ESTIMATE, topics.UPPER_COMMAND,
                   topics.FRONT_STEER_CMD, topics.WHEEL_TORQUE_CMD, topics.PATH_MEASUREMENT,
-                  topics.IMU, topics.ACTUATOR_STATE}
+                  topics.IMU, topics.ACTUATOR_STATE, topics.MONITOR_STATUS, topics.REAR_STEER_CMD}
         for topic, _, msg in read_bag(bag, wanted):
             if topic == topics.FAULT_EVENTS:
                 self.fault_events.append(msg)
@@ -94,6 +94,7 @@ def metrics_from_bag(bag: str | Path, scenario, configuration: str, wall_time_s:
     metrics = compute_run_metrics(truth, info)
     metrics.update(command_metrics(run))
     metrics.update(estimate_metrics(run, truth, vehicle, scenario))
+    metrics.update(monitor_metrics(run, bool(scenario.faults)))
     metrics["scenario_file"] = str(scenario.source)
     return metrics
 
@@ -113,6 +114,31 @@ def command_metrics(run: RecordedRun) -> dict:
         "max_abs_front_steer_deg": None if deg is None else math.degrees(deg),
         "max_abs_yaw_moment_nm": _max_abs(moment),
         "max_abs_wheel_torque_nm": _max_abs(torques.reshape(-1)) if torques.size else None,
+    }
+
+
+def monitor_metrics(run: RecordedRun, has_fault: bool) -> dict:
+    """Seed 001 monitor and rear-steer figures: first alarm, detection delay (alarm minus the
+    first fault onset), time with rear steering active, largest rear angle [deg], the rear
+    angle's rate RMS after activation [rad/s] (chatter), and whether a fault-free run alarmed."""
+    status = run.rows.get(topics.MONITOR_STATUS, {})
+    alarm_times = sorted(t for t, m in status.items() if m.alarm)
+    first = alarm_times[0] if alarm_times else None
+    onset = run.onsets[0] if run.onsets else None
+    rear = run.series(topics.ACTUATOR_STATE, lambda m: m.rear_steer_angle)
+    rate = run.series(topics.ACTUATOR_STATE, lambda m: m.rear_steer_rate)
+    active = run.series(topics.REAR_STEER_CMD, lambda m: float(m.active))
+    on = active > 0.5
+    period = float(np.median(np.diff(run.t))) if run.t.size > 1 else 0.0
+    rate_rms = float(np.sqrt(np.mean(rate[on] ** 2))) if on.any() else None
+    deg = _max_abs(rear)
+    return {
+        "first_alarm_time_s": first,
+        "detection_delay_s": None if first is None or onset is None else first - onset,
+        "rear_steer_active_time_s": float(on.sum() * period) if status else None,
+        "max_abs_rear_steer_deg": None if deg is None else math.degrees(deg),
+        "rear_steer_rate_rms_rad_s": rate_rms,
+        "false_alarm": (first is not None and not has_fault) if status else None,
     }
 
 

@@ -29,7 +29,8 @@ def _truth() -> PlantTruth:
 
 
 TRUTH = _truth()
-MEASURED_FIELDS = [f.name for f in dataclasses.fields(Measurement)]
+# fields reported as-is from a PlantTruth field of the same name (course is derived)
+MEASURED_FIELDS = [f.name for f in dataclasses.fields(Measurement) if f.name != "course"]
 
 
 def _as_vector(m: Measurement) -> np.ndarray:
@@ -47,6 +48,8 @@ def test_zero_noise_is_exactly_the_truth():
     for name in MEASURED_FIELDS:
         assert np.array_equal(getattr(m, name), getattr(TRUTH, name)), name
     assert TRUTH.front_steer_rate != 0.0 or TRUTH.front_steer_angle != 0.0  # non-trivial truth
+    # GNSS course over ground = direction of the ground velocity
+    assert m.course == pytest.approx(math.atan2(TRUTH.vy, TRUTH.vx) + TRUTH.heading, abs=1e-12)
 
 
 def test_noise_is_reproducible_from_the_seed():

@@ -45,6 +45,8 @@ class SensorConfig:
     position_bias: float = 0.0          # [m] x and y
     heading_noise_std: float = 0.0      # [rad]
     heading_bias: float = 0.0           # [rad]
+    course_noise_std: float = 0.0   # [rad] GNSS course over ground (velocity direction)
+    course_bias: float = 0.0
     speed_noise_std: float = 0.0        # [m/s]
     speed_bias: float = 0.0             # [m/s]
 
@@ -75,11 +77,12 @@ class Measurement:
     y: float                   # [m]
     heading: float             # [rad] wrapped to [-pi, pi)
     speed: float               # [m/s] ground speed (PlantTruth.speed)
+    course: float = 0.0        # [rad] direction of the ground velocity (heading + sideslip), GNSS
 
 
 #: Normal variates per sample: yaw 1, accel 2, wheels 4, steer angles 2, steer rates 2,
-#: position 2, heading 1, speed 1.
-_N_DRAWS = 15
+#: position 2, heading 1, speed 1, course 1.
+_N_DRAWS = 16
 
 
 def _wrap(angle: float) -> float:
@@ -96,11 +99,11 @@ class Sensors:
         self._std = np.array(
             [c.yaw_rate_noise_std] + [c.accel_noise_std] * 2 + [c.wheel_speed_noise_std] * 4
             + [c.steer_angle_noise_std] * 2 + [c.steer_rate_noise_std] * 2
-            + [c.position_noise_std] * 2 + [c.heading_noise_std, c.speed_noise_std])
+            + [c.position_noise_std] * 2 + [c.heading_noise_std, c.speed_noise_std, c.course_noise_std])
         self._bias = np.array(
             [c.yaw_rate_bias] + [c.accel_bias] * 2 + [c.wheel_speed_bias] * 4
             + [c.steer_angle_bias] * 2 + [c.steer_rate_bias] * 2
-            + [c.position_bias] * 2 + [c.heading_bias, c.speed_bias])
+            + [c.position_bias] * 2 + [c.heading_bias, c.speed_bias, c.course_bias])
         assert self._std.shape == (_N_DRAWS,)
 
     def measure(self, truth: PlantTruth) -> Measurement:
@@ -121,4 +124,5 @@ class Sensors:
             y=float(truth.y + e[12]),
             heading=_wrap(truth.heading + e[13]) if e[13] != 0.0 else truth.heading,
             speed=float(truth.speed + e[14]),
+            course=_wrap(truth.heading + truth.sideslip + e[15]),
         )

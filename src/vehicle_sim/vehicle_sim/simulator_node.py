@@ -70,7 +70,8 @@ class SimulatorNode(Node):
 
         self.pub = {name: self.create_publisher(cls, name, qos_for(name)) for name, cls in (
             (topics.CLOCK, ClockMsg), (topics.IMU, Imu), (topics.PATH_MEASUREMENT, PathMeasurement),
-            (topics.ACTUATOR_STATE, ActuatorState), (topics.GROUND_TRUTH_ODOM, Odometry),
+            (topics.ACTUATOR_STATE, ActuatorState), (topics.SENSED_ODOM, Odometry),
+            (topics.GROUND_TRUTH_ODOM, Odometry),
             (topics.GROUND_TRUTH_PATH_MEASUREMENT, PathMeasurement),
             (topics.REFERENCE_PATH, PathMsg), (topics.FAULT_EVENTS, FaultEvent),
             (topics.DIAGNOSTICS, DiagnosticArray), (topics.SIM_DONE, Header))}
@@ -91,6 +92,7 @@ class SimulatorNode(Node):
         self.counters = {"timeouts": 0, "nan_commands": 0, "late_commands": 0}
         self.state = "starting"
         self.stepping_wall_s = 0.0
+        self._ready_since: float | None = None
         self._last_message = ""
         self.wall_start = time.monotonic()
         self.waiting_since = self.wall_start
@@ -138,7 +140,12 @@ class SimulatorNode(Node):
         now = time.monotonic()
         if self.state == "starting":
             if self._graph_ready():
-                self._start()
+                # Matched on the path measurement and the commands; give the other topics of
+                # the same nodes a moment to match too before the first sample goes out.
+                if self._ready_since is None:
+                    self._ready_since = now
+                elif now - self._ready_since >= 0.2:
+                    self._start()
             elif now - self.wall_start > self.startup_timeout_s:
                 self._diagnose(DiagnosticStatus.WARN, "graph incomplete at startup; starting anyway")
                 self._start()
@@ -257,6 +264,16 @@ class SimulatorNode(Node):
         imu.angular_velocity.z = meas.yaw_rate
         imu.linear_acceleration.x, imu.linear_acceleration.y = meas.ax, meas.ay
         self._publish(topics.IMU, imu)
+        sensed = self._msg_sensed_odom
+        sensed.header.stamp = stamp
+        sensed.pose.pose.position.x, sensed.pose.pose.position.y = meas.x, meas.y
+        sensed.pose.pose.orientation.z = math.sin(meas.heading / 2)
+        sensed.pose.pose.orientation.w = math.cos(meas.heading / 2)
+        slip = meas.course - meas.heading       # velocity direction in the body frame
+        sensed.twist.twist.linear.x = meas.speed * math.cos(slip)
+        sensed.twist.twist.linear.y = meas.speed * math.sin(slip)
+        sensed.twist.twist.angular.z = meas.yaw_rate
+        self._publish(topics.SENSED_ODOM, sensed)
         self._msg_clock.clock = stamp
         self._publish(topics.CLOCK, self._msg_clock)
         act = self._msg_act
@@ -290,6 +307,8 @@ class SimulatorNode(Node):
         self._msg_imu.linear_acceleration.z = 9.81
         self._msg_act = ActuatorState()
         self._msg_act.header.frame_id = "base_link"
+        self._msg_sensed_odom = Odometry()
+        self._msg_sensed_odom.header.frame_id, self._msg_sensed_odom.child_frame_id = "map", "base_link"
         self._msg_odom = Odometry()
         self._msg_odom.header.frame_id, self._msg_odom.child_frame_id = "map", "base_link"
 
