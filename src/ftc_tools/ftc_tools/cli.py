@@ -2,6 +2,7 @@
 
     scripts/ftc run SCENARIO [--config CONFIG] [--out DIR] [--in-process]
     scripts/ftc scenarios
+    scripts/ftc compare [--scenarios S ...] [--configs C ...] [--out DIR]
     scripts/ftc metrics BAG_OR_RUN_DIR
     scripts/ftc replay BAG [--rate R] [--loop] [--topics T ...] [--exclude T ...] ...
     scripts/ftc plot RUN_DIR [RUN_DIR ...] [--out DIR]
@@ -34,6 +35,19 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--in-process", action="store_true", help="run every node in this one process")
 
     sub.add_parser("scenarios", help="list the shipped scenarios and the controller configurations")
+
+    compare = sub.add_parser(
+        "compare", help="run scenarios x configurations and write one comparison table",
+        description="Run every scenario with every configuration through the node graph and "
+                    "write OUT/comparison.md and OUT/comparison.csv (plus each run's bag and "
+                    "metrics under OUT/<scenario>/<configuration>/).")
+    compare.add_argument("--scenarios", nargs="+", metavar="S", help="default: every shipped scenario")
+    compare.add_argument("--configs", nargs="+", metavar="C",
+                         default=["nominal", "no_ftc", "passive_ftc", "active_ftc", "combined_ftc"],
+                         help="default: nominal no_ftc passive_ftc active_ftc combined_ftc")
+    compare.add_argument("--out", type=Path, help="default: runs/compare-<timestamp>/")
+    compare.add_argument("--multi-process", action="store_true",
+                         help="each node in its own process (slower; same results in lockstep)")
 
     replay = sub.add_parser(
         "replay", help="republish a recorded bag into the live graph (as ros2 bag play)",
@@ -147,6 +161,27 @@ def cmd_scenarios(args) -> int:
     return 0
 
 
+def cmd_compare(args) -> int:
+    from vehicle_sim.scenario import ScenarioError, list_scenarios
+
+    from ftc_tools.compare import run_matrix, write_tables
+
+    out = args.out or _root() / "runs" / f"compare-{time.strftime('%Y%m%d-%H%M%S')}"
+    try:
+        rows = run_matrix(args.scenarios or list_scenarios(), args.configs, out,
+                          in_process=not args.multi_process)
+    except (ScenarioError, ValueError) as err:
+        print(f"scripts/ftc compare: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("scripts/ftc compare: interrupted; finished runs are in " + str(out), file=sys.stderr)
+        return 130
+    md, csv_path = write_tables(rows, out)
+    print(md.read_text())
+    print(f"tables: {md} and {csv_path}")
+    return 0
+
+
 def cmd_replay(args) -> int:
     from ftc_tools.replay import ReplayOptions, main as replay_main
 
@@ -225,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    return {"run": cmd_run, "scenarios": cmd_scenarios, "metrics": cmd_metrics,
+    return {"run": cmd_run, "scenarios": cmd_scenarios, "metrics": cmd_metrics, "compare": cmd_compare,
             "replay": cmd_replay, "plot": cmd_plot, "reprocess": cmd_reprocess}[args.command](args)
 
 
