@@ -1,22 +1,17 @@
 """Baseline path-follower node: :class:`ftc_controller.baseline.BaselineController` on the graph.
 
-Per lockstep period it waits for the path measurement and the IMU sample of one stamp, then
+Per lockstep period it takes the path measurement and the IMU sample of one stamp and
 publishes the front-steer and wheel-torque commands with that same stamp (the simulator's key
 for "this period's commands are in").
 """
 from __future__ import annotations
 
-import sys
-
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from ftc_msgs.msg import PathMeasurement, SteeringCommand, WheelTorques
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
 from sensor_msgs.msg import Imu
 
 from ftc_common import topics
-from ftc_common.ros_io import ParamSpec, StampSync, declare_from_config, qos_for, spin_until, wheel_values
+from ftc_common.ros_io import ParamSpec, wheel_values
+from ftc_common.stage_node import InvalidInput, StageNode, run_stage
 from ftc_common.vehicle import load_vehicle_params
 from ftc_controller.baseline import BaselineController, BaselineParams
 from ftc_controller.stages import baseline_step
@@ -32,67 +27,40 @@ PARAMS = {
 }
 
 
-class BaselineControllerNode(Node):
+class BaselineControllerNode(StageNode):
     """Nominal (no fault tolerance) front-steer + speed controller."""
+
+    package, config_file, params = "ftc_controller", "baseline_controller.yaml", PARAMS
 
     def __init__(self, **kwargs) -> None:
         super().__init__("baseline_controller", **kwargs)
-        p = declare_from_config(self, "ftc_controller", "baseline_controller.yaml", PARAMS)
+        p = dict(self.p)
         vehicle = load_vehicle_params(p.pop("vehicle"))
         self.controller = BaselineController(BaselineParams.from_vehicle(vehicle, **p))
-        self.steer_pub = self.create_publisher(SteeringCommand, topics.FRONT_STEER_CMD,
-                                               qos_for(topics.FRONT_STEER_CMD))
-        self.torque_pub = self.create_publisher(WheelTorques, topics.WHEEL_TORQUE_CMD,
-                                                qos_for(topics.WHEEL_TORQUE_CMD))
-        self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos_for(topics.DIAGNOSTICS))
-        self.published = {topics.FRONT_STEER_CMD: 0, topics.WHEEL_TORQUE_CMD: 0, topics.DIAGNOSTICS: 0}
-        self.sync = StampSync(("path", "imu"), self._on_sample)
-        self.create_subscription(PathMeasurement, topics.PATH_MEASUREMENT,
-                                 lambda m: self.sync.add("path", m), qos_for(topics.PATH_MEASUREMENT))
-        self.create_subscription(Imu, topics.IMU, lambda m: self.sync.add("imu", m), qos_for(topics.IMU))
-        self.held = 0
+        self.add_output(SteeringCommand, topics.FRONT_STEER_CMD)
+        self.add_output(WheelTorques, topics.WHEEL_TORQUE_CMD)
+        self.add_input("path", PathMeasurement, topics.PATH_MEASUREMENT)
+        self.add_input("imu", Imu, topics.IMU)
+        self._last = (SteeringCommand(), WheelTorques())
 
-    def _on_sample(self, stamp_ns: int, msgs: dict) -> None:
-        path, imu = msgs["path"], msgs["imu"]
-        out = baseline_step(self.controller, path, imu)
-        steer = SteeringCommand(angle=out.front_steer)
-        steer.header = path.header
-        torques = WheelTorques(torque=wheel_values(out.wheel_torque), total_force_demand=out.total_force,
-                               saturated=out.saturated)
-        torques.header = path.header
-        self.steer_pub.publish(steer)
-        self.torque_pub.publish(torques)
-        self.published[topics.FRONT_STEER_CMD] += 1
-        self.published[topics.WHEEL_TORQUE_CMD] += 1
-        if out.held:
-            self.held += 1
-            status = DiagnosticStatus(level=DiagnosticStatus.WARN, name="ftc_controller: baseline",
-                                      message="non-finite measurement; holding the last command",
-                                      hardware_id="baseline_controller",
-                                      values=[KeyValue(key="held", value=str(self.held))])
-            array = DiagnosticArray(status=[status])
-            array.header = path.header
-            self.diag_pub.publish(array)
-            self.published[topics.DIAGNOSTICS] += 1
+    def compute(self, stamp, current, previous) -> None:
+        out = baseline_step(self.controller, current["path"], current["imu"])
+        if out.held:   # the controller saw a non-finite input and repeated its last output
+            raise InvalidInput("non-finite path measurement or yaw rate")
+        self._last = (SteeringCommand(angle=out.front_steer),
+                      WheelTorques(torque=wheel_values(out.wheel_torque), total_force_demand=out.total_force,
+                                   saturated=out.saturated))
+        self.hold(stamp)
+
+    def hold(self, stamp) -> None:
+        for msg, topic in zip(self._last, (topics.FRONT_STEER_CMD, topics.WHEEL_TORQUE_CMD)):
+            msg.header.stamp, msg.header.frame_id = stamp, "base_link"
+            self.publish(topic, msg)
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = BaselineControllerNode()
-        spin_until(node)
-        return 0
-    except ValueError as err:
-        print(f"baseline_controller: {err}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_stage(BaselineControllerNode, "baseline_controller", args)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())
