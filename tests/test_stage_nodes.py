@@ -21,7 +21,7 @@ class Feeder:
 
     def __init__(self, context, node, output_topic: str, output_cls) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
-        from ftc_msgs.msg import PathMeasurement, UpperLayerCommand
+        from ftc_msgs.msg import ActuatorState, PathMeasurement, UpperLayerCommand
         from rclpy.node import Node
         from sensor_msgs.msg import Imu
 
@@ -37,13 +37,12 @@ class Feeder:
                                         qos_for(topics.DIAGNOSTICS))
         self.pubs = {t: self.feeder.create_publisher(c, t, qos_for(t)) for t, c in (
             (topics.PATH_MEASUREMENT, PathMeasurement), (topics.IMU, Imu),
-            (topics.UPPER_COMMAND, UpperLayerCommand))}
-        self.classes = PathMeasurement, Imu, UpperLayerCommand
+            (topics.UPPER_COMMAND, UpperLayerCommand), (topics.ACTUATOR_STATE, ActuatorState))}
+        self.classes = PathMeasurement, Imu, UpperLayerCommand, ActuatorState
         self.executor = make_executor(context)
         self.executor.add_node(node)
         self.executor.add_node(self.feeder)
-        self.spin_until(lambda: all(p.get_subscription_count() > 0 for t, p in self.pubs.items()
-                                    if t != topics.UPPER_COMMAND or node.get_name() == "observer"))
+        self.spin_until(lambda: all(p.get_subscription_count() > 0 for p in self.pubs.values()))
 
     def spin_until(self, done, timeout_s: float = 10.0) -> None:
         deadline = time.monotonic() + timeout_s
@@ -56,7 +55,7 @@ class Feeder:
         command of period k-1."""
         from ftc_common.ros_io import time_from_seconds
 
-        path_cls, imu_cls, cmd_cls = self.classes
+        path_cls, imu_cls, cmd_cls, act_cls = self.classes
         stamp = time_from_seconds((k if stamp_k is None else stamp_k) * PERIOD)
         path = path_cls(lateral_offset=e, heading_error=0.0, curvature=0.0, longitudinal_speed=20.0,
                         reference_speed=20.0)
@@ -68,6 +67,9 @@ class Feeder:
             cmd = cmd_cls(front_steer=0.0, yaw_moment=0.0)
             cmd.header.stamp = time_from_seconds((k - 1) * PERIOD)
             self.pubs[topics.UPPER_COMMAND].publish(cmd)
+        act = act_cls()
+        act.header.stamp = stamp
+        self.pubs[topics.ACTUATOR_STATE].publish(act)
         self.pubs[topics.PATH_MEASUREMENT].publish(path)
         self.pubs[topics.IMU].publish(imu)
 

@@ -8,7 +8,8 @@ stamped t_k.
 """
 from __future__ import annotations
 
-from ftc_msgs.msg import FaultEstimate, PathMeasurement, StateEstimate, SteeringCommand, UpperLayerCommand
+from ftc_msgs.msg import (ActuatorState, FaultEstimate, PathMeasurement, StateEstimate,
+                          SteeringCommand, UpperLayerCommand)
 from sensor_msgs.msg import Imu
 
 from ftc_common import topics
@@ -52,11 +53,12 @@ class SmcNode(StageNode):
         self.add_input("fault", FaultEstimate, topics.FAULT_ESTIMATE)
         self.add_input("path", PathMeasurement, topics.PATH_MEASUREMENT)
         self.add_input("imu", Imu, topics.IMU)
+        self.add_input("actuators", ActuatorState, topics.ACTUATOR_STATE)
         self._last = (UpperLayerCommand(), SteeringCommand())
 
     def compute(self, stamp, current, previous) -> None:
         upper, steer = smc_step(self.controller, self.use_fault_estimate, current["state"],
-                                current["fault"], current["path"], current["imu"])
+                                current["fault"], current["path"], current["imu"], current["actuators"])
         self._last = (UpperLayerCommand(**upper), SteeringCommand(**steer))
         self._send(stamp)
 

@@ -13,15 +13,18 @@ from ftc_common.vehicle import load_vehicle_params
 from ftc_controller.smc import SlidingModeController, SmcParams
 
 
-def smc_step(controller, use_fault_estimate: bool, state, fault, path, imu) -> tuple[dict, dict]:
+def smc_step(controller, use_fault_estimate: bool, state, fault, path, imu,
+             actuators=None) -> tuple[dict, dict]:
     """UpperLayerCommand and SteeringCommand fields for period k (eqs 17-22).
 
-    x_c = [beta_hat (observer), yaw rate (IMU), heading error, lateral offset (measured)].
+    x_c = [beta_hat (observer), yaw rate (IMU), heading error, lateral offset (measured)]; the
+    measured rear angle is a known input (EQUATIONS.md 4.3 item 1).
     """
     x_c = np.array((state.sideslip, imu.angular_velocity.z, path.heading_error, path.lateral_offset))
     g_hat = np.asarray(fault.g_hat, dtype=float) if use_fault_estimate else np.zeros(4)
-    finite(*x_c, *g_hat, path.longitudinal_speed, path.curvature)
-    out = controller.step(x_c, path.longitudinal_speed, path.curvature, g_hat)
+    d_r = 0.0 if actuators is None else float(actuators.rear_steer_angle)
+    finite(*x_c, *g_hat, path.longitudinal_speed, path.curvature, d_r)
+    out = controller.step(x_c, path.longitudinal_speed, path.curvature, g_hat, rear_steer=d_r)
     upper = {"front_steer": float(out.front_steer), "yaw_moment": float(out.yaw_moment),
              "sliding_surface": [float(v) for v in out.surface], "switching_gain": float(out.tau),
              "reference_yaw_rate": float(out.reference_yaw_rate), "saturated": bool(out.saturated)}

@@ -6,7 +6,7 @@ upper-layer command u_k-1 of the previous period, and publishes g_hat_k stamped 
 from __future__ import annotations
 
 import numpy as np
-from ftc_msgs.msg import FaultEstimate, PathMeasurement, StateEstimate, UpperLayerCommand
+from ftc_msgs.msg import ActuatorState, FaultEstimate, PathMeasurement, StateEstimate, UpperLayerCommand
 
 from ftc_common import topics
 from ftc_common.ros_io import ParamSpec
@@ -30,11 +30,13 @@ class FaultEstimatorNode(StageNode):
         self.add_output(FaultEstimate, topics.FAULT_ESTIMATE)
         self.add_input("state", StateEstimate, topics.STATE_ESTIMATE)
         self.add_input("path", PathMeasurement, topics.PATH_MEASUREMENT)
+        self.add_input("actuators", ActuatorState, topics.ACTUATOR_STATE)
         self.add_input("cmd", UpperLayerCommand, topics.UPPER_COMMAND, previous=True)
         self._last = FaultEstimate(**fault_estimate_fields(np.zeros(4)))
 
     def compute(self, stamp, current, previous) -> None:
-        fields = fault_estimator_step(self.estimator, current["state"], current["path"], previous["cmd"])
+        fields = fault_estimator_step(self.estimator, current["state"], current["path"], previous["cmd"],
+                                      current["actuators"])
         msg = FaultEstimate(**fields)
         msg.header.stamp, msg.header.frame_id = stamp, "base_link"
         self._last = msg

@@ -7,7 +7,7 @@ the SMC published for the previous period (zero at k = 0), and publishes the est
 """
 from __future__ import annotations
 
-from ftc_msgs.msg import PathMeasurement, StateEstimate, UpperLayerCommand
+from ftc_msgs.msg import ActuatorState, PathMeasurement, StateEstimate, UpperLayerCommand
 from sensor_msgs.msg import Imu
 
 from ftc_common import topics
@@ -44,11 +44,13 @@ class ObserverNode(StageNode):
         self.add_output(StateEstimate, topics.STATE_ESTIMATE)
         self.add_input("path", PathMeasurement, topics.PATH_MEASUREMENT)
         self.add_input("imu", Imu, topics.IMU)
+        self.add_input("actuators", ActuatorState, topics.ACTUATOR_STATE)
         self.add_input("cmd", UpperLayerCommand, topics.UPPER_COMMAND, previous=True)
         self._last: StateEstimate | None = None
 
     def compute(self, stamp, current, previous) -> None:
-        fields = observer_step(self.observer, current["path"], current["imu"], previous["cmd"])
+        fields = observer_step(self.observer, current["path"], current["imu"], previous["cmd"],
+                               current["actuators"])
         msg = StateEstimate(estimator=self.estimator, **fields)
         msg.header.stamp, msg.header.frame_id = stamp, "base_link"
         self._last = msg

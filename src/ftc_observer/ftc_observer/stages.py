@@ -22,12 +22,19 @@ def previous_command(cmd) -> np.ndarray:
     return np.array((0.0, 0.0) if cmd is None else (cmd.front_steer, cmd.yaw_moment), dtype=float)
 
 
-def observer_step(observer, path, imu, cmd) -> dict:
+def rear_angle(actuators) -> float:
+    """Measured rear road-wheel angle, the known rear-steer input of EQUATIONS.md 4.3 item 1
+    (0 without an actuator-state input)."""
+    return 0.0 if actuators is None else float(actuators.rear_steer_angle)
+
+
+def observer_step(observer, path, imu, cmd, actuators=None) -> dict:
     """StateEstimate fields for period k (eq 12-15 via ``observer.step``)."""
     y = np.array((imu.angular_velocity.z, path.heading_error, path.lateral_offset), dtype=float)
     u = previous_command(cmd)
-    finite(*y, *u, path.longitudinal_speed, path.curvature)
-    out = observer.step(y, path.longitudinal_speed, path.curvature, u)
+    d_r = rear_angle(actuators)
+    finite(*y, *u, path.longitudinal_speed, path.curvature, d_r)
+    out = observer.step(y, path.longitudinal_speed, path.curvature, u, rear_steer=d_r)
     return {"sideslip": float(out.x_hat[0]), "yaw_rate": float(out.x_hat[1]),
             "heading_error": float(out.x_hat[2]), "lateral_offset": float(out.x_hat[3]),
             "longitudinal_speed": float(path.longitudinal_speed),
@@ -41,13 +48,14 @@ def fault_estimate_fields(g_hat: np.ndarray) -> dict:
             "g1_hat_norm": float(np.linalg.norm(g_hat[:2]))}
 
 
-def fault_estimator_step(estimator, state, path, cmd) -> dict:
+def fault_estimator_step(estimator, state, path, cmd, actuators=None) -> dict:
     """FaultEstimate fields for period k (eq 16 via ``estimator.step``)."""
     x_hat = np.array((state.sideslip, state.yaw_rate, state.heading_error, state.lateral_offset))
     u = previous_command(cmd)
     injection = np.asarray(state.injection, dtype=float)
-    finite(*x_hat, *u, *injection, state.longitudinal_speed, path.curvature)
-    g_hat = estimator.step(x_hat, state.longitudinal_speed, path.curvature, u, injection)
+    d_r = rear_angle(actuators)
+    finite(*x_hat, *u, *injection, state.longitudinal_speed, path.curvature, d_r)
+    g_hat = estimator.step(x_hat, state.longitudinal_speed, path.curvature, u, injection, rear_steer=d_r)
     return fault_estimate_fields(g_hat)
 
 

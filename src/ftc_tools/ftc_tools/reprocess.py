@@ -44,7 +44,7 @@ def _observer_build(p):
 
 def _observer_step(alg, p, cur, prev):
     from ftc_observer.stages import observer_step
-    return {"state": observer_step(alg, cur["path"], cur["imu"], prev["cmd"])}
+    return {"state": observer_step(alg, cur["path"], cur["imu"], prev["cmd"], cur["actuators"])}
 
 
 def _tde_build(p):
@@ -54,7 +54,7 @@ def _tde_build(p):
 
 def _tde_step(alg, p, cur, prev):
     from ftc_observer.stages import fault_estimator_step
-    return {"fault": fault_estimator_step(alg, cur["state"], cur["path"], prev["cmd"])}
+    return {"fault": fault_estimator_step(alg, cur["state"], cur["path"], prev["cmd"], cur["actuators"])}
 
 
 def _smc_build(p):
@@ -65,7 +65,7 @@ def _smc_build(p):
 def _smc_step(alg, p, cur, prev):
     from ftc_controller.stages import smc_step
     upper, steer = smc_step(alg, bool(p["use_fault_estimate"]), cur["state"], cur["fault"],
-                            cur["path"], cur["imu"])
+                            cur["path"], cur["imu"], cur["actuators"])
     return {"upper": upper, "steer": steer}
 
 
@@ -83,17 +83,18 @@ def _allocator_step(alg, p, cur, prev):
 STAGES: dict[str, StageSpec] = {
     "observer": StageSpec(
         "observer", "ftc_observer", "observer.yaml", {"state": topics.STATE_ESTIMATE},
-        {"path": topics.PATH_MEASUREMENT, "imu": topics.IMU}, {"cmd": topics.UPPER_COMMAND},
-        _observer_build, _observer_step),
+        {"path": topics.PATH_MEASUREMENT, "imu": topics.IMU, "actuators": topics.ACTUATOR_STATE},
+        {"cmd": topics.UPPER_COMMAND}, _observer_build, _observer_step),
     "fault_estimator": StageSpec(
         "fault_estimator", "ftc_observer", "fault_estimator.yaml", {"fault": topics.FAULT_ESTIMATE},
-        {"state": topics.STATE_ESTIMATE, "path": topics.PATH_MEASUREMENT}, {"cmd": topics.UPPER_COMMAND},
-        _tde_build, _tde_step),
+        {"state": topics.STATE_ESTIMATE, "path": topics.PATH_MEASUREMENT,
+         "actuators": topics.ACTUATOR_STATE}, {"cmd": topics.UPPER_COMMAND}, _tde_build, _tde_step),
     "controller": StageSpec(
         "smc_controller", "ftc_controller", "smc_controller.yaml",
         {"upper": topics.UPPER_COMMAND, "steer": topics.FRONT_STEER_CMD},
         {"state": topics.STATE_ESTIMATE, "fault": topics.FAULT_ESTIMATE,
-         "path": topics.PATH_MEASUREMENT, "imu": topics.IMU}, {}, _smc_build, _smc_step),
+         "path": topics.PATH_MEASUREMENT, "imu": topics.IMU, "actuators": topics.ACTUATOR_STATE}, {},
+        _smc_build, _smc_step),
     "allocator": StageSpec(
         "torque_allocator", "ftc_allocator", "torque_allocator.yaml", {"torques": topics.WHEEL_TORQUE_CMD},
         {"cmd": topics.UPPER_COMMAND, "state": topics.STATE_ESTIMATE, "fault": topics.FAULT_ESTIMATE,
