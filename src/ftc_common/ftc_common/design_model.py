@@ -19,6 +19,17 @@ with (eqs 6, 7, Table 1 stiffnesses read as AXLE stiffnesses, EQUATIONS.md 1.2):
 
 Decoupled form (eq 17): x1 = [beta, gamma]' with x1_dot = f1 + B1*u + g1, B1 = [b1 0; b2 b3].
 
+Rear steering (EQUATIONS.md 4.3 item 1, only when seed 000 runs on the 4WS plant): eq 11 has
+no rear angle. With the measured rear road-wheel angle d_r as a KNOWN input, the rear slip
+angle becomes alpha_r = d_r - beta + lr*gamma/vx (eq 5 with d_r), which adds one input
+column (:func:`B_rear`, tyre factor already in Cr)::
+
+    x_dot = f(x, t) + B*u + B_rear*d_r + g(t),  B_rear = [b4, b5, 0, 0]'
+    b4 = Cr/(m*vx)  [1/s],   b5 = -Cr*lr/Iz  [1/s^2]
+
+d_r > 0 (rear wheels turned left, ISO) pushes the rear axle left: beta_dot up, yaw rate down
+(in-phase rear steer reduces the yaw rate). With d_r = 0 the model is eq 11 unchanged.
+
 Speed clamp: the coefficients scale with 1/vx and 1/vx^2 (single-track model valid for
 vx > 0 only), so :func:`coefficients` evaluates them at ``max(vx, v_min)``, v_min = 1 m/s
 by default (:data:`V_MIN`). The clamped speed is stored in :attr:`Coefficients.vx` and is
@@ -112,6 +123,11 @@ class Coefficients:
     b2: float  # [1/s^2]
     b3: float  # [1/(kg m^2)]
     vx: float  # [m/s]
+    # Rear-steer column B_rear = [b4, b5, 0, 0]' (EQUATIONS.md 4.3 item 1). Filled in by
+    # coefficients(); the 0.0 defaults only keep hand-built Coefficients(a1..vx) valid (for
+    # those a rear angle has no effect).
+    b4: float = 0.0  # [1/s] Cr/(m*vx)
+    b5: float = 0.0  # [1/s^2] -Cr*lr/Iz
 
 
 def coefficients(p: DesignParams, vx: float, v_min: float = V_MIN) -> Coefficients:
@@ -119,7 +135,8 @@ def coefficients(p: DesignParams, vx: float, v_min: float = V_MIN) -> Coefficien
     Coefficients of eq 11 (from eqs 6, 7) at forward speed max(vx, v_min).
 
     a1 = -(Cf+Cr)/(m*vx), a2 = -(1 + (Cf*lf - Cr*lr)/(m*vx^2)), a3 = (Cr*lr - Cf*lf)/Iz,
-    a4 = -(Cf*lf^2 + Cr*lr^2)/(Iz*vx), b1 = Cf/(m*vx), b2 = Cf*lf/Iz, b3 = 1/Iz.
+    a4 = -(Cf*lf^2 + Cr*lr^2)/(Iz*vx), b1 = Cf/(m*vx), b2 = Cf*lf/Iz, b3 = 1/Iz, and the
+    rear-steer column b4 = Cr/(m*vx), b5 = -Cr*lr/Iz (EQUATIONS.md 4.3 item 1).
     A non-finite vx raises ValueError (a NaN would otherwise pass the clamp silently).
     """
     if not math.isfinite(vx):
@@ -134,7 +151,9 @@ def coefficients(p: DesignParams, vx: float, v_min: float = V_MIN) -> Coefficien
         b1=cf / (m * v),
         b2=cf * lf / iz,
         b3=1.0 / iz,
-        vx=v)
+        vx=v,
+        b4=cr / (m * v),
+        b5=-cr * lr / iz)
 
 
 def f(x: FloatArray, rho: float, c: Coefficients) -> FloatArray:
@@ -176,6 +195,17 @@ def B(c: Coefficients) -> FloatArray:
                      [0.0, 0.0]])
 
 
+def B_rear(c: Coefficients) -> FloatArray:
+    """
+    Rear-steer input column [b4, b5, 0, 0]' of the 4WS extension (EQUATIONS.md 4.3 item 1).
+
+    Multiplies the measured rear road-wheel angle d_r [rad] (ISO, left positive), a known
+    input: x_dot = f + B*u + B_rear*d_r + g. b4 = Cr/(m*vx) [1/s], b5 = -Cr*lr/Iz [1/s^2]
+    (factor 1: Cr is the axle stiffness). Shape (4,).
+    """
+    return np.array([c.b4, c.b5, 0.0, 0.0])
+
+
 def B1(c: Coefficients) -> FloatArray:
     """Input matrix of the x1 = [beta, gamma] subsystem, eq 17: [b1 0; b2 b3] (2x2)."""
     return np.array([[c.b1, 0.0],
@@ -192,5 +222,5 @@ def B1_inv(c: Coefficients) -> FloatArray:
                      [-c.b2 / (c.b1 * c.b3), 1.0 / c.b3]])
 
 
-__all__ = ['A', 'B', 'B1', 'B1_inv', 'C', 'Coefficients', 'DesignParams', 'E', 'OUTPUT_NAMES',
+__all__ = ['A', 'B', 'B1', 'B1_inv', 'B_rear', 'C', 'Coefficients', 'DesignParams', 'E', 'OUTPUT_NAMES',
            'STATE_NAMES', 'V_MIN', 'coefficients', 'f']

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from ftc_common.design_model import (
-    A, B, B1, B1_inv, C, coefficients, DesignParams, E, f, V_MIN)
+    A, B, B1, B1_inv, B_rear, C, Coefficients, coefficients, DesignParams, E, f, V_MIN)
 from ftc_common.vehicle import load_vehicle_params
 
 P = DesignParams()
@@ -99,6 +99,31 @@ def test_open_loop_stable_below_critical_speed():
     for vx, stable in ((20.0, True), (32.0, True), (34.0, False)):
         eig = np.linalg.eigvals(A(coefficients(P, vx))[:2, :2]).real
         assert (eig.max() < 0.0) == stable, vx
+
+
+def test_rear_steer_column():
+    # EQUATIONS.md 4.3 item 1: alpha_r = d_r - beta + lr*gamma/vx adds [Cr/(m*vx), -Cr*lr/Iz]:
+    # at 20 m/s 40000/(800*20) = 2.5 1/s and -40000*0.975/1000 = -39 1/s^2.
+    c = coefficients(P, 20.0)
+    np.testing.assert_allclose(B_rear(c), [2.5, -39.0, 0.0, 0.0], rtol=1e-14)
+    assert (c.b4, c.b5) == (B_rear(c)[0], B_rear(c)[1])
+    # A rear angle acts on the rear tyre like a sideslip of -d_r on the rear axle alone: it is
+    # minus the Cr part of A's beta column (the Cf part is the front axle's).
+    front_only = coefficients(dataclasses.replace(P, Cr=1e-9), 20.0)
+    np.testing.assert_allclose(B_rear(c)[:2], -(A(c)[:2, 0] - A(front_only)[:2, 0]),
+                               rtol=1e-9)
+    # scales with 1/vx in the beta row only, with the tyre factor in both rows
+    c10 = coefficients(P, 10.0)
+    assert c10.b4 == pytest.approx(2 * c.b4) and c10.b5 == c.b5
+    c2 = coefficients(DesignParams.from_vehicle(load_vehicle_params('chen2019',
+                                                                    {'tyre_factor': 2.0})), 20.0)
+    np.testing.assert_allclose(B_rear(c2), 2 * B_rear(c), rtol=1e-14)
+    # in-phase rear steer (left) pushes the rear left: sideslip rate up, yaw rate down
+    assert c.b4 > 0.0 > c.b5
+    # eq 11's coefficients are unchanged; a hand-built Coefficients has no rear column
+    hand = Coefficients(a1=c.a1, a2=c.a2, a3=c.a3, a4=c.a4, b1=c.b1, b2=c.b2, b3=c.b3, vx=c.vx)
+    np.testing.assert_array_equal(B_rear(hand), np.zeros(4))
+    np.testing.assert_array_equal(B(hand), B(c))
 
 
 def test_validation():

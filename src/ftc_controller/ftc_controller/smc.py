@@ -26,6 +26,27 @@ Per period (EQUATIONS.md 1.9 steps 5-6):
   u2_i = -tau_i*sat(s_i/xi2_i), tau_i = |g1_hat_i| + epsilon_i (``'componentwise'``);
 * limits (1.9 step 6 [proposed]): |delta_f| <= steer_limit, |DeltaMz| <= yaw_moment_limit.
 
+Rear steering (EQUATIONS.md 4.3 item 1, 4WS plant): ``step(..., rear_steer=d_r)`` takes the
+measured rear road-wheel angle of the current sample as a KNOWN disturbance input of the
+lateral dynamics, x1_dot = f1 + B1*u + B1_rear*d_r + g1 with B1_rear = [b4, b5]'
+(:func:`ftc_common.design_model.B_rear`), and removes its effect in the equivalent control:
+u1 = B1^-1*(-f1 - B1_rear*d_r - k*f2 + x1r_dot). The SMC does not command the rear axle; it
+only stops treating it as an unknown (the fault estimator, told the same angle, then does not
+report it as g either). d_r is the value measured at t_k, held (like the command) over
+[t_k, t_k+1]: at 10 ms and the 0.5 rad/s rear rate limit it moves by at most 5 mrad within
+the period. With d_r = 0 (default) the command is bit for bit eq 20.
+Consequence in combined_ftc (measured with ftc_tools.headless on the seed-001 double lane
+change, front efficiency 0.5 from 3.6 s, rear steering from the ||g_hat|| alarm at 3.76 s):
+the SMC keeps its own surface dynamics, so for it the rear axle is a cancelled disturbance,
+and a rear outer loop as fast as the paper's proposal (K0 = K1 = 4, wn 2 rad/s, half the
+surface's wn) drives its angle to the 10 deg stop while the SMC saturates DeltaMz answering
+it (max |e| 1.34 m, lane left at 4.99 s; 1.10 m at 5.12 s before the rear angle was known).
+With the rear loop well below the surface (K0 = 0.25, K1 = 0.7: wn 0.5 rad/s, zeta 0.7) the
+rear axle only takes the slow part, 0.258 m (passive_ftc 0.311, active_ftc 0.347 m); seed 000
+case 2 0.161 m (passive 0.166). Not cancelling (d_r known to the observer and the estimator
+only) softens the fight with the fast rear loop (0.86 m, still worse than either alone) and
+loses the benefit with the slow one (0.39 m).
+
 Lyapunov function (22): V2 = 0.5*s'*s. On the design model s_dot = u2 + g1 (minus g1_hat
 with explicit compensation, plus x1r_dot - x1r_dot_used), so outside the layer
 V2_dot = -tau*||s|| + s'*g1 <= -(tau - ||g1||)*||s|| < 0 whenever ||g1|| < tau.
@@ -59,7 +80,7 @@ from dataclasses import dataclass, field, replace
 import math
 from typing import Final, Optional
 
-from ftc_common.design_model import B1_inv, coefficients, DesignParams, f
+from ftc_common.design_model import B1_inv, B_rear, coefficients, DesignParams, f
 import numpy as np
 from numpy.typing import NDArray
 
@@ -307,7 +328,8 @@ class SlidingModeController:
         u2 = -taus * np.clip(s / xis, -1.0, 1.0)
         return u2, taus, xis, bool(np.all(np.abs(s) <= xis))
 
-    def step(self, x_c: FloatArray, vx: float, rho: float, g_hat: FloatArray) -> SmcOutput:
+    def step(self, x_c: FloatArray, vx: float, rho: float, g_hat: FloatArray, *,
+             rear_steer: float = 0.0) -> SmcOutput:
         """
         Compute [delta_f, DeltaMz] for one period (EQUATIONS.md 1.9 step 5-6).
 
@@ -318,14 +340,18 @@ class SlidingModeController:
         :param g_hat: lumped-fault estimate (4,) of the time-delay estimator (eq 16), units of
             x_dot; only g1_hat = g_hat[:2] is used (g2 = 0, EQUATIONS.md 4.1 item 8).
             Zeros give the "without FTC" variant (tau = epsilon, 1.10).
+        :param rear_steer: measured rear road-wheel angle d_r [rad], ISO (left positive): a
+            known input whose effect B1_rear*d_r the equivalent control removes (module
+            docstring); 0 = eq 20 unchanged.
         :return: the commands; if any input is not finite, the previous output with held=True
             (zero commands before the first valid period), the filter not advanced and
             ``invalid_inputs`` incremented
         """
         x = np.asarray(x_c, dtype=float).reshape(4)
         g1 = np.asarray(g_hat, dtype=float).reshape(4)[:2]
+        rear = float(rear_steer)
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(g1))
-                and math.isfinite(vx) and math.isfinite(rho)):
+                and math.isfinite(vx) and math.isfinite(rho) and math.isfinite(rear)):
             self.invalid_inputs += 1
             last = self._last or SmcOutput(0.0, 0.0, np.zeros(2), 0.0, 0.0, False)
             return replace(last, held=True)
@@ -340,6 +366,8 @@ class SlidingModeController:
         s = (x[:2] - x1r) + k @ x[2:]                                    # eq 18, x2r = 0
         u2, taus, xis, in_layer = self._switching(s, g1)                 # eq 21
         w = -fx[:2] - k @ fx[2:] + x1r_dot + u2                          # eqs 19, 20
+        if rear != 0.0:
+            w = w - B_rear(c)[:2] * rear                                 # known rear input
         if p.explicit_compensation:
             w = w - g1
         u = B1_inv(c) @ w

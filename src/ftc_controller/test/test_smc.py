@@ -21,7 +21,7 @@ import subprocess
 import sys
 from typing import Callable, Optional
 
-from ftc_common.design_model import B, B1, coefficients, DesignParams, f
+from ftc_common.design_model import B, B1, B_rear, coefficients, DesignParams, f
 from ftc_common.vehicle import load_vehicle_params
 from ftc_common.wheels import FL, FR, RL, RR
 from ftc_controller.smc import (
@@ -452,6 +452,73 @@ def test_explicit_compensation_cancels_the_estimate() -> None:
     np.testing.assert_allclose(surface_rate(x, out, g1=g1, params=params), u2, atol=1e-12)
     passive = fresh_step(x, g_hat=np.concatenate([g1, [0.0, 0.0]]))
     assert passive.tau == pytest.approx(np.linalg.norm(g1) + P.epsilon)
+
+
+def test_rear_steer_zero_is_eq20() -> None:
+    """rear_steer = 0 (the default) gives the same commands bit for bit, period after period."""
+    a, b = (SlidingModeController(DESIGN, P, DT) for _ in range(2))
+    for k in range(20):
+        x = np.array([0.01, 0.05 - 0.002 * k, 0.02, 0.3 - 0.01 * k])
+        g_hat = np.array([0.1, 0.5 * math.sin(0.3 * k), 0.0, 0.0])
+        rho = 0.004 if k < 10 else 0.0
+        out_a, out_b = a.step(x, VX, rho, g_hat), b.step(x, VX, rho, g_hat, rear_steer=0.0)
+        assert (out_a.front_steer, out_a.yaw_moment) == (out_b.front_steer, out_b.yaw_moment)
+        np.testing.assert_array_equal(out_a.surface, out_b.surface)
+
+
+@pytest.mark.parametrize('d_r', [math.radians(2.0), -math.radians(1.0)])
+def test_rear_steer_is_a_known_input_the_equivalent_control_removes(d_r: float) -> None:
+    """
+    EQUATIONS.md 4.3 item 1: x1_dot = f1 + B1*u + B1_rear*d_r. With the measured d_r the
+    command differs from the one without rear steer by exactly -B1^-1*B1_rear*d_r, so the
+    design model's x1_dot, hence s_dot (eq 22), is the same: the rear axle is cancelled,
+    not fought through the fault estimate. In-phase rear steer to the left (d_r > 0) is
+    answered by the front to the right (delta_f -= (Cr/Cf)*d_r).
+    """
+    x = np.array([0.01, 0.05, 0.02, 0.3])
+    g_hat = np.array([0.2, -0.8, 0.0, 0.0])
+    plain = fresh_step(x, 0.004, g_hat)
+    ctl = SlidingModeController(DESIGN, P, DT)
+    told = ctl.step(x, VX, 0.004, g_hat, rear_steer=d_r)
+    c = coefficients(DESIGN, VX)
+    rear = B_rear(c)[:2] * d_r
+    np.testing.assert_allclose(x1_acceleration(x, told, 0.004) + rear,
+                               x1_acceleration(x, plain, 0.004), rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(told.surface, plain.surface)   # s does not depend on d_r
+    assert told.tau == plain.tau
+    assert told.front_steer - plain.front_steer == pytest.approx(
+        -DESIGN.Cr / DESIGN.Cf * d_r, rel=1e-9)
+    assert not (told.saturated or plain.saturated)
+    # a non-finite rear angle holds the last output like any other input
+    assert ctl.step(x, VX, 0.004, g_hat, rear_steer=math.nan).held
+
+
+def test_a_constant_rear_angle_does_not_move_the_closed_loop() -> None:
+    """
+    Closed loop on the design model with 3 deg of rear steer from 0.5 s (a step the SMC is
+    told of, the observer's role played by the exact state): the trajectory is the one
+    without rear steer to rounding (the algebra is exact on the design model); without the
+    angle the same step (g_hat = 0, not estimated) moves the car off its path.
+    """
+    c = coefficients(DESIGN, VX)
+    bm, br = B(c), B_rear(c)
+
+    def run(rear_on: bool, tell: bool) -> np.ndarray:
+        ctl = SlidingModeController(DESIGN, P, DT)
+        x = np.array([0.0, 0.0, 0.01, 0.2])
+        xs = [x.copy()]
+        for i in range(300):
+            d_r = math.radians(3.0) if rear_on and i * DT >= 0.5 else 0.0
+            out = ctl.step(x, VX, 0.0, np.zeros(4), rear_steer=d_r if tell else 0.0)
+            u = np.array([out.front_steer, out.yaw_moment])
+            for _ in range(10):
+                x = rk4(lambda z: f(z, 0.0, c) + bm @ u + br * d_r, x, DT / 10)
+            xs.append(x.copy())
+        return np.array(xs)
+
+    base = run(False, False)
+    np.testing.assert_allclose(run(True, True), base, atol=1e-9)
+    assert np.max(np.abs(run(True, False)[:, 3] - base[:, 3])) > 1.0   # measured 29 m
 
 
 def test_non_finite_inputs_hold_the_last_output() -> None:

@@ -26,6 +26,18 @@ x_hat_k (published by the observer at t_k), vx_k, rho_k and u_{k-1}, and forms
   equals (x_hat_k - x_hat_{k-1})/dt - f(x_hat_{k-1}) - B*u_{k-1} exactly, i.e. the same
   identity as eq 16 one period fresher; with the SMO's substeps it differs by O(dt).
 
+Rear steering (EQUATIONS.md 4.3 item 1, 4WS plant): ``step(..., rear_steer=d_r_k)`` passes
+the rear road-wheel angle measured at t_k, a known input of the model, x_dot = f + B*u +
+B_rear*d_r + g. The paper form subtracts its effect over the differenced interval
+[t_{k-2}, t_{k-1}], B_rear(vx_{k-1})*(d_r_{k-2} + d_r_{k-1})/2: the interval mean of the line
+between the two samples, which is what the SMO (default 'foh') and the Luenberger observer
+integrate over that interval, so a rear angle the observer has predicted is not reported as
+a fault. (With the SMO's 'zoh' the observer holds d_r_{k-1} instead: an error
+B_rear*(d_r_{k-1} - d_r_{k-2})/2, at most ~0.1 rad/s^2 at the 0.5 rad/s rear rate limit.)
+The 'injection' form needs nothing: the observer's injection already excludes known inputs,
+so the argument is only checked for finiteness there. With d_r = 0 (default) the estimate
+is bit for bit the one without the argument.
+
 Optional first-order low pass (EQUATIONS.md 1.6 [proposed], tau_g = 0.02 s, default on)
 against switching chatter, discretised exactly at the period: g_f += (1 - exp(-dt/tau))*(g
 - g_f), started at the first estimate; ``lowpass_tau = 0`` turns it off.
@@ -40,7 +52,7 @@ from dataclasses import dataclass
 import math
 from typing import Optional
 
-from ftc_common.design_model import B, coefficients, DesignParams, f, V_MIN
+from ftc_common.design_model import B, B_rear, coefficients, DesignParams, f, V_MIN
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -90,6 +102,9 @@ class TimeDelayEstimator:
         # (x_hat, vx, rho) of the previous sample and x_hat of the one before it
         self._prev: Optional[tuple[FloatArray, float, float]] = None
         self._prev2: Optional[FloatArray] = None
+        # rear road-wheel angles d_r of the previous sample and of the one before it
+        self._rear_prev = 0.0
+        self._rear_prev2 = 0.0
         self._g: Optional[FloatArray] = None
         self.invalid_inputs = 0
 
@@ -99,7 +114,7 @@ class TimeDelayEstimator:
         return self._g is not None
 
     def step(self, x_hat: ArrayLike, vx: float, rho: float, u_prev: ArrayLike,
-             injection: Optional[ArrayLike] = None) -> FloatArray:
+             injection: Optional[ArrayLike] = None, *, rear_steer: float = 0.0) -> FloatArray:
         """
         Fault estimate at sample k (eq 16, see the module docstring for the indices).
 
@@ -108,10 +123,13 @@ class TimeDelayEstimator:
         :param rho: path curvature at t_k [1/m]
         :param u_prev: command [delta_f, DeltaMz] of t_{k-1}, applied over [t_{k-1}, t_k]
         :param injection: ObserverOutput.injection of sample k (4,); required by 'injection'
+        :param rear_steer: measured rear road-wheel angle d_r at t_k [rad], ISO (left
+            positive); known input (module docstring). 0 = eq 16 unchanged.
         :return: g_hat [rad/s, rad/s^2, rad/s, m/s] (4,); zeros until enough history
         """
         x = np.asarray(x_hat, dtype=float).reshape(-1)
         u = np.asarray(u_prev, dtype=float).reshape(-1)
+        rear = float(rear_steer)
         if x.shape != (4,) or u.shape != (2,):
             raise ValueError(f'x_hat needs 4 and u_prev 2 entries, got {x.shape}, {u.shape}')
         inj = None
@@ -122,7 +140,7 @@ class TimeDelayEstimator:
             if inj.shape != (4,):
                 raise ValueError(f'injection needs 4 entries, got {inj.shape}')
         finite = bool(np.all(np.isfinite(x)) and np.all(np.isfinite(u))
-                      and math.isfinite(vx) and math.isfinite(rho)
+                      and math.isfinite(vx) and math.isfinite(rho) and math.isfinite(rear)
                       and (inj is None or np.all(np.isfinite(inj))))
         if not finite:
             self.invalid_inputs += 1
@@ -134,8 +152,11 @@ class TimeDelayEstimator:
             x1, vx1, rho1 = self._prev
             c = coefficients(self.design, vx1, self.params.v_min)
             raw = (x1 - self._prev2) / self.period - f(x1, rho1, c) - B(c) @ u
+            if self._rear_prev != 0.0 or self._rear_prev2 != 0.0:
+                raw = raw - B_rear(c) * (0.5 * (self._rear_prev2 + self._rear_prev))
         self._prev2 = None if self._prev is None else self._prev[0]
         self._prev = (x.copy(), float(vx), float(rho))
+        self._rear_prev2, self._rear_prev = self._rear_prev, rear
         if raw is not None:
             self._g = raw.copy() if self._g is None else self._g + self._alpha * (raw - self._g)
         return self._output()

@@ -26,6 +26,15 @@ Time index as for the SMO: ``step()`` at sample k takes y_k, vx_k, rho_k and u_{
 returns the estimate at t_k; the first call only initialises (x0, or [0, y_0]). The
 curvature held over [t_{k-1}, t_k] is rho_{k-1} (ZOH, the value known at the start).
 
+Rear steering (EQUATIONS.md 4.3 item 1, 4WS plant): ``step(..., rear_steer=d_r_k)`` adds the
+measured rear road-wheel angle as a known input, x_dot = A*x + B*u + E*rho + B_rear*d_r
+(:func:`ftc_common.design_model.B_rear`), discretised like the other inputs
+(:func:`rear_input_column`, ZOH). d_r_k is measured at t_k, the END of [t_{k-1}, t_k]; the
+prediction holds the interval mean of the line between the two samples,
+(d_r_{k-1} + d_r_k)/2 (the SMO's 'foh' and the TDE use the same mean; the end value alone
+would be at most 5 mrad off at 10 ms and the 0.5 rad/s rear rate limit). The default 0.0
+leaves every result bit for bit as without the argument.
+
 Pure numpy/scipy, no ROS.
 """
 from __future__ import annotations
@@ -34,7 +43,7 @@ from dataclasses import dataclass
 import math
 from typing import Optional
 
-from ftc_common.design_model import A, B, C, coefficients, DesignParams, E, V_MIN
+from ftc_common.design_model import A, B, B_rear, C, coefficients, DesignParams, E, V_MIN
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 import scipy.linalg
@@ -87,6 +96,21 @@ def discretise(design: DesignParams, vx: float, dt: float,
     return phi[:4, :4], phi[:4, 4:6], phi[:4, 6]
 
 
+def rear_input_column(design: DesignParams, vx: float, dt: float,
+                      v_min: float = V_MIN) -> FloatArray:
+    """
+    ZOH image Brd (4,) of the rear-steer column B_rear (EQUATIONS.md 4.3 item 1) at vx.
+
+    x[k+1] = Ad*x[k] + ... + Brd*d_r for d_r held over dt; from expm([[A, B_rear], [0, 0]]*dt)
+    (kept apart from :func:`discretise` so that one's results do not change).
+    """
+    c = coefficients(design, vx, v_min)
+    m = np.zeros((5, 5))
+    m[:4, :4] = A(c)
+    m[:4, 4] = B_rear(c)
+    return scipy.linalg.expm(m * dt)[:4, 4]
+
+
 def observer_gain(ad: FloatArray, dt: float, poles: tuple[float, ...],
                   form: str) -> FloatArray:
     """
@@ -124,6 +148,7 @@ class LuenbergerObserver:
         self._x: Optional[FloatArray] = None
         self._y_prev = np.zeros(3)
         self._rho_prev = 0.0
+        self._rear_prev = 0.0
         self._last: Optional[ObserverOutput] = None
         self.invalid_inputs = 0
 
@@ -139,7 +164,8 @@ class LuenbergerObserver:
             self._gains[index] = gain
         return gain.copy()
 
-    def step(self, y: ArrayLike, vx: float, rho: float, u_prev: ArrayLike) -> ObserverOutput:
+    def step(self, y: ArrayLike, vx: float, rho: float, u_prev: ArrayLike, *,
+             rear_steer: float = 0.0) -> ObserverOutput:
         """
         Advance the estimate from t_{k-1} to t_k (seed 002 eq 5 on eq 11, see module doc).
 
@@ -147,14 +173,18 @@ class LuenbergerObserver:
         :param vx: measured forward speed at t_k [m/s]
         :param rho: path curvature at the projection of t_k [1/m]
         :param u_prev: command [delta_f, DeltaMz] applied over [t_{k-1}, t_k] [rad, N m]
+        :param rear_steer: measured rear road-wheel angle d_r at t_k [rad], ISO (left
+            positive); known input, the interval mean (d_r_{k-1} + d_r_k)/2 is held
+            (module docstring). 0 = eq 11.
         :return: the estimate at t_k (switching_gain is zeros)
         """
         y = np.asarray(y, dtype=float).reshape(-1)
         u = np.asarray(u_prev, dtype=float).reshape(-1)
+        rear = float(rear_steer)
         if y.shape != (3,) or u.shape != (2,):
             raise ValueError(f'y needs 3 and u_prev 2 entries, got {y.shape}, {u.shape}')
         if not (np.all(np.isfinite(y)) and np.all(np.isfinite(u))
-                and math.isfinite(vx) and math.isfinite(rho)):
+                and math.isfinite(vx) and math.isfinite(rho) and math.isfinite(rear)):
             self.invalid_inputs += 1
             if self._last is None:
                 raise ValueError('the first observer sample must be finite')
@@ -166,6 +196,9 @@ class LuenbergerObserver:
             ad, bd, ed = discretise(self.design, vx, self.period, self.params.v_min)
             gain = self.gain(vx)
             x_pred = ad @ self._x + bd @ u + ed * self._rho_prev
+            if rear != 0.0 or self._rear_prev != 0.0:
+                brd = rear_input_column(self.design, vx, self.period, self.params.v_min)
+                x_pred = x_pred + brd * (0.5 * (self._rear_prev + rear))
             if self.params.form == 'current':
                 correction = gain @ (y - C @ x_pred)
             else:
@@ -173,7 +206,7 @@ class LuenbergerObserver:
             x = x_pred + correction
             injection = correction / self.period
         self._x = x
-        self._y_prev, self._rho_prev = y, float(rho)
+        self._y_prev, self._rho_prev, self._rear_prev = y, float(rho), rear
         out = ObserverOutput(x_hat=_frozen(x), output_error=_frozen(C @ x - y),
                              switching_gain=_frozen(np.zeros(3)), injection=_frozen(injection))
         self._last = out
@@ -187,4 +220,4 @@ def _frozen(a: ArrayLike) -> FloatArray:
 
 
 __all__ = ['LUENBERGER_FORMS', 'LuenbergerObserver', 'LuenbergerParams', 'discretise',
-           'observer_gain']
+           'observer_gain', 'rear_input_column']

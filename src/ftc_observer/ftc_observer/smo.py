@@ -49,6 +49,19 @@ early on average). Either way y_k enters x_hat_k, also with a single substep. Th
 call has no interval behind it: it only initialises and returns x0 (or [0, y_0] if x0 is
 None); the estimation proper starts with the second call.
 
+Rear steering (EQUATIONS.md 4.3 item 1, 4WS plant): ``step(..., rear_steer=d_r_k)`` adds
+the measured rear road-wheel angle as a KNOWN input of the model, B_rear*d_r
+(:func:`ftc_common.design_model.B_rear`), so the observer predicts the rear axle's effect
+instead of leaving it to the switching term (and to the fault estimate, which would
+otherwise report it as a fault). d_r_k is the angle MEASURED at t_k, i.e. at the end of
+the interval [t_{k-1}, t_k] being integrated. It is a measurement like y, so it is held
+like y: with ``'foh'`` the substeps see the line from d_r_{k-1} to d_r_k (its mean over the
+interval is (d_r_{k-1} + d_r_k)/2, what the TDE's paper form subtracts, see
+:mod:`ftc_observer.fault_estimator`), with ``'zoh'`` d_r_k throughout (the end-of-interval
+value; at 10 ms and the 0.5 rad/s rear rate limit it is at most 5 mrad, ~0.2 rad/s^2 of
+yaw acceleration, away from the interval mean). The default 0.0 (front-steer-only
+vehicle) leaves every result bit for bit as without the argument.
+
 Pure numpy/scipy, no ROS.
 """
 from __future__ import annotations
@@ -57,7 +70,8 @@ from dataclasses import dataclass, field
 import math
 from typing import Optional
 
-from ftc_common.design_model import A, B, C, Coefficients, coefficients, DesignParams, f, V_MIN
+from ftc_common.design_model import (A, B, B_rear, C, Coefficients, coefficients, DesignParams, f,
+                                     V_MIN)
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 import scipy.signal
@@ -204,8 +218,9 @@ class SlidingModeObserver:
     """
     Sliding-mode observer of eqs 12-15 stepped once per control period (module docstring).
 
-    ``step(y_k, vx_k, rho_k, u_{k-1})`` returns the estimate at t_k. Non-finite inputs are
-    not integrated: the previous output is returned and ``invalid_inputs`` is incremented.
+    ``step(y_k, vx_k, rho_k, u_{k-1}, rear_steer=d_r_k)`` returns the estimate at t_k.
+    Non-finite inputs are not integrated: the previous output is returned and
+    ``invalid_inputs`` is incremented.
     """
 
     def __init__(self, design: DesignParams, params: SmoParams = SmoParams(),
@@ -237,6 +252,7 @@ class SlidingModeObserver:
         self._x: Optional[FloatArray] = None
         self._y_prev = np.zeros(3)
         self._rho_prev = 0.0
+        self._rear_prev = 0.0
         self._e_prev = np.zeros(3)
         self._mu = np.clip(np.asarray(self.params.mu0, dtype=float), self._mu_min, self.mu_max)
         self._last: Optional[ObserverOutput] = None
@@ -269,7 +285,8 @@ class SlidingModeObserver:
         self._mu = np.clip(self._mu + self._k * mag * sign, self._mu_min, self.mu_max)
         self._e_prev = e_y
 
-    def step(self, y: ArrayLike, vx: float, rho: float, u_prev: ArrayLike) -> ObserverOutput:
+    def step(self, y: ArrayLike, vx: float, rho: float, u_prev: ArrayLike, *,
+             rear_steer: float = 0.0) -> ObserverOutput:
         """
         Advance the estimate from t_{k-1} to t_k (eq 12 with 13 and 15', substepped).
 
@@ -277,12 +294,15 @@ class SlidingModeObserver:
         :param vx: measured forward speed at t_k [m/s]
         :param rho: path curvature at the projection of t_k [1/m]
         :param u_prev: command [delta_f, DeltaMz] applied over [t_{k-1}, t_k] [rad, N m]
+        :param rear_steer: measured rear road-wheel angle d_r at t_k [rad], ISO (left
+            positive); a known input B_rear*d_r held like y (module docstring). 0 = eq 11.
         :return: the estimate at t_k
         """
         y = _as_vector('y', y, 3)
         u = _as_vector('u_prev', u_prev, 2)
+        rear = float(rear_steer)
         if not (np.all(np.isfinite(y)) and np.all(np.isfinite(u))
-                and math.isfinite(vx) and math.isfinite(rho)):
+                and math.isfinite(vx) and math.isfinite(rho) and math.isfinite(rear)):
             self.invalid_inputs += 1
             if self._last is None:
                 raise ValueError('the first observer sample must be finite')
@@ -290,7 +310,7 @@ class SlidingModeObserver:
         if self._x is None:
             x = self._x0.copy() if self._x0 is not None else np.concatenate(([0.0], y))
             self._x = x
-            self._y_prev, self._rho_prev = y, float(rho)
+            self._y_prev, self._rho_prev, self._rear_prev = y, float(rho), rear
             self._e_prev = x[1:] - y
             return self._publish(x, y, np.zeros(4))
         p = self.params
@@ -298,6 +318,9 @@ class SlidingModeObserver:
         h = self.gain(vx)
         gam = injection_map(c, p.injection_map)
         bu = B(c) @ u
+        # Known rear-steer input (4.3 item 1); skipped when the rear axle does not steer, so a
+        # front-steer-only run computes exactly what it did before the argument existed.
+        b_rear = B_rear(c) if (rear != 0.0 or self._rear_prev != 0.0) else None
         n = self.substeps
         x = self._x
         inj_sum = np.zeros(4)
@@ -306,15 +329,17 @@ class SlidingModeObserver:
                 w = (j + 0.5) / n  # sample at the substep midpoint
                 y_j = self._y_prev + w * (y - self._y_prev)
                 rho_j = self._rho_prev + w * (rho - self._rho_prev)
+                rear_j = self._rear_prev + w * (rear - self._rear_prev)
             else:
-                y_j, rho_j = y, rho
+                y_j, rho_j, rear_j = y, rho, rear
             e_y = x[1:] - y_j
             inj = -(h @ e_y) + gam @ self._switching(e_y)
-            x = x + self.dt_sub * (f(x, rho_j, c) + bu + inj)
+            known = bu if b_rear is None else bu + b_rear * rear_j
+            x = x + self.dt_sub * (f(x, rho_j, c) + known + inj)
             inj_sum += inj
             self._adapt(e_y)
         self._x = x
-        self._y_prev, self._rho_prev = y, float(rho)
+        self._y_prev, self._rho_prev, self._rear_prev = y, float(rho), rear
         return self._publish(x, y, inj_sum / n)
 
     def _publish(self, x: FloatArray, y: FloatArray, injection: FloatArray) -> ObserverOutput:

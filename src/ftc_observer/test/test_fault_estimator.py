@@ -13,13 +13,13 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-from typing import Any
+from typing import Any, Optional
 
 import numpy as np
 import pytest
 import scipy.linalg
 
-from ftc_common.design_model import A, B, coefficients, DesignParams, E
+from ftc_common.design_model import A, B, B_rear, coefficients, DesignParams, E
 from ftc_observer.estimation_metrics import (
     correlation, estimate_lag_s, lagged_correlation)
 from ftc_observer.fault_estimator import TdeParams, TimeDelayEstimator
@@ -91,6 +91,26 @@ def test_non_finite_input_is_skipped_and_reset():
         TdeParams(form='delayed')
     with pytest.raises(ValueError):
         TdeParams(lowpass_tau=-0.01)
+
+
+def test_paper_form_subtracts_the_known_rear_input():
+    # As test_paper_form_reference_value, with rear angles d_r = 0.01, 0.03, 0.5 rad at
+    # k-2, k-1, k: the effect B_rear(vx_k-1)*(d_r_k-2 + d_r_k-1)/2 over [t_k-2, t_k-1] is
+    # removed, B_rear = [2.5, -39, 0, 0] at 20 m/s, mean 0.02 rad: [0.05, -0.78, 0, 0];
+    # d_r_k (0.5) only enters at the next sample.
+    tde = TimeDelayEstimator(P, RAW, PERIOD)
+    u = np.array([0.01, 100.0])
+    tde.step(np.zeros(4), VX, 0.0, u, rear_steer=0.01)
+    tde.step([0.001, 0.01, 0.0, 0.0], VX, 0.0, u, rear_steer=0.03)
+    g = tde.step([5.0, 5.0, 5.0, 5.0], 30.0, 0.5, u, rear_steer=0.5)
+    np.testing.assert_allclose(g, [0.029021875, 1.24967325, -0.01, -0.02], rtol=1e-12)
+    # non-finite rear angle: skipped like any other input
+    assert np.array_equal(tde.step(np.zeros(4), VX, 0.0, u, rear_steer=math.inf), g)
+    assert tde.invalid_inputs == 1
+    # the injection form needs no model: the observer's injection already excludes d_r
+    inj = np.array([0.1, 2.0, -0.05, 0.3])
+    tde = TimeDelayEstimator(P, TdeParams(form='injection', lowpass_tau=0.0), PERIOD)
+    np.testing.assert_array_equal(tde.step(np.zeros(4), VX, 0.0, u, inj, rear_steer=0.2), inj)
 
 
 # --- exact linear model with a matched sine fault -------------------------------------------
@@ -178,6 +198,73 @@ def test_luenberger_based_tde_lags_more_than_the_smo_based_one():
         w = run['t'] >= 2.0
         lags.append(estimate_lag_s(run['t'][w], run['g_hat'][w, 1], run['g'][w], 0.2))
     assert lags[0] + 0.03 < lags[1]
+
+
+# --- known rear-steer input on the exact linear model (EQUATIONS.md 4.3 item 1) ---------------
+
+def _simulate_rear(observer: Any, params: TdeParams, rear: Optional[float], d_r: float = 0.0,
+                   t_end: float = 4.0) -> dict[str, np.ndarray]:
+    """
+    Eq 11 + B_rear*d_r simulated exactly (ZOH at PERIOD), no fault; inputs as in _simulate.
+
+    ``rear`` is what the observer and the estimator are told (None: nothing passed).
+    """
+    c = coefficients(P, VX)
+    m = np.zeros((8, 8))
+    m[:4, :4], m[:4, 4:6], m[:4, 6], m[:4, 7] = A(c), B(c), E(c), B_rear(c)
+    phi = scipy.linalg.expm(m * PERIOD)
+    ad, bd = phi[:4, :4], phi[:4, 4:]
+    rho = 0.002
+    tde = TimeDelayEstimator(P, params, PERIOD)
+    x, u = np.zeros(4), np.zeros(2)
+    observer.reset(x)
+    kw = {} if rear is None else {'rear_steer': rear}
+    rows: dict[str, list[Any]] = {'t': [], 'g_hat': []}
+    for k in range(int(round(t_end / PERIOD)) + 1):
+        t = k * PERIOD
+        out = observer.step(x[1:], VX, rho, u, **kw)
+        rows['g_hat'].append(tde.step(out.x_hat, VX, rho, u, out.injection, **kw))
+        rows['t'].append(t)
+        u = np.array([0.02 * math.sin(math.pi * t), 300.0 * math.sin(0.6 * math.pi * t)])
+        x = ad @ x + bd @ np.array([u[0], u[1], rho, d_r])
+    return {key: np.array(value) for key, value in rows.items()}
+
+
+@pytest.mark.parametrize('form', ['paper', 'injection'])
+def test_rear_steer_zero_is_eq16(form):
+    for observer in (SlidingModeObserver(P, SmoParams(), PERIOD),
+                     LuenbergerObserver(P, LuenbergerParams(), PERIOD)):
+        before = _simulate_rear(observer, TdeParams(form=form), None)
+        zero = _simulate_rear(observer, TdeParams(form=form), 0.0)
+        np.testing.assert_array_equal(before['g_hat'], zero['g_hat'])
+
+
+@pytest.mark.parametrize('observer, form', [
+    (SlidingModeObserver(P, SmoParams(), PERIOD), 'paper'),
+    (SlidingModeObserver(P, SmoParams(), PERIOD), 'injection'),
+    (LuenbergerObserver(P, LuenbergerParams(), PERIOD), 'paper'),
+    (LuenbergerObserver(P, LuenbergerParams(), PERIOD), 'injection')],
+    ids=['smo-paper', 'smo-injection', 'luenberger-paper', 'luenberger-injection'])
+def test_a_known_constant_rear_angle_is_no_fault(observer, form):
+    # 1 deg of rear steer: b5*d_r = -0.68 rad/s^2 in the yaw channel. Told the angle, g1_hat
+    # (the channels eqs 21 and 32' use) is the one of the same run without rear steer (which
+    # holds the inputs' own TDE errors, e.g. the paper form's B*(u_k-1 - u_k-2)): measured
+    # max difference after 0.5 s SMO 2e-3 / 3e-4, Luenberger 2e-3 / 2e-14 rad/s^2 (paper /
+    # injection form; the paper form's is eq 16's O(dt) term ~A*(x_k-1 - x_k-2)/2 of the
+    # rear-induced motion). (The open-loop turn the rear angle causes also gives the paper
+    # form's lateral-offset channel eq 16's O(dt) term e_ddot*dt/2 = vx*gamma*dt/2, 0.03 m/s
+    # here, as any yaw would; not a rear-steer effect.) Not told, the rear axle is
+    # reported as a fault of about b5*d_r (measured mean g_hat[1] -0.77 (SMO), -0.52
+    # (Luenberger)).
+    d_r = math.radians(1.0)
+    yaw_effect = abs(B_rear(coefficients(P, VX))[1] * d_r)
+    reference = _simulate_rear(observer, TdeParams(form=form), None, 0.0)
+    told = _simulate_rear(observer, TdeParams(form=form), d_r, d_r)
+    blind = _simulate_rear(observer, TdeParams(form=form), None, d_r)
+    late = told['t'] >= 0.5
+    g1_diff = told['g_hat'][late, :2] - reference['g_hat'][late, :2]
+    assert np.max(np.abs(g1_diff)) < 0.01 * yaw_effect
+    assert abs(np.mean(blind['g_hat'][late, 1] - reference['g_hat'][late, 1])) > 0.5 * yaw_effect
 
 
 # --- real plant: seed 000 case 2 with the baseline LQR ----------------------------------------

@@ -18,10 +18,10 @@ import pytest
 import scipy.linalg
 import scipy.signal
 
-from ftc_common.design_model import A, B, C, coefficients, DesignParams, E
+from ftc_common.design_model import A, B, B_rear, C, coefficients, DesignParams, E
 from ftc_observer.estimation_metrics import estimate_lag_s, rms_error
 from ftc_observer.luenberger import (
-    discretise, LuenbergerObserver, LuenbergerParams, observer_gain)
+    discretise, LuenbergerObserver, LuenbergerParams, observer_gain, rear_input_column)
 from ftc_observer.smo import SlidingModeObserver, SmoParams
 
 P = DesignParams()
@@ -130,6 +130,63 @@ def test_exact_convergence_on_the_linear_model(form):
     assert abs(math.degrees(errors[100, 0])) < 1e-3
     assert np.max(np.abs(np.degrees(errors[200:, 0]))) < 1e-6
     assert np.max(np.abs(errors[200:, 1:])) < 1e-8
+
+
+# --- known rear-steer input (EQUATIONS.md 4.3 item 1) ---------------------------------------
+
+def test_rear_input_column_matches_scipy_cont2discrete():
+    c = coefficients(P, VX)
+    ref = scipy.signal.cont2discrete((A(c), B_rear(c).reshape(4, 1), C, np.zeros((3, 1))),
+                                     PERIOD, method='zoh')
+    np.testing.assert_allclose(rear_input_column(P, VX, PERIOD), ref[1][:, 0], rtol=1e-10,
+                               atol=1e-14)
+
+
+@pytest.mark.parametrize('form', ['current', 'predictor'])
+def test_rear_steer_on_the_exact_linear_model(form):
+    # Plant = eq 11 + B_rear*d_r, exact ZOH, with a rear angle that is constant over each
+    # period but steps between them: 0 for 0.5 s, then 1 deg, then 2 deg from 1.5 s. The
+    # observer holds the mean of two consecutive samples, exact while d_r is constant and
+    # one period off at each step; the error dies out as in the test above. Told 0 (the
+    # default), it is bit for bit the eq-11 observer.
+    c = coefficients(P, VX)
+    m = np.zeros((8, 8))
+    m[:4, :4], m[:4, 4:6], m[:4, 6], m[:4, 7] = A(c), B(c), E(c), B_rear(c)
+    phi = scipy.linalg.expm(m * PERIOD)
+    ad, bd = phi[:4, :4], phi[:4, 4:]
+    rho = 0.002
+
+    def d_r(t: float) -> float:
+        return math.radians(0.0 if t < 0.5 else 1.0 if t < 1.5 else 2.0)
+
+    def run(tell: bool, rear_on: bool) -> np.ndarray:
+        x = np.zeros(4)
+        obs = LuenbergerObserver(P, LuenbergerParams(form=form), PERIOD, x0=x)
+        u = np.zeros(2)
+        errors = []
+        for k in range(351):
+            t = k * PERIOD
+            # the plant holds d_r(t_k) over [t_k, t_k+1]; the sample at t_k is the angle of
+            # the interval ending there: d_r(t_k-1)
+            measured = d_r(t - PERIOD) if rear_on else 0.0
+            kw = {'rear_steer': measured} if tell else {}
+            out = obs.step(x[1:], VX, rho, u, **kw)
+            errors.append(out.x_hat - x)
+            u = np.array([0.02 * math.sin(math.pi * t), 300.0 * math.sin(0.6 * math.pi * t)])
+            x = ad @ x + bd @ np.r_[u, rho, d_r(t) if rear_on else 0.0]
+        return np.array(errors)
+
+    told, blind = run(True, True), run(False, True)
+    np.testing.assert_array_equal(run(True, False), run(False, False))
+    # exact model, exact start: error zero to rounding while d_r is constant
+    assert np.max(np.abs(told[:50])) < 1e-12
+    # at a step the mean holds half of it one period early: a transient of the error
+    # dynamics (measured max 0.010 deg 'current', 0.013 deg 'predictor') that dies out
+    # (measured 5e-7 / 6e-8 deg just before 1.5 s), where an observer not told the angle
+    # keeps a bias (measured 0.11 / 0.18 deg at 1 deg of rear steer)
+    assert np.max(np.abs(np.degrees(told[:, 0]))) < 0.03
+    assert np.max(np.abs(np.degrees(told[140:150, 0]))) < 1e-5     # settled before 1.5 s
+    assert np.max(np.abs(np.degrees(blind[140:150, 0]))) > 0.05    # not told: biased
 
 
 # --- real plant ----------------------------------------------------------------------------

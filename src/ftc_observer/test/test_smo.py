@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from ftc_common.design_model import A, B, C, coefficients, DesignParams, E
+from ftc_common.design_model import A, B, B_rear, C, coefficients, DesignParams, E
 from ftc_observer.estimation_metrics import estimate_lag_s, rms_error
 from ftc_observer.smo import (
     injection_map, ObserverOutput, output_injection_gain, SlidingModeObserver, SmoParams)
@@ -291,6 +291,105 @@ def test_switching_dominates_a_matched_fault_and_mu_stays_clamped():
     obs = SlidingModeObserver(P, SmoParams(), PERIOD)
     run = simulate_linear(obs, t_end=3.0, fault=lambda t: 50.0 if t >= 1.0 else 0.0)
     assert np.max(run['mu'][:, 0]) == pytest.approx(obs.mu_max[0], rel=1e-12)
+
+
+# --- known rear-steer input (EQUATIONS.md 4.3 item 1) ------------------------------------------
+
+def test_rear_steer_zero_is_the_eq11_observer():
+    # rear_steer = 0 (the default) leaves every output bit for bit as before, on the hand-made
+    # substep and on a whole linear run.
+    for params in (SmoParams(max_substep=PERIOD * 0.1), SmoParams(measurement_hold='zoh')):
+        a, b = (SlidingModeObserver(P, params, PERIOD, x0=X0) for _ in range(2))
+        for k in range(5):
+            y = Y + 0.001 * k
+            out_a = a.step(y, VX, RHO, U)
+            out_b = b.step(y, VX, RHO, U, rear_steer=0.0)
+            for name in ('x_hat', 'output_error', 'switching_gain', 'injection'):
+                np.testing.assert_array_equal(getattr(out_a, name), getattr(out_b, name))
+    run = simulate_linear(SlidingModeObserver(P, SmoParams(), PERIOD))
+    zero = simulate_linear(_TellRear(SlidingModeObserver(P, SmoParams(), PERIOD), 0.0))
+    np.testing.assert_array_equal(run['x_hat'], zero['x_hat'])
+
+
+@pytest.mark.parametrize('hold, weight', [('foh', 0.5), ('zoh', 1.0)])
+def test_rear_steer_enters_as_b_rear_times_the_held_angle(hold, weight):
+    # One 1 ms substep (period = max_substep): two observers with the same state and
+    # measurements, one told d_r = 0.02 then 0.04 rad, the other 0. The estimates differ by
+    # exactly dt*B_rear*d_r_held: 'foh' holds the interval mean 0.03, 'zoh' the new 0.04.
+    params = SmoParams(measurement_hold=hold)
+    a, b = (SlidingModeObserver(P, params, 1e-3, x0=X0) for _ in range(2))
+    a.step(Y, VX, RHO, U, rear_steer=0.02)
+    b.step(Y, VX, RHO, U)
+    out_a = a.step(Y, VX, RHO, U, rear_steer=0.04)
+    out_b = b.step(Y, VX, RHO, U)
+    held = 0.02 + weight * 0.02
+    np.testing.assert_allclose(out_a.x_hat - out_b.x_hat,
+                               1e-3 * B_rear(coefficients(P, VX)) * held, rtol=1e-9, atol=1e-15)
+    np.testing.assert_array_equal(out_a.injection, out_b.injection)  # known, not injected
+    held_out = a.step(Y, VX, RHO, U, rear_steer=math.nan)
+    assert held_out is out_a and a.invalid_inputs == 1
+
+
+class _TellRear:
+    """Observer wrapper passing a fixed rear angle (``None``: not at all) to each step()."""
+
+    def __init__(self, observer: Any, rear: Any) -> None:
+        self.observer, self.rear = observer, rear
+
+    def reset(self, x0: Any = None) -> None:
+        self.observer.reset(x0)
+
+    def step(self, y: Any, vx: float, rho: float, u: Any) -> ObserverOutput:
+        if self.rear is None:
+            return self.observer.step(y, vx, rho, u)
+        return self.observer.step(y, vx, rho, u, rear_steer=self.rear)
+
+
+def simulate_linear_rear(observer: Any, rear: float, t_end: float = 5.0) -> dict[str, np.ndarray]:
+    """
+    Like :func:`simulate_linear` (no fault) with a constant rear road-wheel angle ``rear``
+    [rad] acting on the exact model through B_rear (4.3 item 1), observed from the exact x0.
+    """
+    c = coefficients(P, VX)
+    m = np.zeros((8, 8))
+    m[:4, :4], m[:4, 4:6], m[:4, 6], m[:4, 7] = A(c), B(c), E(c), B_rear(c)
+    phi = scipy.linalg.expm(m * PERIOD)
+    ad, bd = phi[:4, :4], phi[:4, 4:]
+    rho = 0.002
+    x, u = np.zeros(4), np.zeros(2)
+    observer.reset(x)
+    rows: dict[str, list[Any]] = {'t': [], 'x': [], 'x_hat': [], 'inj': []}
+    for k in range(int(round(t_end / PERIOD)) + 1):
+        t = k * PERIOD
+        out = observer.step(x[1:], VX, rho, u)
+        for key, value in (('t', t), ('x', x.copy()), ('x_hat', out.x_hat),
+                           ('inj', out.injection)):
+            rows[key].append(value)
+        u = np.array([0.02 * math.sin(math.pi * t), 300.0 * math.sin(0.6 * math.pi * t)])
+        x = ad @ x + bd @ np.array([u[0], u[1], rho, rear])
+    return {key: np.array(value) for key, value in rows.items()}
+
+
+def test_a_known_constant_rear_angle_is_no_fault_for_the_observer():
+    # 1 deg of rear steer on the exact model: b5*d_r = -39*0.0175 = -0.68 rad/s^2 of yaw
+    # acceleration (the linear model then reaches 4.5 deg of sideslip). Told the angle, the
+    # observer tracks the state as well as with no rear steer (forward-Euler substeps only:
+    # measured 0.004 deg; < 0.01 deg as in test_converges_from_a_wrong_initial_sideslip) and
+    # its injection, the equivalent fault of EQUATIONS.md 1.6, stays at the discretisation
+    # level (measured 0.0013 rad/s^2 in the yaw channel); not told, it injects the rear axle's
+    # effect as a fault (measured mean -0.77 rad/s^2) and misses the sideslip by 0.7 deg.
+    rear = math.radians(1.0)
+    told = simulate_linear_rear(_TellRear(SlidingModeObserver(P, SmoParams(), PERIOD), rear),
+                                rear)
+    blind = simulate_linear_rear(_TellRear(SlidingModeObserver(P, SmoParams(), PERIOD), None),
+                                 rear)
+    assert np.max(np.abs(told['x'][:, 0])) > math.radians(1.0)  # the rear angle does act
+    assert np.max(np.abs(np.degrees(told['x_hat'][:, 0] - told['x'][:, 0]))) < 0.01
+    assert np.max(np.abs(np.degrees(blind['x_hat'][:, 0] - blind['x'][:, 0]))) > 0.3
+    yaw_effect = abs(B_rear(coefficients(P, VX))[1] * rear)
+    late = told['t'] >= 0.5
+    assert np.max(np.abs(told['inj'][late, 1])) < 0.01 * yaw_effect
+    assert np.mean(np.abs(blind['inj'][late, 1])) > 0.5 * yaw_effect
 
 
 # --- real plant: seed 000 case 1 with the baseline LQR -----------------------------------------
