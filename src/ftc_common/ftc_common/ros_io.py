@@ -17,9 +17,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from ftc_common import topics
 from ftc_common.wheels import WHEELS
 
-#: Control and sensor streams: reliable, deep enough that a lockstep burst is not dropped
-#: before a slower subscriber (the recorder) reads it.
-STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+#: Control and sensor streams: reliable, and deep enough that a subscriber that stalls for a
+#: while (the recorder, sharing 2 cores with the whole graph) loses nothing: a KEEP_LAST writer
+#: drops unacknowledged samples once its history is full, and depth 100 (1 s of sim time,
+#: ~0.15 s of wall time at 7x) was seen to lose up to 9 of 2001 samples in a multi-process run.
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
 #: Published-once data (reference path, done marker, fault events): late joiners get it.
@@ -27,7 +29,7 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Recorder subscriptions: deeper still, it takes bursts from every topic at once.
-RECORDER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+RECORDER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
 RECORDER_LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,

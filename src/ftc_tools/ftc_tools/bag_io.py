@@ -41,8 +41,9 @@ def make_typestore():
     return store
 
 
-def offered_qos(latched: bool, depth: int = 100) -> Qos:
+def offered_qos(latched: bool, depth: int | None = None) -> Qos:
     """The QoS recorded for a topic (what ``ros2 bag play`` and our replay re-offer)."""
+    depth = depth or (100 if latched else 10000)   # as ftc_common.ros_io LATCHED_QOS / STREAM_QOS
     return Qos(history=QosHistory.KEEP_LAST, depth=depth, reliability=QosReliability.RELIABLE,
                durability=QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE,
                deadline=_INFINITE, lifespan=_INFINITE, liveliness=QosLiveliness.AUTOMATIC,

@@ -57,14 +57,14 @@ def _seed000_chain(without_ftc: bool) -> tuple[NodeSpec, ...]:
     )
 
 
-def _monitor_and_rear(fault_estimate_threshold: float = 0.0) -> tuple[NodeSpec, ...]:
+def _monitor_and_rear(fault_estimate_threshold: float = 0.0, rear: dict | None = None) -> tuple[NodeSpec, ...]:
     """Residual-threshold monitor + rear-steer controller (seed 001, EQUATIONS.md 2.2-2.6)."""
     monitor = {"fault_estimate_threshold": fault_estimate_threshold} if fault_estimate_threshold else {}
     return (
         NodeSpec("fault_monitor", "fault_monitor", "fault_monitor.yaml", "fault_monitor.monitor_node",
                  "MonitorNode", params=monitor, scenario_params=("period", "lane_width_m")),
         NodeSpec("rear_steer_controller", "ftc_controller", "rear_steer_controller.yaml",
-                 "ftc_controller.rear_steer_node", "RearSteerNode",
+                 "ftc_controller.rear_steer_node", "RearSteerNode", params=dict(rear or {}),
                  scenario_params=("vehicle", "period", "scenario")),
     )
 
@@ -73,6 +73,12 @@ def _monitor_and_rear(fault_estimate_threshold: float = 0.0) -> tuple[NodeSpec, 
 #: measured on the shipped scenarios (2.65 on the double lane change at ~0.7 g, tyre-model
 #: mismatch), below the fault's (front_steer_efficiency 0.5 trips 0.23 s after onset).
 COMBINED_G_HAT_THRESHOLD = 3.0
+#: combined_ftc's rear outer loop (eq 24 gains), slower than seed 001's K0 = K1 = 4: the SMC
+#: takes the rear angle as a known input (EQUATIONS.md 4.3), so a rear loop as fast as its
+#: surface (2 rad/s vs 4) sees no response, runs to its 10 deg stop and saturates the yaw
+#: moment (double lane change: 1.34 m, out of the lane). wn 0.5 rad/s, zeta 0.7: 0.258 m
+#: (passive 0.311, active 0.347), rear angle 4.2 deg; case 2 0.161 m (passive 0.166).
+COMBINED_REAR_GAINS = {"K0": 0.25, "K1": 0.7}
 
 CONFIGURATIONS: dict[str, Configuration] = {
     "nominal": Configuration(
@@ -97,7 +103,7 @@ CONFIGURATIONS: dict[str, Configuration] = {
         ("front_steer", "wheel_torques", "rear_steer")),
     "combined_ftc": Configuration(
         "combined_ftc", "passive seed-000 chain + monitor (lateral and ||g_hat|| residuals) + rear steering",
-        (*_seed000_chain(without_ftc=False), *_monitor_and_rear(COMBINED_G_HAT_THRESHOLD)),
+        (*_seed000_chain(without_ftc=False), *_monitor_and_rear(COMBINED_G_HAT_THRESHOLD, COMBINED_REAR_GAINS)),
         ("front_steer", "wheel_torques", "rear_steer")),
 }
 

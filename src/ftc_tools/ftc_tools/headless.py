@@ -1,98 +1,604 @@
 """
-Headless closed loop: the seed-000 chain (or the baseline) on the plant, without ROS.
+Headless closed loop: a configuration's node graph without ROS, stage for stage.
 
-:func:`run_headless` steps :class:`vehicle_sim.simulation.Simulation` and the pure algorithm
-modules in exactly the order and with exactly the inputs the node graph uses in one 10 ms
-lockstep period k (so a headless figure and a graph figure of the same scenario agree):
+:func:`run_headless` steps :class:`vehicle_sim.simulation.Simulation` and calls the SAME
+per-period stage functions as the nodes (``ftc_observer.stages``, ``ftc_controller.stages``,
+``ftc_allocator.stages``, and the monitor node's compute, mirrored here in
+:class:`_MonitorStage`), built with the same factories (``*_from_params``) from the same
+parameters: each node's config-YAML defaults, then what the launcher sets from the scenario
+(:func:`ftc_tools.launcher.write_params`: vehicle, period, mu_road, scenario, lane width and
+the configuration's own settings, then the scenario's ``controller.params``), then
+``overrides``. The stages get message stand-ins (``types.SimpleNamespace`` with the message
+field names) filled exactly as ``vehicle_sim.simulator_node`` fills its messages (heading
+as the quaternion z = sin(psi/2), w = cos(psi/2), header stamps rounded to the nanosecond,
+wheel arrays as named WheelValues), and their outputs are turned into message stand-ins
+as each node does. One lockstep period k of the graph, in the same order:
 
-1. the simulator's sample k: sensed path projection (lateral offset e, heading error psi,
-   curvature rho), measured speed vx = measurement.speed, reference speed, IMU
-   (yaw rate, ax, ay) and actuator state (front/rear road-wheel angles);
-2. observer (:class:`ftc_observer.smo.SlidingModeObserver`):
-   ``step(y=[yaw rate, psi, e], vx, rho, u_prev)``, u_prev = SMC output of period k-1
-   ([delta_f, DeltaMz], zeros at k = 0) -> x_hat_k, injection;
-3. fault estimator (:class:`ftc_observer.fault_estimator.TimeDelayEstimator`):
-   ``step(x_hat_k, vx, rho, u_prev, injection)`` -> g_hat_k;
-4. SMC (:class:`ftc_controller.smc.SlidingModeController`):
-   ``step([beta_hat, yaw rate (IMU), psi, e], vx, rho, g_hat)`` with g_hat = g_hat_k
-   (passive_ftc) or zeros (no_ftc); SmcParams.mu_road = scenario mu; delta_f goes to the plant;
-5. allocator (:class:`ftc_allocator.allocation.TorqueAllocator`):
-   ``step(DeltaMz, measured front angle, ax, ay, vx, v_ref, beta_hat, ||g_hat_k[:2]||,
-   measured rear angle)``, AllocatorParams.mu_road = scenario mu; no_ftc: kf_mode 'fixed'
-   (kf 0.5); the torques go to the plant;
-6. the plant holds PlantInputs(front_steer, wheel_torque) over the period.
+1. the simulator publishes sample k (t_k = k*period): sensed path projection, IMU, GNSS
+   odometry, actuator state, ground truth (path projection and odometry);
+2. every node of the configuration runs in the graph's dependency order
+   (:data:`ftc_tools.configurations.CONFIGURATIONS`: observer -> fault estimator -> SMC ->
+   allocator, or baseline, or nominal front steering; then monitor -> rear steering). Inputs
+   stamped t_k, plus for the observer and the fault estimator the upper-layer command of
+   t_k-1 (None at k = 0), as ``StageNode``'s "previous" inputs. A stage that raises
+   ``InvalidInput`` republishes its last output (restamped), as ``StageNode.hold`` does;
+3. the simulator applies the commands stamped t_k as its callbacks do (a non-finite command
+   is ignored, the last valid one held; the rear command sets angle or torque mode) and
+   integrates [t_k, t_k+1].
 
-Configurations: ``passive_ftc`` (above), ``no_ftc`` (g_hat forced to 0 in the SMC and kf fixed
-at 0.5, the paper's "Without FTC", EQUATIONS.md 1.10; the observer and the estimator still
-run and are recorded) and ``nominal`` (the baseline LQR of :mod:`ftc_controller.baseline`,
-built like ``baseline_node``: BaselineParams.from_vehicle(vehicle) with the node config's
-weights, which equal the dataclass defaults; no observer).
+The run ends like the graph's: the last sample k = n (t_n = duration) is published and
+answered by the stages (the recorder keeps those answers) but not integrated. Everything
+published is kept as in a bag (:class:`MemoryRun`, topic -> stamp -> message), so the
+graph's metrics (:func:`ftc_tools.run_metrics.metrics_from_bag`) are computed by the same
+functions (:func:`graph_metrics`, ``HeadlessRun.metrics``): they equal a graph run's to
+rounding (issue 6; ``test_headless.py`` checks it against an in-process graph run).
+wall_time_s and real_time_factor differ by nature.
 
-``overrides`` changes algorithm parameters per stage, applied to the defaults (after mu_road
-and the no_ftc kf mode, so an override wins):
-``{'observer': {...SmoParams}, 'tde': {...TdeParams}, 'smc': {...SmcParams},
-'allocator': {...AllocatorParams}, 'baseline': {...BaselineParams}}``.
+Configurations: all of :data:`ftc_tools.configurations.CONFIGURATIONS` (nominal,
+passive_ftc, no_ftc, active_ftc, combined_ftc). ``overrides`` maps a node name (or a stage
+alias of :data:`ALIASES`, e.g. 'smc') to node parameters (the names of its config YAML),
+applied last; unknown nodes or parameters raise ValueError, overrides of nodes the
+configuration does not run are checked and unused.
 
-``python -m ftc_tools.headless`` prints the acceptance metrics of a scenario x configuration
-matrix (:func:`acceptance_metrics`, :func:`format_matrix`). Pure python: no rclpy.
+``python -m ftc_tools.headless`` prints the acceptance and monitor metrics of a scenario x
+configuration matrix (:func:`acceptance_metrics`, :func:`format_matrix`); ``--set
+[CONFIG:]NODE.PARAM=VALUE`` overrides a node parameter (in every configuration, or in CONFIG
+only), e.g. ``--set combined_ftc:rear_steer_controller.K0=0.25``. Pure python: no rclpy.
 """
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass, field, fields, replace
+import copy
+from dataclasses import dataclass, field
+import inspect
 import math
+from pathlib import Path
 import sys
+import tempfile
 import time
+from collections import defaultdict
+from types import SimpleNamespace
 from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ftc_allocator.allocation import AllocatorParams, TorqueAllocator
-from ftc_common.design_model import DesignParams
+from ftc_common import topics
+from ftc_common.node_config import config_defaults, read_ros_parameters
+from ftc_common.validation import InvalidInput
 from ftc_common.vehicle import load_vehicle_params
-from ftc_controller.baseline import BaselineController, BaselineParams
-from ftc_controller.smc import SlidingModeController, SmcParams
-from ftc_observer.estimation_metrics import correlation, estimate_lag_s, rms_error
-from ftc_observer.fault_estimator import TdeParams, TimeDelayEstimator
-from ftc_observer.smo import SlidingModeObserver, SmoParams
+from ftc_common.wheels import WHEELS
+from ftc_tools import configurations as graph_configurations
+from ftc_tools.run_metrics import RecordedRun
 from vehicle_sim.plant import PlantInputs
 from vehicle_sim.scenario import Scenario, load_scenario
-from vehicle_sim.simulation import Simulation
+from vehicle_sim.simulation import Simulation, StepOutputs
 
 FloatArray = NDArray[np.float64]
 
-CONFIGURATIONS = ('passive_ftc', 'no_ftc', 'nominal')
-STAGES = ('observer', 'tde', 'smc', 'allocator', 'baseline')
-#: Scenarios of the default matrix (seed 000 cases and their fault-free variants).
+CONFIGURATIONS = tuple(graph_configurations.CONFIGURATIONS)
+#: Stage aliases accepted as ``overrides`` keys -> node names.
+ALIASES = {'tde': 'fault_estimator', 'smc': 'smc_controller', 'allocator': 'torque_allocator',
+           'baseline': 'baseline_controller', 'monitor': 'fault_monitor',
+           'rear_steer': 'rear_steer_controller', 'front_nominal': 'front_nominal_controller'}
+#: Scenarios of the default matrix: seed 000 cases, seed 001's double lane change (each with its
+#: fault-free variant) and the steady-state circle.
 DEFAULT_SCENARIOS = ('chen2019_case1_lane_change', 'chen2019_case1_lane_change_nofault',
-                     'chen2019_case2_circle', 'chen2019_case2_circle_nofault')
+                     'chen2019_case2_circle', 'chen2019_case2_circle_nofault',
+                     'haddad2014_double_lane_change', 'haddad2014_double_lane_change_nofault',
+                     'steady_state_circle')
+
+
+# --- message stand-ins (the simulator node's and the stage nodes' messages) -----------------
+
+def _ns(**fields: Any) -> SimpleNamespace:
+    return SimpleNamespace(**fields)
+
+
+def time_stamp(t: float) -> SimpleNamespace:
+    """builtin_interfaces/Time of ``t`` s, rounded to the nanosecond (ros_io.time_from_seconds)."""
+    ns = int(round(t * 1e9))
+    return _ns(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def seconds(stamp: Any) -> float:
+    """Seconds of a Time (ros_io.seconds_from_time)."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _header(stamp: Any, frame_id: str) -> SimpleNamespace:
+    return _ns(stamp=stamp, frame_id=frame_id)
+
+
+def _wheel_values(values: Any) -> SimpleNamespace:
+    """ftc_msgs/WheelValues from four values in WHEELS order (ros_io.wheel_values)."""
+    if len(values) != len(WHEELS):
+        raise ValueError(f'expected {len(WHEELS)} wheel values, got {len(values)}')
+    return _ns(**{name: float(v) for name, v in zip(WHEELS, values)})
+
+
+def _wheel_array(msg: Any) -> FloatArray:
+    """Four values in WHEELS order from a WheelValues (ros_io.wheel_array)."""
+    return np.array([getattr(msg, name) for name in WHEELS], dtype=float)
+
+
+def _quaternion(heading: float) -> SimpleNamespace:
+    return _ns(x=0.0, y=0.0, z=math.sin(heading / 2), w=math.cos(heading / 2))
+
+
+def _vector(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> SimpleNamespace:
+    return _ns(x=x, y=y, z=z)
+
+
+def _path_measurement(stamp: Any, proj: Any, speed: float, reference_speed: float) -> SimpleNamespace:
+    """SimulatorNode._fill_path_measurement."""
+    return _ns(header=_header(stamp, 'map'), lateral_offset=proj.lateral_offset,
+               heading_error=proj.heading_error, curvature=proj.curvature, arc_length=proj.s,
+               longitudinal_speed=float(speed), reference_speed=float(reference_speed),
+               reference_x=proj.x_ref, reference_y=proj.y_ref, reference_heading=proj.heading)
+
+
+def _odometry(stamp: Any, x: float, y: float, heading: float, vx: float, vy: float,
+              yaw_rate: float) -> SimpleNamespace:
+    pose = _ns(position=_vector(x, y), orientation=_quaternion(heading))
+    twist = _ns(linear=_vector(vx, vy), angular=_vector(0.0, 0.0, yaw_rate))
+    return _ns(header=_header(stamp, 'map'), child_frame_id='base_link', pose=_ns(pose=pose),
+               twist=_ns(twist=twist))
+
+
+def sensor_messages(out: StepOutputs) -> dict[str, SimpleNamespace]:
+    """The simulator node's messages of one sample (SimulatorNode._publish_outputs), by topic."""
+    stamp = time_stamp(out.t)
+    meas, truth = out.measurement, out.truth
+    imu = _ns(header=_header(stamp, 'base_link'), orientation=_quaternion(meas.heading),
+              angular_velocity=_vector(0.0, 0.0, meas.yaw_rate),
+              linear_acceleration=_vector(meas.ax, meas.ay, 9.81))
+    slip = meas.course - meas.heading       # velocity direction in the body frame
+    sensed = _odometry(stamp, meas.x, meas.y, meas.heading, meas.speed * math.cos(slip),
+                       meas.speed * math.sin(slip), meas.yaw_rate)
+    act = _ns(header=_header(stamp, 'base_link'), front_steer_angle=meas.front_steer_angle,
+              front_steer_rate=meas.front_steer_rate, rear_steer_angle=meas.rear_steer_angle,
+              rear_steer_rate=meas.rear_steer_rate, wheel_speed=_wheel_values(meas.wheel_speed),
+              applied_torque=_wheel_values(truth.applied_torque))
+    return {
+        topics.PATH_MEASUREMENT: _path_measurement(stamp, out.sensed, meas.speed,
+                                                   out.reference_speed),
+        topics.IMU: imu,
+        topics.SENSED_ODOM: sensed,
+        topics.CLOCK: _ns(clock=stamp),
+        topics.ACTUATOR_STATE: act,
+        topics.GROUND_TRUTH_PATH_MEASUREMENT: _path_measurement(stamp, out.true, truth.vx,
+                                                                out.reference_speed),
+        topics.GROUND_TRUTH_ODOM: _odometry(stamp, truth.x, truth.y, truth.heading, truth.vx,
+                                            truth.vy, truth.yaw_rate),
+    }
+
+
+def _fault_event(spec: Any, active: bool, t: float) -> SimpleNamespace:
+    """SimulatorNode._publish_fault_event."""
+    return _ns(header=_header(time_stamp(t), ''), kind=spec.kind, target=spec.target,
+               magnitude=float(spec.magnitude), frequency=float(spec.frequency_hz),
+               active=active, onset=time_stamp(spec.onset_s),
+               end=time_stamp(spec.end_s) if spec.end_s is not None else time_stamp(0.0))
+
+
+# --- the stage nodes, mirrored (each: its __init__ and compute/hold) ---------------------------
+
+def _takes(function: Any, name: str) -> bool:
+    """True if ``function`` has a parameter ``name`` (stage signatures grow, e.g. actuators)."""
+    return name in inspect.signature(function).parameters
+
+
+def _restamped(msg: Any, stamp: Any) -> Any:
+    out = copy.copy(msg)
+    out.header = _header(stamp, msg.header.frame_id)
+    return out
+
+
+class _Stage:
+    """One node: ``run(stamp, bus, previous)`` adds its outputs (topic -> message) to ``bus``."""
+
+    outputs: tuple[str, ...] = ()
+    current: tuple[str, ...] = ()
+
+    def __init__(self, p: dict) -> None:
+        self.p = p
+        self.last: Optional[dict[str, Any]] = None
+        self.counters = {'steps': 0, 'held': 0}
+
+    def compute(self, stamp: Any, bus: dict, previous: dict) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def initial(self) -> Optional[dict[str, Any]]:
+        """What ``hold`` republishes before the first valid period (None: nothing)."""
+        return None
+
+    def run(self, stamp: Any, bus: dict, previous: dict) -> dict[str, Any]:
+        missing = [t for t in self.current if t not in bus]
+        if missing:
+            raise RuntimeError(f'{type(self).__name__}: inputs {missing} not published before it')
+        try:
+            out = self.compute(stamp, bus, previous)
+            self.counters['steps'] += 1
+        except InvalidInput:
+            self.counters['held'] += 1
+            last = self.last if self.last is not None else self.initial()
+            if last is None:
+                raise RuntimeError(f'{type(self).__name__}: invalid first input, nothing to hold '
+                                   '(the graph would stall here)') from None
+            out = {topic: _restamped(msg, stamp) for topic, msg in last.items()}
+        self.last = out
+        return out
+
+
+def _stamped(stamp: Any, frame_id: str = 'base_link', **fields: Any) -> SimpleNamespace:
+    return _ns(header=_header(stamp, frame_id), **fields)
+
+
+class _ObserverStage(_Stage):
+    """ftc_observer.observer_node.ObserverNode."""
+
+    outputs = (topics.STATE_ESTIMATE,)
+    current = (topics.PATH_MEASUREMENT, topics.IMU)
+
+    def __init__(self, p: dict) -> None:
+        from ftc_observer.stages import observer_from_params, observer_step
+        super().__init__(p)
+        self.observer = observer_from_params(p)
+        self.estimator = 1 if p['estimator'] == 'luenberger' else 0   # StateEstimate.LUENBERGER / SMO
+        self.step = observer_step
+        self.with_actuators = _takes(observer_step, 'actuators')
+
+    def compute(self, stamp, bus, previous):
+        kw = {'actuators': bus[topics.ACTUATOR_STATE]} if self.with_actuators else {}
+        fields = self.step(self.observer, bus[topics.PATH_MEASUREMENT], bus[topics.IMU],
+                           previous.get(topics.UPPER_COMMAND), **kw)
+        return {topics.STATE_ESTIMATE: _stamped(stamp, estimator=self.estimator, **fields)}
+
+
+class _FaultEstimatorStage(_Stage):
+    """ftc_observer.fault_estimator_node.FaultEstimatorNode."""
+
+    outputs = (topics.FAULT_ESTIMATE,)
+    current = (topics.STATE_ESTIMATE, topics.PATH_MEASUREMENT)
+
+    def __init__(self, p: dict) -> None:
+        from ftc_observer.stages import (estimator_from_params, fault_estimate_fields,
+                                         fault_estimator_step)
+        super().__init__(p)
+        self.estimator = estimator_from_params(p)
+        self.step = fault_estimator_step
+        self.with_actuators = _takes(fault_estimator_step, 'actuators')
+        self._zero = fault_estimate_fields(np.zeros(4))
+
+    def initial(self):
+        return {topics.FAULT_ESTIMATE: _stamped(time_stamp(0.0), **self._zero)}
+
+    def compute(self, stamp, bus, previous):
+        kw = {'actuators': bus[topics.ACTUATOR_STATE]} if self.with_actuators else {}
+        fields = self.step(self.estimator, bus[topics.STATE_ESTIMATE],
+                           bus[topics.PATH_MEASUREMENT], previous.get(topics.UPPER_COMMAND), **kw)
+        return {topics.FAULT_ESTIMATE: _stamped(stamp, **fields)}
+
+
+class _SmcStage(_Stage):
+    """ftc_controller.smc_node.SmcNode."""
+
+    outputs = (topics.UPPER_COMMAND, topics.FRONT_STEER_CMD)
+    current = (topics.STATE_ESTIMATE, topics.FAULT_ESTIMATE, topics.PATH_MEASUREMENT, topics.IMU)
+
+    def __init__(self, p: dict) -> None:
+        from ftc_controller.stages import smc_from_params, smc_step
+        super().__init__(p)
+        self.controller = smc_from_params(p)
+        self.use_fault_estimate = bool(p['use_fault_estimate'])
+        self.step = smc_step
+        self.with_actuators = _takes(smc_step, 'actuators')
+
+    def initial(self):
+        stamp = time_stamp(0.0)
+        return {topics.UPPER_COMMAND: _stamped(stamp, front_steer=0.0, yaw_moment=0.0,
+                                               sliding_surface=[], switching_gain=0.0,
+                                               reference_yaw_rate=0.0, saturated=False),
+                topics.FRONT_STEER_CMD: _stamped(stamp, angle=0.0)}
+
+    def compute(self, stamp, bus, previous):
+        kw = {'actuators': bus[topics.ACTUATOR_STATE]} if self.with_actuators else {}
+        upper, steer = self.step(self.controller, self.use_fault_estimate,
+                                 bus[topics.STATE_ESTIMATE], bus[topics.FAULT_ESTIMATE],
+                                 bus[topics.PATH_MEASUREMENT], bus[topics.IMU], **kw)
+        return {topics.UPPER_COMMAND: _stamped(stamp, **upper),
+                topics.FRONT_STEER_CMD: _stamped(stamp, **steer)}
+
+
+class _AllocatorStage(_Stage):
+    """ftc_allocator.allocator_node.AllocatorNode."""
+
+    outputs = (topics.WHEEL_TORQUE_CMD,)
+    current = (topics.UPPER_COMMAND, topics.STATE_ESTIMATE, topics.FAULT_ESTIMATE,
+               topics.PATH_MEASUREMENT, topics.IMU, topics.ACTUATOR_STATE)
+
+    def __init__(self, p: dict) -> None:
+        from ftc_allocator.stages import allocator_from_params, allocator_step
+        super().__init__(p)
+        self.allocator = allocator_from_params(p)
+        self.step = allocator_step
+
+    def initial(self):
+        zeros = _wheel_values(np.zeros(4))
+        return {topics.WHEEL_TORQUE_CMD: _stamped(
+            time_stamp(0.0), torque=zeros, longitudinal_force=zeros, vertical_load=zeros, kf=0.0,
+            yaw_moment_demand=0.0, yaw_moment_achieved=0.0, total_force_demand=0.0,
+            saturated=False)}
+
+    def compute(self, stamp, bus, previous):
+        fields = self.step(self.allocator, bus[topics.UPPER_COMMAND], bus[topics.STATE_ESTIMATE],
+                           bus[topics.FAULT_ESTIMATE], bus[topics.PATH_MEASUREMENT],
+                           bus[topics.IMU], bus[topics.ACTUATOR_STATE])
+        for key in ('torque', 'longitudinal_force', 'vertical_load'):
+            fields[key] = _wheel_values(fields[key])
+        return {topics.WHEEL_TORQUE_CMD: _stamped(stamp, **fields)}
+
+
+class _BaselineStage(_Stage):
+    """ftc_controller.baseline_node.BaselineControllerNode."""
+
+    outputs = (topics.FRONT_STEER_CMD, topics.WHEEL_TORQUE_CMD)
+    current = (topics.PATH_MEASUREMENT, topics.IMU)
+
+    def __init__(self, p: dict) -> None:
+        from ftc_controller.baseline import BaselineController, BaselineParams
+        from ftc_controller.stages import baseline_step
+        super().__init__(p)
+        q = dict(p)
+        vehicle = load_vehicle_params(q.pop('vehicle'))
+        self.controller = BaselineController(BaselineParams.from_vehicle(vehicle, **q))
+        self.step = baseline_step
+
+    def initial(self):
+        stamp = time_stamp(0.0)
+        return {topics.FRONT_STEER_CMD: _stamped(stamp, angle=0.0),
+                topics.WHEEL_TORQUE_CMD: _stamped(stamp, torque=_wheel_values(np.zeros(4)),
+                                                  total_force_demand=0.0, saturated=False)}
+
+    def compute(self, stamp, bus, previous):
+        out = self.step(self.controller, bus[topics.PATH_MEASUREMENT], bus[topics.IMU])
+        if out.held:   # the controller saw a non-finite input and repeated its last output
+            raise InvalidInput('non-finite path measurement or yaw rate')
+        return {topics.FRONT_STEER_CMD: _stamped(stamp, angle=out.front_steer),
+                topics.WHEEL_TORQUE_CMD: _stamped(
+                    stamp, torque=_wheel_values(out.wheel_torque),
+                    total_force_demand=out.total_force, saturated=out.saturated)}
+
+
+class _FrontNominalStage(_Stage):
+    """ftc_controller.front_nominal_node.FrontNominalNode."""
+
+    outputs = (topics.FRONT_STEER_CMD, topics.WHEEL_TORQUE_CMD)
+    current = (topics.PATH_MEASUREMENT, topics.IMU, topics.SENSED_ODOM)
+
+    def __init__(self, p: dict) -> None:
+        from ftc_controller.stages import front_nominal_from_params, front_nominal_step
+        super().__init__(p)
+        self.controller, self.speed = front_nominal_from_params(p)
+        self.step = front_nominal_step
+
+    def initial(self):
+        stamp = time_stamp(0.0)
+        return {topics.FRONT_STEER_CMD: _stamped(stamp, angle=0.0),
+                topics.WHEEL_TORQUE_CMD: _stamped(stamp, torque=_wheel_values(np.zeros(4)),
+                                                  total_force_demand=0.0, saturated=False)}
+
+    def compute(self, stamp, bus, previous):
+        steer, torques = self.step(self.controller, self.speed, bus[topics.PATH_MEASUREMENT],
+                                   bus[topics.IMU], bus[topics.SENSED_ODOM])
+        torques['torque'] = _wheel_values(torques['torque'])
+        return {topics.FRONT_STEER_CMD: _stamped(stamp, **steer),
+                topics.WHEEL_TORQUE_CMD: _stamped(stamp, **torques)}
+
+
+def monitor_from_params(p: dict):
+    """The pure monitor a parameter set describes (fault_monitor.monitor_node.monitor_from_params)."""
+    from fault_monitor.monitor import MonitorParams, ResidualMonitor
+    threshold = p['fault_estimate_threshold'] or None
+    return ResidualMonitor(MonitorParams(
+        threshold_m=p['threshold_m'], debounce_samples=p['debounce_samples'],
+        fault_estimate_threshold=threshold, fault_estimate_debounce=p['fault_estimate_debounce'],
+        lane_width_m=p['lane_width_m'], vehicle_width_m=p['vehicle_width_m'], period=p['period']))
+
+
+class _MonitorStage(_Stage):
+    """fault_monitor.monitor_node.MonitorNode (its compute; diagnostics left out)."""
+
+    outputs = (topics.MONITOR_STATUS,)
+
+    def __init__(self, p: dict) -> None:
+        super().__init__(p)
+        self.monitor = monitor_from_params(p)
+        self.use_fault_estimate = p['fault_estimate_threshold'] > 0.0
+        self.current = (topics.PATH_MEASUREMENT,) + (
+            (topics.FAULT_ESTIMATE,) if self.use_fault_estimate else ())
+        self.output: Any = None     # the last MonitorOutput (alarm time, source, road exit)
+
+    def compute(self, stamp, bus, previous):
+        t = seconds(stamp)
+        g = bus[topics.FAULT_ESTIMATE].g_hat_norm if self.use_fault_estimate else None
+        out = self.monitor.step(t, -bus[topics.PATH_MEASUREMENT].lateral_offset, g)
+        self.output = out
+        msg = _stamped(
+            stamp, 'map', mode=1 if out.alarm else 0,   # REAR_STEER_ACTIVE / NOMINAL
+            residual=float(out.residual) if math.isfinite(out.residual) else 0.0,
+            threshold=float(out.threshold),
+            fault_estimate_residual=float(out.fault_estimate_residual or 0.0),
+            fault_estimate_threshold=float(out.fault_estimate_threshold or 0.0),
+            alarm=bool(out.alarm),
+            alarm_time=time_stamp(out.alarm_time) if out.alarm_time is not None else time_stamp(0.0))
+        return {topics.MONITOR_STATUS: msg}
+
+
+class _RearSteerStage(_Stage):
+    """ftc_controller.rear_steer_node.RearSteerNode."""
+
+    outputs = (topics.REAR_STEER_CMD,)
+    current = (topics.MONITOR_STATUS, topics.IMU, topics.SENSED_ODOM, topics.ACTUATOR_STATE)
+
+    def __init__(self, p: dict) -> None:
+        from ftc_controller.stages import rear_steer_from_params, rear_steer_step
+        super().__init__(p)
+        self.controller, self.path = rear_steer_from_params(p)
+        self.step = rear_steer_step
+
+    def initial(self):
+        return {topics.REAR_STEER_CMD: _stamped(time_stamp(0.0), control_mode=0, active=False,
+                                                reference_angle=0.0, reference_rate=0.0,
+                                                actuator_torque=0.0)}
+
+    def compute(self, stamp, bus, previous):
+        fields = self.step(self.controller, self.path, bus[topics.MONITOR_STATUS], bus[topics.IMU],
+                           bus[topics.SENSED_ODOM], bus[topics.ACTUATOR_STATE])
+        return {topics.REAR_STEER_CMD: _stamped(stamp, **fields)}
+
+
+#: node name -> its mirror
+STAGE_CLASSES: dict[str, type[_Stage]] = {
+    'observer': _ObserverStage, 'fault_estimator': _FaultEstimatorStage,
+    'smc_controller': _SmcStage, 'torque_allocator': _AllocatorStage,
+    'baseline_controller': _BaselineStage, 'front_nominal_controller': _FrontNominalStage,
+    'fault_monitor': _MonitorStage, 'rear_steer_controller': _RearSteerStage,
+}
+
+
+def _apply_commands(inputs: PlantInputs, bus: dict) -> None:
+    """The simulator node's command callbacks: finite commands replace the held ones."""
+    steer = bus.get(topics.FRONT_STEER_CMD)
+    if steer is not None and math.isfinite(steer.angle):
+        inputs.front_steer = float(steer.angle)
+    rear = bus.get(topics.REAR_STEER_CMD)
+    if rear is not None and all(map(math.isfinite, (rear.reference_angle, rear.actuator_torque))):
+        torque_mode = rear.active and rear.control_mode == 1     # RearSteerCommand.TORQUE
+        inputs.rear_torque_mode = bool(torque_mode)
+        inputs.rear_steer = float(rear.reference_angle) if rear.active else 0.0
+        inputs.rear_steer_torque = float(rear.actuator_torque) if torque_mode else 0.0
+    torques = bus.get(topics.WHEEL_TORQUE_CMD)
+    if torques is not None:
+        torque = _wheel_array(torques.torque)
+        if np.all(np.isfinite(torque)):
+            inputs.wheel_torque = torque
+
+
+# --- parameters -----------------------------------------------------------------------------
+
+def _all_nodes() -> dict[str, Any]:
+    """Every node spec of every configuration, by name."""
+    return {spec.name: spec for cfg in graph_configurations.CONFIGURATIONS.values()
+            for spec in cfg.nodes}
+
+
+def _checked_overrides(overrides: Optional[Mapping[str, Mapping[str, Any]]]) -> dict[str, dict]:
+    specs = _all_nodes()
+    out: dict[str, dict] = {}
+    for key, values in dict(overrides or {}).items():
+        name = ALIASES.get(key, key)
+        if name not in specs:
+            raise ValueError(f"overrides: unknown node {key!r}; allowed: "
+                             f"{', '.join(sorted(specs))} (aliases {', '.join(sorted(ALIASES))})")
+        spec = specs[name]
+        known = set(config_defaults(spec.package, spec.config_file, spec.name)) - {'use_sim_time'}
+        unknown = sorted(set(values or {}) - known)
+        if unknown:
+            raise ValueError(f"overrides['{key}']: unknown parameter(s) {', '.join(unknown)} of "
+                             f"{name}; allowed: {', '.join(sorted(known))}")
+        out.setdefault(name, {}).update(
+            {k: list(v) if isinstance(v, (tuple, np.ndarray)) else v for k, v in values.items()})
+    return out
+
+
+def node_params(scenario: Scenario, configuration: str,
+                overrides: Optional[Mapping[str, Mapping[str, Any]]] = None,
+                params_dir: Optional[Path] = None) -> dict[str, dict]:
+    """
+    Each node's parameters for ``configuration`` on ``scenario``: what the graph's nodes get.
+
+    The launcher's own parameter files (:func:`ftc_tools.launcher.write_params`, written to
+    ``params_dir``, by default a temporary directory, so a vehicle with overrides is a file
+    that only lives as long as it), read back, then ``overrides`` (node name or
+    :data:`ALIASES` key -> parameters). Returns node name -> parameters (no use_sim_time).
+    """
+    from ftc_tools.launcher import write_params
+
+    config = graph_configurations.configuration(configuration)
+    extra = _checked_overrides(overrides)
+
+    def read(directory: Path) -> dict[str, dict]:
+        files = write_params(directory, scenario, config, directory / 'bag')
+        out = {}
+        for spec in config.nodes:
+            p = read_ros_parameters(files[spec.name], spec.name)
+            p.pop('use_sim_time', None)
+            p.update(extra.get(spec.name, {}))
+            out[spec.name] = p
+        return out
+
+    if params_dir is not None:
+        return read(Path(params_dir))
+    with tempfile.TemporaryDirectory(prefix='ftc_headless_') as tmp:
+        return read(Path(tmp))
+
+
+# --- the run --------------------------------------------------------------------------------
+
+class MemoryRun(RecordedRun):
+    """What the run's bag would hold, in memory: a run_metrics.RecordedRun without the bag."""
+
+    def __init__(self, rows: Mapping[str, Mapping[float, Any]], fault_events: list) -> None:
+        self.rows = defaultdict(dict, {k: dict(v) for k, v in rows.items()})
+        self.fault_events = list(fault_events)
+        self.t = np.array(sorted(self.rows[topics.GROUND_TRUTH_PATH_MEASUREMENT]))
+
+
+def graph_metrics(run: MemoryRun, scenario: Scenario, configuration: str,
+                  wall_time_s: Optional[float]) -> dict:
+    """metrics.json of the run: the same function metrics_from_bag uses, on the in-memory run."""
+    from ftc_tools.run_metrics import metrics_from_run
+
+    return metrics_from_run(run, scenario, configuration, wall_time_s)
+
+
+#: metrics that depend on the wall clock, not on the run
+WALL_CLOCK_METRICS = ('wall_time_s', 'real_time_factor')
 
 
 @dataclass
 class HeadlessRun:
     """
-    Per-period series of one headless run (n samples, sample k at t_k = k*period).
+    One headless run: per-sample series (n + 1 samples, k = 0..n, t_k = k*period, the last
+    one answered but not integrated, as in the graph's bag) and the graph's metrics.
 
     Truth (for metrics): ``lateral_offset`` e [m], ``heading_error`` psi [rad] (true pose
     projected on the path), ``sideslip`` beta [rad], ``yaw_rate`` [rad/s], ``vx`` [m/s],
     ``curvature`` rho [1/m] at the true projection, ``reference_yaw_rate`` = vx*rho [rad/s].
-    Estimates (NaN for ``nominal``): ``x_hat`` (n, 4) [beta, gamma, psi, e], ``g_hat`` (n, 4)
-    (units of x_dot; g_hat_k as computed, also for no_ftc where the SMC gets zeros).
+    Estimates (NaN without the seed-000 chain): ``x_hat`` (n+1, 4) [beta, gamma, psi, e],
+    ``g_hat`` (n+1, 4) (units of x_dot; as computed, also for no_ftc where the SMC gets 0).
     Commands computed at t_k and held over [t_k, t_k+1]: ``front_steer_cmd`` [rad],
-    ``yaw_moment_cmd`` DeltaMz [N m] (NaN for nominal), ``yaw_moment_achieved`` Bx*Fx of the
-    allocator [N m], ``wheel_torque_cmd`` (n, 4) [N m], ``kf`` [-].
-    Plant at t_k: ``front_steer_angle`` [rad] (actual road-wheel angle),
-    ``applied_torque`` (n, 4) [N m] (delivered by the motors).
+    ``yaw_moment_cmd`` DeltaMz [N m] (NaN without the SMC), ``yaw_moment_achieved`` Bx*Fx
+    of the allocator [N m] and ``kf`` [-] (NaN without it), ``wheel_torque_cmd`` (n+1, 4)
+    [N m]; rear steering (NaN without it): ``rear_steer_active`` (1/0), ``rear_steer_ref``
+    d_r_des [rad], ``rear_steer_torque`` U_r [N m]; monitor (NaN without it): ``alarm`` (1/0).
+    Plant at t_k: ``front_steer_angle``, ``rear_steer_angle`` [rad] (actual road-wheel
+    angles), ``applied_torque`` (n+1, 4) [N m] (delivered by the motors).
     Injected fault effect at t_k: ``fault_yaw_moment`` [N m] (additive yaw moment of
-    dynamic_input faults, ``PlantTruth.yaw_moment_disturbance``; its design-model image is
-    g[1] = M_d/Iz), ``fault_steer_error`` [rad] = angle the front servo tracks after the fault
-    minus the command it received (steering faults; 0 when fault-free).
+    dynamic_input faults; its design-model image is g[1] = M_d/Iz), ``fault_steer_error``
+    [rad] = angle the front servo tracks after the fault minus the command it received.
+    ``metrics``: :func:`graph_metrics` (the graph's metrics.json; empty, with the reason in
+    ``notes``, when they cannot be computed, e.g. a run shorter than the 0.5 s lag search
+    of the estimate metrics, on which metrics_from_bag fails too); ``recorded``: the
+    in-memory bag; ``params``: node name -> parameters; ``alarm_time_s``/``alarm_source``:
+    the monitor's (None/'' without alarm or monitor).
     """
 
     scenario: Scenario
     configuration: str
-    params: dict[str, Any]
+    params: dict[str, dict]
     t: FloatArray
     lateral_offset: FloatArray
     heading_error: FloatArray
@@ -108,10 +614,19 @@ class HeadlessRun:
     yaw_moment_achieved: FloatArray
     wheel_torque_cmd: FloatArray
     kf: FloatArray
+    rear_steer_active: FloatArray
+    rear_steer_ref: FloatArray
+    rear_steer_torque: FloatArray
+    alarm: FloatArray
     front_steer_angle: FloatArray
+    rear_steer_angle: FloatArray
     applied_torque: FloatArray
     fault_yaw_moment: FloatArray
     fault_steer_error: FloatArray
+    recorded: MemoryRun
+    metrics: dict
+    alarm_time_s: Optional[float] = None
+    alarm_source: str = ''
     wall_time_s: float = 0.0
     notes: list[str] = field(default_factory=list)
 
@@ -131,62 +646,7 @@ class HeadlessRun:
 
     @property
     def iz(self) -> float:
-        return float(self.params['design'].Iz)
-
-
-def _as_field_value(value: Any) -> Any:
-    return tuple(value) if isinstance(value, (list, np.ndarray)) else value
-
-
-def _with(params: Any, changes: Optional[Mapping[str, Any]], stage: str) -> Any:
-    """dataclasses.replace with a clear error for an unknown field name."""
-    if not changes:
-        return params
-    names = {f.name for f in fields(params)}
-    unknown = sorted(set(changes) - names)
-    if unknown:
-        raise ValueError(f"overrides['{stage}']: unknown field(s) {', '.join(unknown)} of "
-                         f"{type(params).__name__}; allowed: {', '.join(sorted(names))}")
-    return replace(params, **{k: _as_field_value(v) for k, v in changes.items()})
-
-
-def stage_params(scenario: Scenario, configuration: str,
-                 overrides: Optional[Mapping[str, Mapping[str, Any]]] = None) -> dict[str, Any]:
-    """
-    The parameter dataclasses a configuration runs with on a scenario.
-
-    Defaults of each module, then the graph's run-time settings (mu_road = scenario mu in the
-    SMC and the allocator, kf_mode 'fixed' for no_ftc), then ``overrides`` per stage. The
-    result holds 'vehicle', 'design' and the stages the configuration runs; overrides of the
-    other stages are validated but unused. Unknown stages or fields raise ValueError.
-    """
-    if configuration not in CONFIGURATIONS:
-        raise ValueError(f'configuration {configuration!r} is not allowed; allowed: '
-                         f'{", ".join(CONFIGURATIONS)}')
-    overrides = dict(overrides or {})
-    unknown = sorted(set(overrides) - set(STAGES))
-    if unknown:
-        raise ValueError(f"overrides: unknown stage(s) {', '.join(unknown)}; allowed: "
-                         f"{', '.join(STAGES)}")
-    vehicle = load_vehicle_params(scenario.vehicle, scenario.vehicle_overrides)
-    alloc = AllocatorParams(mu_road=scenario.mu)
-    if configuration == 'no_ftc':
-        alloc = replace(alloc, kf_mode='fixed')
-    # Every stage is built (and its overrides checked) whatever the configuration, so one
-    # overrides dict serves a whole matrix; a configuration uses only its own stages.
-    built = {
-        'observer': _with(SmoParams(), overrides.get('observer'), 'observer'),
-        'tde': _with(TdeParams(), overrides.get('tde'), 'tde'),
-        'smc': _with(SmcParams(mu_road=scenario.mu), overrides.get('smc'), 'smc'),
-        'allocator': _with(alloc, overrides.get('allocator'), 'allocator'),
-        'baseline': _with(BaselineParams.from_vehicle(vehicle), overrides.get('baseline'),
-                          'baseline'),
-    }
-    used = ('baseline',) if configuration == 'nominal' else ('observer', 'tde', 'smc',
-                                                              'allocator')
-    out: dict[str, Any] = {'vehicle': vehicle, 'design': DesignParams.from_vehicle(vehicle)}
-    out.update((name, built[name]) for name in used)
-    return out
+        return float(load_vehicle_params(self.scenario.vehicle, self.scenario.vehicle_overrides).Iz)
 
 
 def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
@@ -196,90 +656,119 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
     Run one scenario with one configuration headlessly (module docstring for the loop).
 
     :param scenario_name_or_path: shipped scenario name, YAML path or a loaded Scenario
-    :param configuration: 'passive_ftc', 'no_ftc' or 'nominal'
-    :param overrides: per-stage parameter overrides (see :func:`stage_params`)
-    :param duration_s: stop earlier than the scenario's duration (short test runs)
+    :param configuration: a name of :data:`CONFIGURATIONS`
+    :param overrides: node parameters per node name or alias (see :func:`node_params`)
+    :param duration_s: stop earlier than the scenario's duration (short test runs): the
+        samples 0..round(duration_s/period) are computed, as for the scenario cut there
     """
     scenario = scenario_name_or_path if isinstance(scenario_name_or_path, Scenario) \
         else load_scenario(scenario_name_or_path)
-    params = stage_params(scenario, configuration, overrides)
+    if configuration not in CONFIGURATIONS:
+        raise ValueError(f'configuration {configuration!r} is not allowed; allowed: '
+                         f'{", ".join(CONFIGURATIONS)}')
+    config = graph_configurations.configuration(configuration)
+    with tempfile.TemporaryDirectory(prefix='ftc_headless_') as tmp:
+        params = node_params(scenario, configuration, overrides, Path(tmp))
+        # built while the parameter files (e.g. a merged vehicle YAML) exist
+        stages = [STAGE_CLASSES[spec.name](params[spec.name]) for spec in config.nodes]
     sim = Simulation(scenario)
     period = scenario.control_period_s
     n = sim.n_steps if duration_s is None else min(sim.n_steps, int(round(duration_s / period)))
-    design = params['design']
 
-    baseline = obs = tde = smc = alloc = None
-    if configuration == 'nominal':
-        baseline = BaselineController(params['baseline'])
-    else:
-        obs = SlidingModeObserver(design, params['observer'], period=period)
-        tde = TimeDelayEstimator(design, params['tde'], period=period)
-        smc = SlidingModeController(design, params['smc'], period=period)
-        alloc = TorqueAllocator(params['vehicle'], params['allocator'], period=period)
-    use_g_hat = configuration == 'passive_ftc'
-
-    rec = {name: np.full(n, np.nan) for name in (
+    rows: dict[str, dict[float, Any]] = defaultdict(dict)
+    events = [_fault_event(spec, False, sim.t) for spec in scenario.faults]
+    series = {name: np.full(n + 1, np.nan) for name in (
         't', 'lateral_offset', 'heading_error', 'sideslip', 'yaw_rate', 'vx', 'curvature',
-        'front_steer_cmd', 'yaw_moment_cmd', 'yaw_moment_achieved', 'kf',
-        'front_steer_angle', 'fault_yaw_moment', 'fault_steer_error')}
+        'front_steer_cmd', 'yaw_moment_cmd', 'yaw_moment_achieved', 'kf', 'rear_steer_active',
+        'rear_steer_ref', 'rear_steer_torque', 'alarm', 'front_steer_angle', 'rear_steer_angle',
+        'fault_yaw_moment', 'fault_steer_error')}
     for name in ('x_hat', 'g_hat', 'wheel_torque_cmd', 'applied_torque'):
-        rec[name] = np.full((n, 4), np.nan)
+        series[name] = np.full((n + 1, 4), np.nan)
 
-    u_prev = np.zeros(2)
-    last_cmd_steer = 0.0   # command the plant held over [t_{k-1}, t_k]
+    inputs = PlantInputs()
+    previous: dict[str, Any] = {}          # the outputs of period k-1 ("previous" inputs)
+    last_steer = 0.0                       # front command the plant held over [t_k-1, t_k]
     start = time.perf_counter()
-    for k in range(n):
+    for k in range(n + 1):
         out = sim.outputs()
-        meas, sensed, truth = out.measurement, out.sensed, out.truth
-        e, psi, rho = sensed.lateral_offset, sensed.heading_error, sensed.curvature
-        vx, v_ref = meas.speed, out.reference_speed
-        if baseline is not None:
-            b = baseline.step(e, psi, rho, vx, meas.yaw_rate, v_ref)
-            steer, torque = b.front_steer, np.asarray(b.wheel_torque, dtype=float)
-        else:
-            o = obs.step(np.array([meas.yaw_rate, psi, e]), vx, rho, u_prev)
-            g_hat = tde.step(o.x_hat, vx, rho, u_prev, o.injection)
-            x_c = np.array([o.x_hat[0], meas.yaw_rate, psi, e])
-            c = smc.step(x_c, vx, rho, g_hat if use_g_hat else np.zeros(4))
-            a = alloc.step(yaw_moment=c.yaw_moment, front_steer=meas.front_steer_angle,
-                           ax=meas.ax, ay=meas.ay, vx=vx, v_ref=v_ref, beta_hat=o.x_hat[0],
-                           g1_norm=float(np.linalg.norm(g_hat[:2])),
-                           rear_steer=meas.rear_steer_angle)
-            steer, torque = c.front_steer, np.asarray(a.torque, dtype=float)
-            u_prev = np.array([c.front_steer, c.yaw_moment])
-            rec['x_hat'][k] = o.x_hat
-            rec['g_hat'][k] = g_hat
-            rec['yaw_moment_cmd'][k] = c.yaw_moment
-            rec['yaw_moment_achieved'][k] = a.yaw_moment_achieved
-            rec['kf'][k] = a.kf
-        true = out.true
-        rec['t'][k] = out.t
-        rec['lateral_offset'][k] = true.lateral_offset
-        rec['heading_error'][k] = true.heading_error
-        rec['sideslip'][k] = truth.sideslip
-        rec['yaw_rate'][k] = truth.yaw_rate
-        rec['vx'][k] = truth.vx
-        rec['curvature'][k] = true.curvature
-        rec['front_steer_cmd'][k] = steer
-        rec['wheel_torque_cmd'][k] = torque
-        rec['front_steer_angle'][k] = truth.front_steer_angle
-        rec['applied_torque'][k] = truth.applied_torque
-        rec['fault_yaw_moment'][k] = truth.yaw_moment_disturbance
-        # servo target after the fault vs the command held over the last period (k = 0: none)
-        rec['fault_steer_error'][k] = (truth.front_steer_applied - last_cmd_steer) if k else 0.0
-        sim.step(PlantInputs(front_steer=steer, wheel_torque=torque))
-        last_cmd_steer = steer
+        bus = sensor_messages(out)
+        stamp = bus[topics.PATH_MEASUREMENT].header.stamp
+        for stage in stages:
+            bus.update(stage.run(stamp, bus, previous))
+        for topic, msg in bus.items():
+            rows[topic][seconds(msg.header.stamp) if topic != topics.CLOCK else out.t] = msg
+        _record(series, k, out, bus, last_steer)
+        previous = bus
+        if k < n:
+            _apply_commands(inputs, bus)
+            last_steer = inputs.front_steer
+            for transition in sim.step(inputs):
+                events.append(_fault_event(transition.spec, transition.active, sim.t))
     wall = time.perf_counter() - start
-    return HeadlessRun(scenario=scenario, configuration=configuration, params=params,
-                       reference_yaw_rate=rec['vx'] * rec['curvature'], wall_time_s=wall,
-                       **rec)
+    rows.pop(topics.CLOCK, None)
+    recorded = MemoryRun(rows, events)
+    monitor = next((s for s in stages if isinstance(s, _MonitorStage)), None)
+    mon_out = monitor.output if monitor is not None else None
+    notes = []
+    try:
+        metrics = graph_metrics(recorded, scenario, configuration, wall)
+    except ValueError as err:   # e.g. a run too short for the lag search of the estimate metrics
+        metrics = {}
+        notes.append(f'graph metrics not computed: {err}')
+    return HeadlessRun(
+        scenario=scenario, configuration=configuration, params=params,
+        reference_yaw_rate=series['vx'] * series['curvature'], recorded=recorded,
+        metrics=metrics, alarm_time_s=None if mon_out is None else mon_out.alarm_time,
+        alarm_source='' if mon_out is None else mon_out.alarm_source,
+        wall_time_s=wall, notes=notes, **series)
+
+
+def _record(series: dict, k: int, out: StepOutputs, bus: dict, last_steer: float) -> None:
+    truth, true = out.truth, out.true
+    series['t'][k] = out.t
+    series['lateral_offset'][k] = true.lateral_offset
+    series['heading_error'][k] = true.heading_error
+    series['sideslip'][k] = truth.sideslip
+    series['yaw_rate'][k] = truth.yaw_rate
+    series['vx'][k] = truth.vx
+    series['curvature'][k] = true.curvature
+    series['front_steer_angle'][k] = truth.front_steer_angle
+    series['rear_steer_angle'][k] = truth.rear_steer_angle
+    series['applied_torque'][k] = truth.applied_torque
+    series['fault_yaw_moment'][k] = truth.yaw_moment_disturbance
+    # servo target after the fault vs the command held over the last period (k = 0: none)
+    series['fault_steer_error'][k] = (truth.front_steer_applied - last_steer) if k else 0.0
+    if topics.STATE_ESTIMATE in bus:
+        s = bus[topics.STATE_ESTIMATE]
+        series['x_hat'][k] = (s.sideslip, s.yaw_rate, s.heading_error, s.lateral_offset)
+    if topics.FAULT_ESTIMATE in bus:
+        series['g_hat'][k] = bus[topics.FAULT_ESTIMATE].g_hat
+    if topics.UPPER_COMMAND in bus:
+        series['yaw_moment_cmd'][k] = bus[topics.UPPER_COMMAND].yaw_moment
+    series['front_steer_cmd'][k] = bus[topics.FRONT_STEER_CMD].angle
+    torques = bus[topics.WHEEL_TORQUE_CMD]
+    series['wheel_torque_cmd'][k] = _wheel_array(torques.torque)
+    if hasattr(torques, 'kf'):
+        series['kf'][k] = torques.kf
+        series['yaw_moment_achieved'][k] = torques.yaw_moment_achieved
+    if topics.REAR_STEER_CMD in bus:
+        r = bus[topics.REAR_STEER_CMD]
+        series['rear_steer_active'][k] = float(r.active)
+        series['rear_steer_ref'][k] = r.reference_angle
+        series['rear_steer_torque'][k] = r.actuator_torque
+    if topics.MONITOR_STATUS in bus:
+        series['alarm'][k] = float(bus[topics.MONITOR_STATUS].alarm)
 
 
 # --- acceptance metrics ------------------------------------------------------------------
 
-
 def _deg(x: float) -> float:
     return math.degrees(x)
+
+
+#: monitor / rear-steer figures taken over from the graph's metrics
+MONITOR_KEYS = ('first_alarm_time_s', 'detection_delay_s', 'max_abs_rear_steer_deg',
+                'rear_steer_rate_rms_rad_s', 'false_alarm', 'left_lane_time_s')
 
 
 def acceptance_metrics(run: HeadlessRun, lag_window_s: float = 0.5) -> dict[str, Optional[float]]:
@@ -294,8 +783,14 @@ def acceptance_metrics(run: HeadlessRun, lag_window_s: float = 0.5) -> dict[str,
     g_corr: correlation of g_hat[1] with the injected yaw-moment disturbance / Iz from the
     fault onset on (dynamic_input faults only);
     max_abs_steer_deg (command), max_abs_yaw_moment_nm (SMC DeltaMz command),
-    max_abs_torque_nm (wheel torque command); final_abs_e_m (|e| at the end).
+    max_abs_torque_nm (wheel torque command); final_abs_e_m (|e| at the end);
+    and from the graph's metrics (:func:`graph_metrics`): first_alarm_time_s,
+    detection_delay_s (alarm - first onset), max_abs_rear_steer_deg (actual rear angle),
+    rear_steer_rate_rms_rad_s (rear angle rate RMS while rear steering is active),
+    false_alarm (an alarm on a fault-free scenario), left_lane_time_s (None: never).
     """
+    from ftc_observer.estimation_metrics import correlation, estimate_lag_s, rms_error
+
     m: dict[str, Optional[float]] = {
         'max_abs_e_m': float(np.max(np.abs(run.lateral_offset))),
         'final_abs_e_m': float(abs(run.lateral_offset[-1])),
@@ -317,6 +812,7 @@ def acceptance_metrics(run: HeadlessRun, lag_window_s: float = 0.5) -> dict[str,
             m['sideslip_lag_at_edge'] = float(abs(lag) >= lag_window_s - 0.5 * run.period)
         except ValueError:
             pass
+    if np.all(np.isfinite(run.yaw_moment_cmd)):
         m['max_abs_yaw_moment_nm'] = float(np.max(np.abs(run.yaw_moment_cmd)))
     onset = run.fault_onset_s
     md = run.fault_yaw_moment
@@ -326,6 +822,8 @@ def acceptance_metrics(run: HeadlessRun, lag_window_s: float = 0.5) -> dict[str,
             m['g_corr'] = correlation(run.g_hat[sel, 1], md[sel] / run.iz)
         except ValueError:
             pass
+    for key in MONITOR_KEYS:
+        m[key] = run.metrics.get(key)
     return m
 
 
@@ -339,7 +837,13 @@ COLUMNS = (('max_abs_e_m', 'max|e| m', '{:.3f}'),
            ('g_corr', 'g corr', '{:.3f}'),
            ('max_abs_steer_deg', 'max|df|', '{:.2f}'),
            ('max_abs_yaw_moment_nm', 'max|Mz|', '{:.0f}'),
-           ('max_abs_torque_nm', 'max|T|', '{:.0f}'))
+           ('max_abs_torque_nm', 'max|T|', '{:.0f}'),
+           ('left_lane_time_s', 'left at', '{:.2f}'),
+           ('first_alarm_time_s', 'alarm s', '{:.2f}'),
+           ('detection_delay_s', 'delay s', '{:.2f}'),
+           ('false_alarm', 'false al', '{}'),
+           ('max_abs_rear_steer_deg', 'max|dr|', '{:.2f}'),
+           ('rear_steer_rate_rms_rad_s', 'dr rate', '{:.3f}'))
 
 
 def format_matrix(rows: Sequence[tuple[str, str, Mapping[str, Optional[float]]]]) -> str:
@@ -353,43 +857,85 @@ def format_matrix(rows: Sequence[tuple[str, str, Mapping[str, Optional[float]]]]
         def cell(key: str, fmt: str) -> str:
             if met.get(key) is None:
                 return '-'
+            if isinstance(met[key], bool):
+                return 'yes' if met[key] else 'no'
             mark = '*' if key == 'sideslip_lag_s' and met.get('sideslip_lag_at_edge') else ''
             return fmt.format(met[key]) + mark
         cells = ''.join(f'  {cell(k, fmt):>9}' for k, _, fmt in COLUMNS)
         lines.append(f'{scen:<{name_w}}  {conf:<{conf_w}}{cells}')
-    lines.append('units: e m; psi, beta, beta rms, df deg; beta lag s; Mz, T N m. '
-                 'beta rms/lag: SMO estimate vs truth (* lag at the search edge: no '
-                 'correlation peak); g corr: g_hat[1] vs M_d/Iz from onset.')
+    lines.append('units: e m; psi, beta, beta rms, df, dr deg; beta lag, left at, alarm, delay s; '
+                 'Mz, T N m; dr rate rad/s. beta rms/lag: observer estimate vs truth (* lag at the '
+                 'search edge: no correlation peak); g corr: g_hat[1] vs M_d/Iz from onset; left '
+                 'at: first |e| > lane margin; alarm: first monitor alarm, delay: alarm - onset; '
+                 'false al: alarm on a fault-free scenario; max|dr|: rear road-wheel angle; '
+                 'dr rate: its rate RMS while rear steering is active.')
     return '\n'.join(lines)
 
 
 def metrics_matrix(scenarios: Sequence[str] = DEFAULT_SCENARIOS,
                    configurations: Sequence[str] = CONFIGURATIONS,
                    overrides: Optional[Mapping[str, Mapping[str, Any]]] = None,
-                   progress: bool = False) -> list[tuple[str, str, dict[str, Optional[float]]]]:
-    """Run every scenario x configuration and return (scenario, configuration, metrics)."""
+                   progress: bool = False,
+                   config_overrides: Optional[Mapping[str, Mapping[str, Mapping[str, Any]]]] = None
+                   ) -> list[tuple[str, str, dict[str, Optional[float]]]]:
+    """
+    Run every scenario x configuration and return (scenario, configuration, metrics).
+
+    ``overrides`` apply to every run, ``config_overrides[configuration]`` (same shape) on top
+    for the runs of that configuration.
+    """
     rows = []
     for scen in scenarios:
         for conf in configurations:
-            run = run_headless(scen, conf, overrides)
+            merged: dict[str, dict] = {}
+            for source in (overrides or {}, (config_overrides or {}).get(conf, {})):
+                for node, values in source.items():
+                    merged.setdefault(ALIASES.get(node, node), {}).update(values)
+            run = run_headless(scen, conf, merged or None)
             rows.append((run.scenario.name, conf, acceptance_metrics(run)))
             if progress:
                 print(f'  {run.scenario.name} {conf}: {run.wall_time_s:.1f} s', file=sys.stderr)
     return rows
 
 
+def parse_setting(text: str) -> tuple[Optional[str], str, str, Any]:
+    """``[CONFIG:]NODE.PARAM=VALUE`` (VALUE read as YAML) -> (config or None, node, param, value)."""
+    import yaml
+    head, sep, value = text.partition('=')
+    config, _, target = head.rpartition(':')
+    node, dot, param = target.partition('.')
+    if not (sep and dot and node and param) or (config and config not in CONFIGURATIONS):
+        raise ValueError(f'--set {text!r}: expected [CONFIG:]NODE.PARAM=VALUE, CONFIG one of '
+                         f'{", ".join(CONFIGURATIONS)}')
+    return config or None, node, param, yaml.safe_load(value)
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = argparse.ArgumentParser(
         prog='python -m ftc_tools.headless',
-        description='Headless seed-000 chain on the plant: acceptance-metrics matrix.')
+        description='Headless node graph on the plant: acceptance and monitor metrics matrix.')
     parser.add_argument('--scenarios', nargs='+', default=list(DEFAULT_SCENARIOS),
-                        help='scenario names or YAML paths (default: seed 000 cases 1, 2 and '
-                             'their nofault variants)')
+                        help='scenario names or YAML paths (default: seed 000 cases 1, 2, the '
+                             'seed 001 double lane change, their nofault variants, '
+                             'steady_state_circle)')
     parser.add_argument('--configs', nargs='+', default=list(CONFIGURATIONS),
                         choices=CONFIGURATIONS)
+    parser.add_argument('--set', action='append', default=[], metavar='[CONFIG:]NODE.PARAM=VALUE',
+                        help='node parameter override (node name or alias, e.g. smc.wn=3, '
+                             'combined_ftc:rear_steer_controller.K0=0.25); repeatable')
     parser.add_argument('--quiet', action='store_true', help='no per-run progress on stderr')
     args = parser.parse_args(argv)
-    rows = metrics_matrix(args.scenarios, args.configs, progress=not args.quiet)
+    overrides: dict[str, dict] = {}
+    per_config: dict[str, dict[str, dict]] = {}
+    try:
+        for text in args.set:
+            config, node, param, value = parse_setting(text)
+            target = overrides if config is None else per_config.setdefault(config, {})
+            target.setdefault(node, {})[param] = value
+        rows = metrics_matrix(args.scenarios, args.configs, overrides or None,
+                              progress=not args.quiet, config_overrides=per_config)
+    except ValueError as err:
+        parser.error(str(err))
     print(format_matrix(rows))
     return 0
 

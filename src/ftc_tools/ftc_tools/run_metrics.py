@@ -83,9 +83,14 @@ def _truth_series(run: RecordedRun) -> RunSeries:
 
 def metrics_from_bag(bag: str | Path, scenario, configuration: str, wall_time_s: float | None) -> dict:
     """metrics.json content for a run of ``scenario`` recorded in ``bag``."""
+    return metrics_from_run(RecordedRun(bag), scenario, configuration, wall_time_s)
+
+
+def metrics_from_run(run, scenario, configuration: str, wall_time_s: float | None) -> dict:
+    """metrics.json content from a run's recorded topics (a RecordedRun, or the headless
+    runner's in-memory equivalent with the same ``rows``, ``fault_events``, ``t``)."""
     from ftc_common.vehicle import load_vehicle_params
 
-    run = RecordedRun(bag)
     vehicle = load_vehicle_params(scenario.vehicle, scenario.vehicle_overrides)
     info = RunInfo(scenario=scenario.name, configuration=configuration, seed=scenario.seed,
                    lane_width_m=scenario.lane_width_m, vehicle_width_m=float(vehicle.width),
@@ -96,6 +101,9 @@ def metrics_from_bag(bag: str | Path, scenario, configuration: str, wall_time_s:
     metrics.update(estimate_metrics(run, truth, vehicle, scenario))
     metrics.update(monitor_metrics(run, bool(scenario.faults)))
     metrics["scenario_file"] = str(scenario.source)
+    steps = np.diff(run.t)
+    metrics["missing_samples"] = int(round(float(np.sum(steps) / np.median(steps)) - steps.size)) \
+        if steps.size else 0
     return metrics
 
 
@@ -159,7 +167,10 @@ def estimate_metrics(run: RecordedRun, truth: RunSeries, vehicle, scenario) -> d
         rms = math.degrees(rms_error(estimate[ok], beta[ok]))
         if not ok.all():
             return rms, None
-        return rms, estimate_lag_s(t, estimate, beta, MAX_LAG_S)
+        try:
+            return rms, estimate_lag_s(t, estimate, beta, MAX_LAG_S)
+        except ValueError:      # samples missing from the bag: the lag needs a uniform series
+            return rms, None
 
     if run.has(topics.STATE_ESTIMATE):
         out["sideslip_estimate_rms_error_deg"], out["sideslip_estimate_lag_s"] = \

@@ -1,12 +1,13 @@
 """
-Tests of ftc_tools.headless: the graph's per-period order, the configurations, the recorded
-series, the acceptance metrics and (on the full seed-000 runs) the acceptance figures.
+Tests of ftc_tools.headless: the graph's stages, order, parameters and messages without ROS;
+its metrics equal an in-process graph run's; the acceptance figures on full runs.
 
-No ROS. Whole file ~10 s (a 20 s lane change runs in ~2 s headless).
+Whole file ~30 s (a 20 s lane change runs in ~2 s headless; one 3 s in-process graph run).
 """
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
 
@@ -18,26 +19,34 @@ from ftc_observer.estimation_metrics import correlation
 from ftc_observer.fault_estimator import TdeParams, TimeDelayEstimator
 from ftc_observer.smo import SlidingModeObserver, SmoParams
 from ftc_tools.headless import (
-    acceptance_metrics, COLUMNS, format_matrix, main, run_headless, stage_params)
+    acceptance_metrics, COLUMNS, CONFIGURATIONS, format_matrix, main, node_params, parse_setting,
+    run_headless, sensor_messages, WALL_CLOCK_METRICS)
 import numpy as np
 import pytest
+import yaml
 from vehicle_sim.plant import PlantInputs
 from vehicle_sim.scenario import load_scenario
 from vehicle_sim.simulation import Simulation
 
 CASE1 = 'chen2019_case1_lane_change'
 CASE2 = 'chen2019_case2_circle'
+DLC = 'haddad2014_double_lane_change'
+#: combined_ftc's rear-steer outer loop proposed here (module docstring of ftc_tools.headless
+#: and the report): slower than the SMC's surface (wn 0.5 vs 4 rad/s), so the two lateral
+#: loops do not fight. Passed as overrides until ftc_tools.configurations carries them.
+COMBINED_REAR = {'rear_steer_controller': {'K0': 0.25, 'K1': 0.7}}
 
 
 def reference_loop(scenario: str, configuration: str, steps: int) -> dict[str, np.ndarray]:
     """
-    The brief's per-period wiring of the node graph, written out independently.
+    The seed-000 chain's per-period wiring of the node graph, written out independently with
+    the algorithms' dataclass defaults (which the config YAMLs repeat).
 
     1 simulator sample k; 2 observer(y = [IMU yaw rate, psi, e], vx = measured speed, rho,
     u_prev = SMC output of k-1); 3 TDE(x_hat_k, vx, rho, u_prev, injection); 4 SMC(x_c =
     [beta_hat, IMU yaw rate, psi, e], vx, rho, g_hat or 0); 5 allocator(DeltaMz, MEASURED
     front angle, IMU ax, ay, vx, v_ref, beta_hat, ||g_hat[:2]||, measured rear angle);
-    6 plant(SMC delta_f, allocator torques).
+    6 plant(SMC delta_f, allocator torques). The rear angle is 0 here (no rear steering).
     """
     sc = load_scenario(scenario)
     sim = Simulation(sc)
@@ -73,17 +82,16 @@ def reference_loop(scenario: str, configuration: str, steps: int) -> dict[str, n
 
 @pytest.mark.parametrize('configuration', ['passive_ftc', 'no_ftc'])
 def test_loop_mirrors_the_graph_order_and_inputs(configuration):
-    # Case 1 from 4.5 s would need 450 periods; the fault at 5 s is not needed to pin the
-    # order: 120 periods of case 2 (on the arc from t = 0, fault-free until 2 s) exercise
-    # every input (curvature, yaw rate, DeltaMz, allocation) with non-trivial values.
+    # 120 periods of case 2 (on the arc from t = 0, fault-free until 2 s) exercise every input
+    # (curvature, yaw rate, DeltaMz, allocation) with non-trivial values.
     steps = 120
     ref = reference_loop(CASE2, configuration, steps)
     run = run_headless(CASE2, configuration, duration_s=steps * 0.01)
-    assert run.t.shape == (steps,)
-    np.testing.assert_array_equal(run.front_steer_cmd, ref['steer'])
-    np.testing.assert_array_equal(run.yaw_moment_cmd, ref['moment'])
-    np.testing.assert_array_equal(run.wheel_torque_cmd, ref['torque'])
-    np.testing.assert_array_equal(run.g_hat, ref['g_hat'])
+    assert run.t.shape == (steps + 1,)        # samples 0..n: the last one is answered too
+    np.testing.assert_array_equal(run.front_steer_cmd[:steps], ref['steer'])
+    np.testing.assert_array_equal(run.yaw_moment_cmd[:steps], ref['moment'])
+    np.testing.assert_array_equal(run.wheel_torque_cmd[:steps], ref['torque'])
+    np.testing.assert_array_equal(run.g_hat[:steps], ref['g_hat'])
     assert np.max(np.abs(ref['moment'])) > 100.0   # the allocation path was exercised
 
 
@@ -101,18 +109,42 @@ def test_nominal_is_the_baseline_node_law():
         np.testing.assert_array_equal(run.wheel_torque_cmd[k], b.wheel_torque)
         sim.step(PlantInputs(front_steer=b.front_steer, wheel_torque=np.array(b.wheel_torque)))
     assert np.all(np.isnan(run.x_hat)) and np.all(np.isnan(run.yaw_moment_cmd))
-    # The node's config weights are the dataclass defaults the runner uses.
-    p = stage_params(load_scenario(CASE2), 'nominal')['baseline']
-    assert (p.q_e, p.q_psi, p.q_psi_dot, p.r_delta) == (1.0, 30.0, 1.0, 100.0)
+    assert np.all(np.isnan(run.alarm)) and np.all(np.isnan(run.rear_steer_ref))
+    p = run.params['baseline_controller']
+    assert (p['q_e'], p['q_psi'], p['q_psi_dot'], p['r_delta']) == (1.0, 30.0, 1.0, 100.0)
+
+
+def test_sensor_messages_are_filled_as_the_simulator_node_does():
+    sim = Simulation(load_scenario(DLC))
+    for _ in range(30):
+        sim.step(PlantInputs(front_steer=0.05, wheel_torque=np.full(4, 30.0)))
+    out = sim.outputs()
+    msgs = sensor_messages(out)
+    path, imu, odom = msgs['/sensors/path_measurement'], msgs['/sensors/imu'], msgs['/sensors/odom']
+    assert (path.header.stamp.sec, path.header.stamp.nanosec) == (0, 300_000_000)
+    assert path.lateral_offset == out.sensed.lateral_offset and path.arc_length == out.sensed.s
+    assert path.longitudinal_speed == out.measurement.speed
+    assert imu.angular_velocity.z == out.measurement.yaw_rate
+    assert imu.linear_acceleration.y == out.measurement.ay
+    q = odom.pose.pose.orientation
+    assert 2.0 * math.atan2(q.z, q.w) == pytest.approx(out.measurement.heading, abs=1e-15)
+    slip = out.measurement.course - out.measurement.heading
+    assert odom.twist.twist.linear.y == out.measurement.speed * math.sin(slip)
+    act = msgs['/sensors/actuator_state']
+    assert act.rear_steer_angle == out.measurement.rear_steer_angle
+    assert act.applied_torque.rear_left == out.truth.applied_torque[2]
+    true_path = msgs['/ground_truth/path_measurement']
+    assert true_path.lateral_offset == out.true.lateral_offset
+    assert true_path.longitudinal_speed == out.truth.vx
 
 
 def test_recorded_series_and_fault_effect():
     run = run_headless(CASE2, 'passive_ftc', duration_s=2.5)
-    n = 250
+    n = 251
     for name in ('t', 'lateral_offset', 'heading_error', 'sideslip', 'yaw_rate', 'vx',
                  'curvature', 'reference_yaw_rate', 'front_steer_cmd', 'yaw_moment_cmd',
-                 'yaw_moment_achieved', 'kf', 'front_steer_angle', 'fault_yaw_moment',
-                 'fault_steer_error'):
+                 'yaw_moment_achieved', 'kf', 'front_steer_angle', 'rear_steer_angle',
+                 'fault_yaw_moment', 'fault_steer_error'):
         a = getattr(run, name)
         assert a.shape == (n,) and np.all(np.isfinite(a)), name
     for name in ('x_hat', 'g_hat', 'wheel_torque_cmd', 'applied_torque'):
@@ -123,9 +155,15 @@ def test_recorded_series_and_fault_effect():
     # dynamic_input from 2 s: 2000 N m * sin(pi*(t - 2)), zero before the onset
     assert run.fault_onset_s == 2.0
     assert np.all(run.fault_yaw_moment[run.t < 2.0] == 0.0)
-    k = int(round(2.5 / 0.01)) - 1   # t = 2.49 s
+    k = int(round(2.49 / 0.01))
     assert run.fault_yaw_moment[k] == pytest.approx(2000.0 * math.sin(math.pi * 0.49), rel=1e-6)
     assert np.all(run.fault_steer_error == 0.0)          # no steering fault in case 2
+    # the in-memory bag: every topic the metrics read, one message per sample
+    for topic in ('/ground_truth/path_measurement', '/ftc/state_estimate', '/cmd/wheel_torques',
+                  '/sensors/actuator_state', '/ftc/upper_command'):
+        assert len(run.recorded.rows[topic]) == n, topic
+    assert [e.active for e in run.recorded.fault_events] == [False, True]
+    assert run.recorded.onsets == [2.0]
     # case 1: the front servo tracks twice the command from 5 s (gain x2)
     run1 = run_headless(CASE1, 'passive_ftc', duration_s=5.6)
     late = np.flatnonzero(run1.t >= 5.02)
@@ -135,23 +173,34 @@ def test_recorded_series_and_fault_effect():
     assert np.all(run1.fault_yaw_moment == 0.0)
 
 
-def test_configurations_and_overrides():
+def test_parameters_are_the_launchers():
     sc = load_scenario(CASE1)
-    p = stage_params(sc, 'no_ftc')
-    assert p['allocator'].kf_mode == 'fixed' and p['allocator'].kf_fixed == 0.5
-    assert p['smc'].mu_road == 0.5 and p['allocator'].mu_road == 0.5
-    assert stage_params(sc, 'passive_ftc')['allocator'].kf_mode == 'adaptive'
-    changes = {'smc': {'wn': 2.0}, 'observer': {'xi1': [0.02, 0.01, 0.1]},
-               'allocator': {'mu_road': 0.3}, 'tde': {'form': 'injection'}}
-    p = stage_params(sc, 'passive_ftc', changes)
-    assert p['smc'].wn == 2.0 and p['observer'].xi1 == (0.02, 0.01, 0.1)
-    assert p['allocator'].mu_road == 0.3 and p['tde'].form == 'injection'
-    with pytest.raises(ValueError, match='unknown stage'):
-        stage_params(sc, 'passive_ftc', {'planner': {}})
+    p = node_params(sc, 'no_ftc')
+    assert set(p) == {'observer', 'fault_estimator', 'smc_controller', 'torque_allocator'}
+    assert p['torque_allocator']['kf_mode'] == 'fixed' and p['torque_allocator']['kf_fixed'] == 0.5
+    assert p['smc_controller']['use_fault_estimate'] is False
+    assert p['smc_controller']['mu_road'] == 0.5 and p['torque_allocator']['mu_road'] == 0.5
+    assert p['observer']['period'] == 0.01 and 'use_sim_time' not in p['observer']
+    assert node_params(sc, 'passive_ftc')['torque_allocator']['kf_mode'] == 'adaptive'
+    combined = node_params(load_scenario(DLC), 'combined_ftc')
+    assert combined['fault_monitor']['fault_estimate_threshold'] == 3.0
+    assert combined['fault_monitor']['lane_width_m'] == 3.5
+    assert combined['rear_steer_controller']['scenario'].endswith(f'{DLC}.yaml')
+    assert node_params(load_scenario(DLC), 'active_ftc')['fault_monitor'][
+        'fault_estimate_threshold'] == 0.0
+    # overrides by node name or stage alias, applied last; errors name the allowed values
+    changes = {'smc': {'wn': 2.0}, 'observer': {'xi1': (0.02, 0.01, 0.1)},
+               'torque_allocator': {'mu_road': 0.3}, 'tde': {'form': 'injection'},
+               'rear_steer': {'K0': 1.0}}
+    p = node_params(sc, 'passive_ftc', changes)
+    assert p['smc_controller']['wn'] == 2.0 and p['observer']['xi1'] == [0.02, 0.01, 0.1]
+    assert p['torque_allocator']['mu_road'] == 0.3 and p['fault_estimator']['form'] == 'injection'
+    with pytest.raises(ValueError, match='unknown node'):
+        node_params(sc, 'passive_ftc', {'planner': {}})
     with pytest.raises(ValueError, match='wnn'):
-        stage_params(sc, 'passive_ftc', {'smc': {'wnn': 2.0}})
+        node_params(sc, 'passive_ftc', {'smc': {'wnn': 2.0}})
     with pytest.raises(ValueError, match='configuration'):
-        run_headless(CASE1, 'active_ftc')
+        run_headless(CASE1, 'bogus_ftc')
     # no_ftc: kf fixed at 0.5 while the estimator still runs (g_hat recorded, not used)
     run = run_headless(CASE2, 'no_ftc', duration_s=3.0)
     assert np.all(run.kf == 0.5)
@@ -161,10 +210,30 @@ def test_configurations_and_overrides():
     assert not np.array_equal(run.front_steer_cmd, other.front_steer_cmd)
 
 
+def test_seed001_configurations_and_the_monitor():
+    # combined_ftc: the ||g_hat|| residual trips after the 3.6 s onset, then the rear axle steers
+    run = run_headless(DLC, 'combined_ftc', duration_s=4.5)
+    assert run.alarm_source == 'fault_estimate'
+    assert 3.6 < run.alarm_time_s <= 3.9
+    on = run.t >= run.alarm_time_s - 1e-9
+    assert np.all(run.alarm[on] == 1.0) and np.all(run.alarm[~on] == 0.0)
+    assert np.all(run.rear_steer_active[on] == 1.0) and np.all(run.rear_steer_active[~on] == 0.0)
+    assert np.all(run.rear_steer_angle[~on] == 0.0)
+    assert np.max(np.abs(run.rear_steer_angle[on])) > math.radians(0.5)
+    assert run.metrics['first_alarm_time_s'] == pytest.approx(run.alarm_time_s)
+    # active_ftc: nominal front steering, the lateral residual does not trip here
+    active = run_headless(DLC, 'active_ftc', duration_s=4.5)
+    assert active.alarm_time_s is None and np.all(active.alarm == 0.0)
+    assert np.all(np.isnan(active.x_hat)) and np.all(active.rear_steer_angle == 0.0)
+    assert set(active.params) == {'front_nominal_controller', 'fault_monitor',
+                                  'rear_steer_controller'}
+
+
 def test_metrics_and_matrix_format():
     run = run_headless(CASE2, 'passive_ftc', duration_s=4.0)
     m = acceptance_metrics(run)
     assert m['max_abs_e_m'] == pytest.approx(float(np.max(np.abs(run.lateral_offset))))
+    assert m['max_abs_e_m'] == pytest.approx(run.metrics['max_abs_lateral_offset_m'], abs=1e-12)
     assert m['heading_min_deg'] <= m['heading_max_deg']
     assert m['max_abs_yaw_moment_nm'] == pytest.approx(float(np.max(np.abs(
         run.yaw_moment_cmd))))
@@ -172,8 +241,12 @@ def test_metrics_and_matrix_format():
     assert m['g_corr'] == pytest.approx(correlation(run.g_hat[sel, 1],
                                                     run.fault_yaw_moment[sel] / 1000.0))
     assert m['sideslip_rms_err_deg'] is not None and m['sideslip_lag_s'] is not None
+    assert m['first_alarm_time_s'] is None and m['false_alarm'] is None   # no monitor
     nominal = acceptance_metrics(run_headless(CASE1, 'nominal', duration_s=1.0))
     assert nominal['sideslip_rms_err_deg'] is None and nominal['g_corr'] is None
+    short = run_headless(CASE1, 'passive_ftc', duration_s=0.2)   # too short for the lag search
+    assert short.metrics['sideslip_estimate_lag_s'] is None      # the rest is still computed
+    assert short.metrics['duration_s'] == pytest.approx(0.2)
     text = format_matrix([(CASE2, 'passive_ftc', m), (CASE1, 'nominal', nominal)])
     lines = text.splitlines()
     assert all(header in lines[0] for _, header, _ in COLUMNS)
@@ -182,14 +255,82 @@ def test_metrics_and_matrix_format():
 
 def test_main_prints_the_matrix(capsys):
     assert main(['--scenarios', 'chen2019_case2_circle_nofault', '--configs', 'nominal',
-                 '--quiet']) == 0
+                 '--set', 'nominal:baseline.q_e=1.0', '--set', 'smc.wn=3', '--quiet']) == 0
     out = capsys.readouterr().out
-    assert 'chen2019_case2_circle_nofault' in out and 'max|e| m' in out
+    assert 'chen2019_case2_circle_nofault' in out and 'max|e| m' in out and 'alarm s' in out
+    assert parse_setting('combined_ftc:rear_steer_controller.K0=0.25') == (
+        'combined_ftc', 'rear_steer_controller', 'K0', 0.25)
+    assert parse_setting('observer.xi1=[0.02, 0.01, 0.1]')[3] == [0.02, 0.01, 0.1]
+    for bad in ('smc.wn', 'wn=3', 'bogus_ftc:smc.wn=3'):
+        with pytest.raises(ValueError, match='NODE.PARAM=VALUE'):
+            parse_setting(bad)
+    with pytest.raises(SystemExit):
+        main(['--configs', 'nominal', '--set', 'planner.x=1', '--quiet'])
 
 
 def test_module_does_not_import_rclpy():
-    code = "import sys, ftc_tools.headless; assert 'rclpy' not in sys.modules"
+    code = ("import sys, ftc_tools.headless as h; h.run_headless('steady_state_circle', "
+            "'combined_ftc', duration_s=0.6); assert 'rclpy' not in sys.modules")
     subprocess.run([sys.executable, '-c', code], check=True)
+
+
+# --- the same run through the node graph (in process) --------------------------------------
+
+def _cut_scenario(tmp_path, name: str, duration_s: float):
+    data = yaml.safe_load(load_scenario(name).source.read_text())
+    data['name'] = f'{name}_cut'
+    data['duration_s'] = duration_s
+    path = tmp_path / f'{name}_cut.yaml'
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return load_scenario(str(path))
+
+
+def test_headless_metrics_equal_the_graphs(tmp_path, monkeypatch):
+    """
+    Issue 6: a graph run and the headless run of one scenario give the same metrics.json (to
+    1e-9; measured: identical) and the same recorded commands. Case 2 with combined_ftc, cut
+    at 3 s: the whole seed-000 chain, the ||g_hat|| alarm (~2.4 s) and rear steering after it.
+    """
+    pytest.importorskip('rclpy')
+    from ftc_tools.configurations import configuration
+    from ftc_tools.launcher import run_in_process, write_params
+    from ftc_tools.run_metrics import RecordedRun, metrics_from_bag
+
+    # a DDS domain of this test's own unless scripts/test has chosen one: no cross-talk with
+    # other graphs on the machine
+    if 'ROS_DOMAIN_ID' not in os.environ:
+        monkeypatch.setenv('ROS_DOMAIN_ID', str(30 + os.getpid() % 60))
+    scenario = _cut_scenario(tmp_path, CASE2, 3.0)
+    config = configuration('combined_ftc')
+    params = write_params(tmp_path, scenario, config, tmp_path / 'bag')
+    result = run_in_process(config, params, scenario.duration_s, 'graph')
+    assert result.status == 'complete', result.message
+    graph = metrics_from_bag(tmp_path / 'bag', scenario, 'combined_ftc', result.wall_time_s)
+    run = run_headless(scenario, 'combined_ftc')
+    assert set(graph) == set(run.metrics)
+    diffs = {}
+    for key, value in graph.items():
+        if key in WALL_CLOCK_METRICS:
+            continue
+        mine = run.metrics[key]
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and value is not None:
+            diffs[key] = abs(value - mine)
+        else:
+            assert mine == value, key
+    assert max(diffs.values()) <= 1e-9, {k: v for k, v in diffs.items() if v > 1e-9}
+    assert graph['first_alarm_time_s'] is not None and graph['rear_steer_active_time_s'] > 0.3
+    # the recorded commands themselves, sample by sample
+    bag = RecordedRun(tmp_path / 'bag')
+    assert np.array_equal(bag.t, run.recorded.t)
+    for topic, field in (('/cmd/front_steer', lambda m: m.angle),
+                         ('/cmd/wheel_torques', lambda m: m.torque.rear_right),
+                         ('/cmd/rear_steer', lambda m: m.actuator_torque),
+                         ('/ftc/fault_estimate', lambda m: m.g_hat_norm),
+                         ('/ftc/state_estimate', lambda m: m.sideslip),
+                         ('/ftc/monitor_status', lambda m: float(m.alarm)),
+                         ('/sensors/actuator_state', lambda m: m.rear_steer_angle)):
+        np.testing.assert_array_equal(bag.series(topic, field), run.recorded.series(topic, field),
+                                      err_msg=topic)
 
 
 # --- acceptance figures on the plant (full runs, defaults) ---------------------------------
@@ -250,3 +391,28 @@ def test_case2_fault_estimate_within_the_segments(figures):
     line = run.t >= 8.5
     # the offset that caps the whole-window figure (measured 1.11 vs -0.20 rad/s^2)
     assert np.mean(run.g_hat[arc, 1]) - np.mean(run.g_hat[line, 1]) > 0.8
+
+
+# --- seed 001's double lane change: combined_ftc against passive_ftc and active_ftc -----------
+
+@pytest.fixture(scope='module')
+def dlc() -> dict[str, dict]:
+    runs = {c: run_headless(DLC, c) for c in ('passive_ftc', 'active_ftc')}
+    runs['combined_ftc'] = run_headless(DLC, 'combined_ftc', COMBINED_REAR)
+    return {c: r.metrics for c, r in runs.items()}
+
+
+def test_combined_ftc_double_lane_change(dlc):
+    # With the rear angle a known input of the seed-000 chain and the slower rear outer loop
+    # (COMBINED_REAR) combined_ftc beats both (measured: see the report / module docstring).
+    best = min(dlc[c]['max_abs_lateral_offset_m'] for c in ('passive_ftc', 'active_ftc'))
+    m = dlc['combined_ftc']
+    assert not m['left_lane']
+    assert m['max_abs_lateral_offset_m'] <= best
+    assert 0.0 <= m['detection_delay_s'] <= 0.3
+    assert m['max_abs_rear_steer_deg'] <= 10.0 + 1e-6
+
+
+def test_configurations_cover_the_graphs():
+    assert set(CONFIGURATIONS) == {'nominal', 'passive_ftc', 'no_ftc', 'active_ftc',
+                                   'combined_ftc'}
