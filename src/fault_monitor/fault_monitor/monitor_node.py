@@ -7,15 +7,13 @@ Per period k: the lateral residual r = -e of the path measurement (and, when
 """
 from __future__ import annotations
 
-import math
-
 from diagnostic_msgs.msg import DiagnosticStatus
 from ftc_msgs.msg import FaultEstimate, MonitorStatus, PathMeasurement
 
 from ftc_common import topics
 from ftc_common.ros_io import ParamSpec, seconds_from_time, time_from_seconds
 from ftc_common.stage_node import StageNode, run_stage
-from fault_monitor.monitor import MonitorParams, ResidualMonitor
+from fault_monitor.stages import monitor_from_params, monitor_step
 
 PARAMS = {
     "period": ParamSpec("control period [s]", 1e-4, 1.0),
@@ -26,15 +24,6 @@ PARAMS = {
     "lane_width_m": ParamSpec("lane width for the road-exit report [m]", 0.5, 20.0),
     "vehicle_width_m": ParamSpec("vehicle width [m]", 0.5, 5.0),
 }
-
-
-def monitor_from_params(p: dict) -> ResidualMonitor:
-    """The pure monitor a parameter set describes (also used offline)."""
-    threshold = p["fault_estimate_threshold"] or None
-    return ResidualMonitor(MonitorParams(
-        threshold_m=p["threshold_m"], debounce_samples=p["debounce_samples"],
-        fault_estimate_threshold=threshold, fault_estimate_debounce=p["fault_estimate_debounce"],
-        lane_width_m=p["lane_width_m"], vehicle_width_m=p["vehicle_width_m"], period=p["period"]))
 
 
 class MonitorNode(StageNode):
@@ -52,16 +41,9 @@ class MonitorNode(StageNode):
         self._alarm_reported = False
 
     def compute(self, stamp, current, previous) -> None:
-        t = seconds_from_time(stamp)
-        g = current["fault"].g_hat_norm if self.use_fault_estimate else None
-        out = self.monitor.step(t, -current["path"].lateral_offset, g)
-        msg = MonitorStatus(
-            mode=MonitorStatus.REAR_STEER_ACTIVE if out.alarm else MonitorStatus.NOMINAL,
-            residual=float(out.residual) if math.isfinite(out.residual) else 0.0,
-            threshold=float(out.threshold),
-            fault_estimate_residual=float(out.fault_estimate_residual or 0.0),
-            fault_estimate_threshold=float(out.fault_estimate_threshold or 0.0),
-            alarm=bool(out.alarm))
+        out, fields = monitor_step(self.monitor, seconds_from_time(stamp), current["path"],
+                                   current["fault"] if self.use_fault_estimate else None)
+        msg = MonitorStatus(**fields)
         if out.alarm_time is not None:
             msg.alarm_time = time_from_seconds(out.alarm_time)
         msg.header.stamp, msg.header.frame_id = stamp, "map"

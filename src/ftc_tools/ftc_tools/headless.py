@@ -397,16 +397,6 @@ class _FrontNominalStage(_Stage):
                 topics.WHEEL_TORQUE_CMD: _stamped(stamp, **torques)}
 
 
-def monitor_from_params(p: dict):
-    """The pure monitor a parameter set describes (fault_monitor.monitor_node.monitor_from_params)."""
-    from fault_monitor.monitor import MonitorParams, ResidualMonitor
-    threshold = p['fault_estimate_threshold'] or None
-    return ResidualMonitor(MonitorParams(
-        threshold_m=p['threshold_m'], debounce_samples=p['debounce_samples'],
-        fault_estimate_threshold=threshold, fault_estimate_debounce=p['fault_estimate_debounce'],
-        lane_width_m=p['lane_width_m'], vehicle_width_m=p['vehicle_width_m'], period=p['period']))
-
-
 class _MonitorStage(_Stage):
     """fault_monitor.monitor_node.MonitorNode (its compute; diagnostics left out)."""
 
@@ -414,6 +404,7 @@ class _MonitorStage(_Stage):
 
     def __init__(self, p: dict) -> None:
         super().__init__(p)
+        from fault_monitor.stages import monitor_from_params
         self.monitor = monitor_from_params(p)
         self.use_fault_estimate = p['fault_estimate_threshold'] > 0.0
         self.current = (topics.PATH_MEASUREMENT,) + (
@@ -421,17 +412,12 @@ class _MonitorStage(_Stage):
         self.output: Any = None     # the last MonitorOutput (alarm time, source, road exit)
 
     def compute(self, stamp, bus, previous):
-        t = seconds(stamp)
-        g = bus[topics.FAULT_ESTIMATE].g_hat_norm if self.use_fault_estimate else None
-        out = self.monitor.step(t, -bus[topics.PATH_MEASUREMENT].lateral_offset, g)
+        from fault_monitor.stages import monitor_step
+        out, fields = monitor_step(self.monitor, seconds(stamp), bus[topics.PATH_MEASUREMENT],
+                                   bus[topics.FAULT_ESTIMATE] if self.use_fault_estimate else None)
         self.output = out
         msg = _stamped(
-            stamp, 'map', mode=1 if out.alarm else 0,   # REAR_STEER_ACTIVE / NOMINAL
-            residual=float(out.residual) if math.isfinite(out.residual) else 0.0,
-            threshold=float(out.threshold),
-            fault_estimate_residual=float(out.fault_estimate_residual or 0.0),
-            fault_estimate_threshold=float(out.fault_estimate_threshold or 0.0),
-            alarm=bool(out.alarm),
+            stamp, 'map', **fields,
             alarm_time=time_stamp(out.alarm_time) if out.alarm_time is not None else time_stamp(0.0))
         return {topics.MONITOR_STATUS: msg}
 
