@@ -130,14 +130,14 @@ class StageNode(Node):
         for key, msgs in self._prev_msgs.items():
             if self._period_ns is not None and stamp_ns - self._period_ns in msgs:
                 out[key] = msgs[stamp_ns - self._period_ns]
-            elif self._done_ns < 0:
-                # Joined a run already going (or a realtime run): use the newest earlier one.
-                earlier = [s for s in msgs if s < stamp_ns]
-                if not earlier:
-                    return None
-                out[key] = msgs[max(earlier)]
+            elif self._period_ns is not None and self._done_ns >= stamp_ns - self._period_ns:
+                return None   # this node answered t_k-1, so the output of t_k-1 is on its way
             else:
-                return None
+                # This node did not answer t_k-1 (it joined late, or an input of that period
+                # was missed), so no output of t_k-1 will come: use the newest earlier one
+                # (none: as at the first period) rather than wait for ever.
+                earlier = [s for s in msgs if s < stamp_ns]
+                out[key] = msgs[max(earlier)] if earlier else None
         return out
 
     def _run(self, current: dict, previous: dict) -> None:

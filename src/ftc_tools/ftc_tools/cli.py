@@ -254,7 +254,16 @@ def cmd_reprocess(args) -> int:
     return 0
 
 
+def _terminate_as_interrupt(signum, frame) -> None:
+    # SIGTERM (e.g. from `timeout` or a job scheduler) stops a run like Ctrl-C does: the
+    # launcher then stops its node processes in order and the bag is finalised, instead of
+    # leaving orphaned nodes that keep talking on the ROS domain.
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
+    import signal
+    signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
