@@ -12,9 +12,7 @@ from sensor_msgs.msg import Imu
 from ftc_common import topics
 from ftc_common.ros_io import ParamSpec, wheel_values
 from ftc_common.stage_node import InvalidInput, StageNode, run_stage
-from ftc_common.vehicle import load_vehicle_params
-from ftc_controller.baseline import BaselineController, BaselineParams
-from ftc_controller.stages import baseline_step
+from ftc_controller.stages import baseline_from_params, baseline_step
 
 PARAMS = {
     "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
@@ -34,9 +32,7 @@ class BaselineControllerNode(StageNode):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("baseline_controller", **kwargs)
-        p = dict(self.p)
-        vehicle = load_vehicle_params(p.pop("vehicle"))
-        self.controller = BaselineController(BaselineParams.from_vehicle(vehicle, **p))
+        self.controller = baseline_from_params(self.p)
         self.add_output(SteeringCommand, topics.FRONT_STEER_CMD)
         self.add_output(WheelTorques, topics.WHEEL_TORQUE_CMD)
         self.add_input("path", PathMeasurement, topics.PATH_MEASUREMENT)

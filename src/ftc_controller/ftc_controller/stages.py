@@ -31,6 +31,15 @@ def smc_step(controller, use_fault_estimate: bool, state, fault, path, imu,
     return upper, {"angle": float(out.front_steer)}
 
 
+def baseline_from_params(p: dict):
+    """The baseline follower a parameter set describes (vehicle file + LQR weights and limits)."""
+    from ftc_controller.baseline import BaselineController, BaselineParams
+
+    q = dict(p)
+    vehicle = load_vehicle_params(q.pop("vehicle"))
+    return BaselineController(BaselineParams.from_vehicle(vehicle, **q))
+
+
 def baseline_step(controller, path, imu):
     """The baseline follower's output for period k (front steer, wheel torques in WHEELS order)."""
     return controller.step(path.lateral_offset, path.heading_error, path.curvature,

@@ -347,19 +347,13 @@ class _BaselineStage(_Stage):
     current = (topics.PATH_MEASUREMENT, topics.IMU)
 
     def __init__(self, p: dict) -> None:
-        from ftc_controller.baseline import BaselineController, BaselineParams
-        from ftc_controller.stages import baseline_step
+        from ftc_controller.stages import baseline_from_params, baseline_step
         super().__init__(p)
-        q = dict(p)
-        vehicle = load_vehicle_params(q.pop('vehicle'))
-        self.controller = BaselineController(BaselineParams.from_vehicle(vehicle, **q))
+        self.controller = baseline_from_params(p)
         self.step = baseline_step
 
     def initial(self):
-        stamp = time_stamp(0.0)
-        return {topics.FRONT_STEER_CMD: _stamped(stamp, angle=0.0),
-                topics.WHEEL_TORQUE_CMD: _stamped(stamp, torque=_wheel_values(np.zeros(4)),
-                                                  total_force_demand=0.0, saturated=False)}
+        return _zero_drive_commands()
 
     def compute(self, stamp, bus, previous):
         out = self.step(self.controller, bus[topics.PATH_MEASUREMENT], bus[topics.IMU])
@@ -369,6 +363,15 @@ class _BaselineStage(_Stage):
                 topics.WHEEL_TORQUE_CMD: _stamped(
                     stamp, torque=_wheel_values(out.wheel_torque),
                     total_force_demand=out.total_force, saturated=out.saturated)}
+
+
+def _zero_drive_commands() -> dict:
+    """Front steer and wheel torques of zero, stamped 0 (what a drive stage holds before its
+    first valid period)."""
+    stamp = time_stamp(0.0)
+    return {topics.FRONT_STEER_CMD: _stamped(stamp, angle=0.0),
+            topics.WHEEL_TORQUE_CMD: _stamped(stamp, torque=_wheel_values(np.zeros(4)),
+                                              total_force_demand=0.0, saturated=False)}
 
 
 class _FrontNominalStage(_Stage):
@@ -384,10 +387,7 @@ class _FrontNominalStage(_Stage):
         self.step = front_nominal_step
 
     def initial(self):
-        stamp = time_stamp(0.0)
-        return {topics.FRONT_STEER_CMD: _stamped(stamp, angle=0.0),
-                topics.WHEEL_TORQUE_CMD: _stamped(stamp, torque=_wheel_values(np.zeros(4)),
-                                                  total_force_demand=0.0, saturated=False)}
+        return _zero_drive_commands()
 
     def compute(self, stamp, bus, previous):
         steer, torques = self.step(self.controller, self.speed, bus[topics.PATH_MEASUREMENT],
