@@ -16,6 +16,12 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>vehicle_sim</exec_depend>
+  <exec_depend>ftc_observer</exec_depend>
+  <exec_depend>ftc_controller</exec_depend>
+  <exec_depend>ftc_allocator</exec_depend>
+  <exec_depend>fault_monitor</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 

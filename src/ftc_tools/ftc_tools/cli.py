@@ -7,6 +7,8 @@
     scripts/ftc replay BAG [--rate R] [--loop] [--topics T ...] [--exclude T ...] ...
     scripts/ftc plot RUN_DIR [RUN_DIR ...] [--out DIR]
     scripts/ftc reprocess BAG --stage STAGE [--params FILE] [--out BAG2]
+    scripts/ftc campaign [--runs N] [--workers K] [--seed S] [--campaign FILE] [--out DIR]
+    scripts/ftc report CAMPAIGN_DIR [--out DIR]
 """
 from __future__ import annotations
 
@@ -89,6 +91,35 @@ def build_parser() -> argparse.ArgumentParser:
                       help="run directories written by scripts/ftc run (with bag/)")
     plot.add_argument("--out", type=Path, metavar="DIR",
                       help="output directory (default: FIRST_RUN_DIR/plots/)")
+    campaign = sub.add_parser(
+        "campaign", help="many headless runs with random faults; score three fault detectors",
+        description="Draw N runs from the campaign file (base scenarios, sensor noise, fault kinds "
+                    "with magnitude ranges, onsets, fault-free share), run each headlessly (the "
+                    "node graph's own stage functions, no ROS) over K worker processes, and score "
+                    "the residual monitor, the ||g_hat|| threshold and a decision tree (trained on "
+                    "the 'train' runs) on the held-out runs with seed 002's frame metrics. Writes "
+                    "OUT/runs.csv, series.npz, summary.json, summary.md, tree.txt, campaign.yaml. "
+                    "Ctrl-C scores and writes the runs finished so far.")
+    campaign.add_argument("--runs", type=int, default=100, metavar="N", help="number of runs (default 100)")
+    campaign.add_argument("--workers", type=int, metavar="K",
+                          help="worker processes (default: one per core)")
+    campaign.add_argument("--seed", type=int, default=0, metavar="S",
+                          help="campaign seed: the same seed draws the same runs (default 0)")
+    campaign.add_argument("--campaign", type=Path, metavar="FILE",
+                          help="campaign file (default: ftc_tools/config/campaign.yaml)")
+    campaign.add_argument("--duration", type=float, metavar="S",
+                          help="cut every run at S seconds (default: each scenario's duration)")
+    campaign.add_argument("--out", type=Path, metavar="DIR", help="default: runs/campaign-<timestamp>/")
+
+    report = sub.add_parser(
+        "report", help="tables and PNG plots of a campaign directory",
+        description="Re-score a campaign directory's recorded series and write OUT/report.md (the "
+                    "summary table, detection rate by fault kind, threshold sweeps) and PNG plots: "
+                    "detection-delay distribution per detector, detection rate by fault kind, "
+                    "threshold sweep (detection vs false alarms).")
+    report.add_argument("campaign_dir", type=Path, metavar="CAMPAIGN_DIR",
+                        help="a directory written by scripts/ftc campaign")
+    report.add_argument("--out", type=Path, metavar="DIR", help="default: CAMPAIGN_DIR/report/")
     return parser
 
 
@@ -254,6 +285,43 @@ def cmd_reprocess(args) -> int:
     return 0
 
 
+def cmd_campaign(args) -> int:
+    from ftc_tools.campaign import CampaignError, default_workers, run_campaign
+
+    out = args.out or _root() / "runs" / f"campaign-{time.strftime('%Y%m%d-%H%M%S')}"
+    if (out / "runs.csv").exists():
+        print(f"scripts/ftc campaign: {out} already holds a campaign; choose another --out",
+              file=sys.stderr)
+        return 2
+    workers = args.workers if args.workers is not None else default_workers()
+    try:
+        summary = run_campaign(out, args.runs, workers, args.seed, args.campaign, args.duration)
+    except CampaignError as err:
+        print(f"scripts/ftc campaign: {err}", file=sys.stderr)
+        return 2
+    print(summary["table"])
+    print(f"{summary['runs_completed']} runs in {summary['wall_time_s']:.1f} s "
+          f"({summary['runs_per_s']:.2f} runs/s, {summary['workers']} workers); "
+          f"results in {out} (runs.csv, summary.md, summary.json, series.npz, tree.txt)")
+    return 130 if summary.get("interrupted") else 0
+
+
+def cmd_report(args) -> int:
+    from ftc_tools.campaign import CampaignError
+    from ftc_tools.campaign_report import write_report
+
+    out = args.out or args.campaign_dir / "report"
+    try:
+        paths = write_report(args.campaign_dir, out)
+    except CampaignError as err:
+        print(f"scripts/ftc report: {err}", file=sys.stderr)
+        return 2
+    print(paths[0].read_text())
+    for path in paths:
+        print(path)
+    return 0
+
+
 def _terminate_as_interrupt(signum, frame) -> None:
     # SIGTERM (e.g. from `timeout` or a job scheduler) stops a run like Ctrl-C does: the
     # launcher then stops its node processes in order and the bag is finalised, instead of
@@ -270,7 +338,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     return {"run": cmd_run, "scenarios": cmd_scenarios, "metrics": cmd_metrics, "compare": cmd_compare,
-            "replay": cmd_replay, "plot": cmd_plot, "reprocess": cmd_reprocess}[args.command](args)
+            "replay": cmd_replay, "plot": cmd_plot, "reprocess": cmd_reprocess,
+            "campaign": cmd_campaign, "report": cmd_report}[args.command](args)
 
 
 if __name__ == "__main__":

@@ -575,10 +575,14 @@ class HeadlessRun:
     Injected fault effect at t_k: ``fault_yaw_moment`` [N m] (additive yaw moment of
     dynamic_input faults; its design-model image is g[1] = M_d/Iz), ``fault_steer_error``
     [rad] = angle the front servo tracks after the fault minus the command it received.
+    What the stages saw (the simulator's sensed messages, noise included): ``sensed_*``
+    lateral offset [m], heading error [rad], IMU yaw rate [rad/s], speed [m/s], curvature
+    [1/m] of the sensed path projection, ``sensed_position`` (n+1, 2) GNSS x, y [m];
+    ``output_error`` (n+1, 3) the observer's y - C x_hat (NaN without it).
     ``metrics``: :func:`graph_metrics` (the graph's metrics.json; empty, with the reason in
     ``notes``, when they cannot be computed, e.g. a run shorter than the 0.5 s lag search
     of the estimate metrics, on which metrics_from_bag fails too); ``recorded``: the
-    in-memory bag; ``params``: node name -> parameters; ``alarm_time_s``/``alarm_source``:
+    in-memory bag (None with record=False); ``params``: node name -> parameters; ``alarm_time_s``/``alarm_source``:
     the monitor's (None/'' without alarm or monitor).
     """
 
@@ -609,7 +613,14 @@ class HeadlessRun:
     applied_torque: FloatArray
     fault_yaw_moment: FloatArray
     fault_steer_error: FloatArray
-    recorded: MemoryRun
+    sensed_lateral_offset: FloatArray
+    sensed_heading_error: FloatArray
+    sensed_yaw_rate: FloatArray
+    sensed_speed: FloatArray
+    sensed_curvature: FloatArray
+    sensed_position: FloatArray
+    output_error: FloatArray
+    recorded: Optional[MemoryRun]
     metrics: dict
     alarm_time_s: Optional[float] = None
     alarm_source: str = ''
@@ -637,7 +648,8 @@ class HeadlessRun:
 
 def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
                  overrides: Optional[Mapping[str, Mapping[str, Any]]] = None,
-                 duration_s: Optional[float] = None) -> HeadlessRun:
+                 duration_s: Optional[float] = None, record: bool = True,
+                 params: Optional[Mapping[str, Mapping[str, Any]]] = None) -> HeadlessRun:
     """
     Run one scenario with one configuration headlessly (module docstring for the loop).
 
@@ -646,6 +658,12 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
     :param overrides: node parameters per node name or alias (see :func:`node_params`)
     :param duration_s: stop earlier than the scenario's duration (short test runs): the
         samples 0..round(duration_s/period) are computed, as for the scenario cut there
+    :param record: keep every published message (``recorded``) and compute the graph's
+        ``metrics``; False (campaigns) keeps the per-sample series only: ``recorded`` is None,
+        ``metrics`` empty, and the loop runs faster
+    :param params: node name -> parameters, as :func:`node_params` returns them for this
+        scenario's vehicle, road and configuration (campaigns reuse one set for many fault
+        variants of a scenario); default: computed here. ``overrides`` must then be None
     """
     scenario = scenario_name_or_path if isinstance(scenario_name_or_path, Scenario) \
         else load_scenario(scenario_name_or_path)
@@ -653,10 +671,16 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
         raise ValueError(f'configuration {configuration!r} is not allowed; allowed: '
                          f'{", ".join(CONFIGURATIONS)}')
     config = graph_configurations.configuration(configuration)
-    with tempfile.TemporaryDirectory(prefix='ftc_headless_') as tmp:
-        params = node_params(scenario, configuration, overrides, Path(tmp))
-        # built while the parameter files (e.g. a merged vehicle YAML) exist
+    if params is not None:
+        if overrides:
+            raise ValueError('run_headless: give overrides or params, not both')
+        params = {name: dict(values) for name, values in params.items()}
         stages = [STAGE_CLASSES[spec.name](params[spec.name]) for spec in config.nodes]
+    else:
+        with tempfile.TemporaryDirectory(prefix='ftc_headless_') as tmp:
+            params = node_params(scenario, configuration, overrides, Path(tmp))
+            # built while the parameter files (e.g. a merged vehicle YAML) exist
+            stages = [STAGE_CLASSES[spec.name](params[spec.name]) for spec in config.nodes]
     sim = Simulation(scenario)
     period = scenario.control_period_s
     n = sim.n_steps if duration_s is None else min(sim.n_steps, int(round(duration_s / period)))
@@ -667,9 +691,12 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
         't', 'lateral_offset', 'heading_error', 'sideslip', 'yaw_rate', 'vx', 'curvature',
         'front_steer_cmd', 'yaw_moment_cmd', 'yaw_moment_achieved', 'kf', 'rear_steer_active',
         'rear_steer_ref', 'rear_steer_torque', 'alarm', 'front_steer_angle', 'rear_steer_angle',
-        'fault_yaw_moment', 'fault_steer_error')}
+        'fault_yaw_moment', 'fault_steer_error', 'sensed_lateral_offset',
+        'sensed_heading_error', 'sensed_yaw_rate', 'sensed_speed', 'sensed_curvature')}
     for name in ('x_hat', 'g_hat', 'wheel_torque_cmd', 'applied_torque'):
         series[name] = np.full((n + 1, 4), np.nan)
+    series['sensed_position'] = np.full((n + 1, 2), np.nan)
+    series['output_error'] = np.full((n + 1, 3), np.nan)
 
     inputs = PlantInputs()
     previous: dict[str, Any] = {}          # the outputs of period k-1 ("previous" inputs)
@@ -681,8 +708,9 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
         stamp = bus[topics.PATH_MEASUREMENT].header.stamp
         for stage in stages:
             bus.update(stage.run(stamp, bus, previous))
-        for topic, msg in bus.items():
-            rows[topic][seconds(msg.header.stamp) if topic != topics.CLOCK else out.t] = msg
+        if record:
+            for topic, msg in bus.items():
+                rows[topic][seconds(msg.header.stamp) if topic != topics.CLOCK else out.t] = msg
         _record(series, k, out, bus, last_steer)
         previous = bus
         if k < n:
@@ -692,15 +720,16 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
                 events.append(_fault_event(transition.spec, transition.active, sim.t))
     wall = time.perf_counter() - start
     rows.pop(topics.CLOCK, None)
-    recorded = MemoryRun(rows, events)
+    recorded = MemoryRun(rows, events) if record else None
     monitor = next((s for s in stages if isinstance(s, _MonitorStage)), None)
     mon_out = monitor.output if monitor is not None else None
     notes = []
-    try:
-        metrics = graph_metrics(recorded, scenario, configuration, wall)
-    except ValueError as err:   # e.g. a run too short for the lag search of the estimate metrics
-        metrics = {}
-        notes.append(f'graph metrics not computed: {err}')
+    metrics: dict = {}
+    if recorded is not None:
+        try:
+            metrics = graph_metrics(recorded, scenario, configuration, wall)
+        except ValueError as err:   # e.g. a run too short for the lag search of the estimate metrics
+            notes.append(f'graph metrics not computed: {err}')
     return HeadlessRun(
         scenario=scenario, configuration=configuration, params=params,
         reference_yaw_rate=series['vx'] * series['curvature'], recorded=recorded,
@@ -724,9 +753,17 @@ def _record(series: dict, k: int, out: StepOutputs, bus: dict, last_steer: float
     series['fault_yaw_moment'][k] = truth.yaw_moment_disturbance
     # servo target after the fault vs the command held over the last period (k = 0: none)
     series['fault_steer_error'][k] = (truth.front_steer_applied - last_steer) if k else 0.0
+    path, odom = bus[topics.PATH_MEASUREMENT], bus[topics.SENSED_ODOM]
+    series['sensed_lateral_offset'][k] = path.lateral_offset
+    series['sensed_heading_error'][k] = path.heading_error
+    series['sensed_speed'][k] = path.longitudinal_speed
+    series['sensed_curvature'][k] = path.curvature
+    series['sensed_yaw_rate'][k] = bus[topics.IMU].angular_velocity.z
+    series['sensed_position'][k] = (odom.pose.pose.position.x, odom.pose.pose.position.y)
     if topics.STATE_ESTIMATE in bus:
         s = bus[topics.STATE_ESTIMATE]
         series['x_hat'][k] = (s.sideslip, s.yaw_rate, s.heading_error, s.lateral_offset)
+        series['output_error'][k] = s.output_error
     if topics.FAULT_ESTIMATE in bus:
         series['g_hat'][k] = bus[topics.FAULT_ESTIMATE].g_hat
     if topics.UPPER_COMMAND in bus:

@@ -1,0 +1,834 @@
+"""
+Fault-detection campaigns (issue 6): many headless runs with random faults, three detectors
+scored on the same held-out runs with seed 002's frame metrics.
+
+``scripts/ftc campaign [--runs N] [--workers K] [--seed S] [--campaign FILE]`` draws N runs
+from a campaign file (default ``ftc_tools/config/campaign.yaml``: base scenarios, sensor
+noise, fault kinds with weights and magnitude ranges, onset range, fault-free share), runs
+each through :func:`ftc_tools.headless.run_headless` (the node graph's own stage functions,
+no ROS) over K worker processes, and writes to the output directory:
+
+* ``runs.csv``: one row per run (what was drawn, the run's path-following outcome, and per
+  detector: alarm time, delay, false alarm, frame counts);
+* ``series.npz``: the control-rate residuals and the 20 Hz frame features of every run
+  (what the detectors see; ``scripts/ftc report`` re-scores them for its threshold sweeps);
+* ``summary.json`` / ``summary.md``: per detector, over the held-out runs: seed 002's FD
+  rate, FD time and loss rate (EQUATIONS.md 3.4, :mod:`fault_monitor.detection`), frame
+  false-positive rate, run detection rate, false-alarm rate, median / p95 delay;
+* ``tree.txt``: the trained tree and its feature importances; ``campaign.yaml``: the campaign
+  file used, with the seed and run count (so the directory says how to reproduce it).
+
+Detectors (all latched, evaluated on the recorded series with the pure code of
+``fault_monitor``):
+
+1. ``residual``: seed 001's monitor rule on |r| = |e| of the sensed path projection
+   (:func:`fault_monitor.detection.first_alarm_index`, ResidualMonitor's rule);
+2. ``g_hat``: the same rule on seed 000's ||g_hat|| (the fault estimator's output);
+3. ``tree``: :class:`fault_monitor.tree_detector.TreeDetector` (weighted Gini, seed 002's
+   DFTL) on the frame features of :mod:`fault_monitor.features`, trained on the runs of the
+   'train' split and scored on the others.
+
+Reproducible: run i's draws come from ``numpy.random.default_rng([seed, i])`` alone and each
+run is deterministic, so the rows do not depend on the number of workers or their order
+(wall times aside). Ctrl-C keeps the finished runs: they are scored and written as a partial
+campaign.
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import multiprocessing
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
+
+import numpy as np
+import yaml
+
+from fault_monitor import detection
+from fault_monitor.features import FEATURES, frame_features, frame_labels, frame_stride
+from fault_monitor.tree_detector import TreeDetector, TreeParams
+from vehicle_sim.faults import FAULT_KINDS, FaultSpec
+
+DETECTORS = ('residual', 'g_hat', 'tree')
+#: Lines of the summary table: (DetectorSummary field, header, format).
+SUMMARY_COLUMNS = (
+    ('fd_rate_pct', 'FD rate %', '{:.2f}'), ('loss_rate_pct', 'loss rate %', '{:.2f}'),
+    ('fd_time_per_frame_us', 'FD time us/frame', '{:.2f}'),
+    ('frame_false_positive_pct', 'frame FP %', '{:.2f}'),
+    ('detection_rate_pct', 'detected runs %', '{:.1f}'),
+    ('false_alarm_rate_pct', 'false-alarm runs %', '{:.1f}'),
+    ('median_delay_s', 'median delay s', '{:.3f}'), ('p95_delay_s', 'p95 delay s', '{:.3f}'))
+
+
+class CampaignError(ValueError):
+    """A campaign file or option that cannot be used; the message is one sentence."""
+
+
+def default_campaign_file() -> Path:
+    """The shipped campaign file: the installed share first, then the source tree."""
+    candidates = []
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        candidates.append(Path(get_package_share_directory('ftc_tools')) / 'config' / 'campaign.yaml')
+    except Exception:   # ament_index_python missing, or the package is not installed
+        pass
+    candidates.append(Path(__file__).resolve().parents[1] / 'config' / 'campaign.yaml')
+    return next((c for c in candidates if c.is_file()), candidates[-1])
+
+
+# --- the campaign file -----------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class FaultChoice:
+    """How one fault kind is drawn: weight, targets, magnitude range, sign, frequency range."""
+
+    kind: str
+    weight: float
+    targets: tuple[str, ...]
+    magnitude: tuple[float, float]
+    either_sign: bool = False
+    frequency_hz: tuple[float, float] = (0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class ThresholdDetector:
+    """
+    A debounced threshold alarm (``residual``, ``g_hat``; for ``tree`` the threshold on
+    P(faulty) per frame). ``threshold`` None: calibrated on the training runs' healthy
+    samples (:func:`fault_monitor.detection.calibrated_threshold`, times 1 + ``margin``).
+    """
+
+    threshold: Optional[float]
+    debounce: int
+    margin: float = 0.0
+
+
+@dataclass(frozen=True)
+class CampaignConfig:
+    """A validated campaign file (field meanings in config/campaign.yaml)."""
+
+    configuration: str
+    fault_free_fraction: float
+    train_fraction: float
+    onset_s: tuple[float, float]
+    min_fault_s: float
+    scenarios: tuple[str, ...]
+    sensors: Mapping[str, float]
+    faults: tuple[FaultChoice, ...]
+    residual: ThresholdDetector
+    g_hat: ThresholdDetector
+    tree: TreeParams
+    tree_threshold: ThresholdDetector      # P(faulty) threshold, debounce in frames
+    arm_s: float = 1.0                     # [s] detectors judge samples from this time on
+    source: str = ''
+
+
+def _fail(where: str, what: str) -> None:
+    raise CampaignError(f'{where}: {what}')
+
+
+def _number(where: str, value: Any, lo: float, hi: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or not lo <= value <= hi:
+        _fail(where, f'{value!r} is not a number in [{lo:g}, {hi:g}]')
+    return float(value)
+
+
+def _range(where: str, value: Any, lo: float, hi: float) -> tuple[float, float]:
+    if not (isinstance(value, (list, tuple)) and len(value) == 2):
+        _fail(where, f'expected [min, max], got {value!r}')
+    a, b = (_number(where, v, lo, hi) for v in value)
+    if a > b:
+        _fail(where, f'min {a:g} exceeds max {b:g}')
+    return a, b
+
+
+def _keys(where: str, mapping: Any, allowed: Iterable[str], required: Iterable[str] = ()) -> dict:
+    if not isinstance(mapping, Mapping):
+        _fail(where, f'expected a mapping, got {type(mapping).__name__}')
+    allowed = tuple(allowed)
+    unknown = sorted(set(map(str, mapping)) - set(allowed))
+    if unknown:
+        _fail(where, f"unknown key(s) {', '.join(unknown)}; allowed: {', '.join(allowed)}")
+    missing = [k for k in required if k not in mapping]
+    if missing:
+        _fail(where, f"missing key(s) {', '.join(missing)}")
+    return dict(mapping)
+
+
+def load_campaign(path: Optional[str | Path] = None) -> CampaignConfig:
+    """Read and validate a campaign file (default :func:`default_campaign_file`)."""
+    from ftc_tools import configurations
+    from vehicle_sim.scenario import ScenarioError, load_scenario
+    from vehicle_sim.sensors import SensorConfig
+
+    file = Path(path) if path is not None else default_campaign_file()
+    name = str(file)
+    if not file.is_file():
+        _fail(name, 'no such campaign file')
+    try:
+        data = yaml.safe_load(file.read_text())
+    except yaml.YAMLError as err:
+        _fail(name, f'not valid YAML ({str(err).splitlines()[0]})')
+    top = _keys(name, data, ('configuration', 'fault_free_fraction', 'train_fraction', 'onset_s',
+                             'min_fault_s', 'scenarios', 'sensors', 'faults', 'detectors'),
+                ('configuration', 'scenarios', 'faults'))
+    conf = top['configuration']
+    if conf not in configurations.CONFIGURATIONS:
+        _fail(f'{name}: configuration', f"{conf!r} is unknown; allowed: "
+              f"{', '.join(configurations.CONFIGURATIONS)}")
+    scenarios = top['scenarios']
+    if not (isinstance(scenarios, list) and scenarios and all(isinstance(s, str) for s in scenarios)):
+        _fail(f'{name}: scenarios', 'expected a non-empty list of scenario names or paths')
+    for s in scenarios:
+        try:
+            load_scenario(s)
+        except ScenarioError as err:
+            _fail(f'{name}: scenarios', str(err))
+    sensors = top.get('sensors') or {}
+    sensor_fields = [f.name for f in dataclasses.fields(SensorConfig)]
+    _keys(f'{name}: sensors', sensors, sensor_fields)
+    for key, value in sensors.items():
+        _number(f'{name}: sensors.{key}', value, -1e3 if key.endswith('_bias') else 0.0, 1e3)
+    faults_in = _keys(f'{name}: faults', top['faults'], FAULT_KINDS)
+    if not faults_in:
+        _fail(f'{name}: faults', 'lists no fault kind')
+    faults = []
+    for kind, spec in faults_in.items():
+        where = f'{name}: faults.{kind}'
+        spec = _keys(where, spec or {}, ('weight', 'targets', 'magnitude', 'either_sign',
+                                         'frequency_hz'), ('targets',))
+        allowed_targets, (lo, hi), _ = FAULT_KINDS[kind]
+        targets = spec['targets']
+        if not (isinstance(targets, list) and targets and set(targets) <= set(allowed_targets)):
+            _fail(f'{where}.targets', f"{targets!r}; allowed: a list of {', '.join(allowed_targets)}")
+        if 'magnitude' in spec:
+            magnitude = _range(f'{where}.magnitude', spec['magnitude'], lo, hi)
+        elif lo == hi:      # kinds without a magnitude (steer_stuck, motor_dead)
+            magnitude = (lo, hi)
+        else:
+            _fail(f'{where}.magnitude', f'missing; allowed range [{lo:g}, {hi:g}]')
+        freq = (0.0, 0.0)
+        if kind == 'dynamic_input':
+            freq = _range(f'{where}.frequency_hz', spec.get('frequency_hz'), 1e-3, 100.0)
+        elif 'frequency_hz' in spec:
+            _fail(f'{where}.frequency_hz', 'is used by dynamic_input only')
+        faults.append(FaultChoice(kind, _number(f'{where}.weight', spec.get('weight', 1.0), 0.0, 1e6),
+                                  tuple(targets), magnitude, bool(spec.get('either_sign', False)), freq))
+    if sum(f.weight for f in faults) <= 0.0:
+        _fail(f'{name}: faults', 'every weight is 0')
+    det = _keys(f'{name}: detectors', top.get('detectors') or {}, DETECTORS + ('arm_s',))
+
+    def threshold(key: str, d: dict, default_th: Any, default_n: int, th_key: str = 'threshold',
+                  n_key: str = 'debounce', hi: float = 1e9) -> ThresholdDetector:
+        where = f'{name}: detectors.{key}'
+        n = d.get(n_key, default_n)
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 1000:
+            _fail(f'{where}.{n_key}', f'{n!r} is not an integer in [1, 1000]')
+        th = d.get(th_key, default_th)
+        margin = _number(f'{where}.margin', d.get('margin', 0.0), 0.0, 10.0)
+        if th == 'calibrate':
+            return ThresholdDetector(None, n, margin)
+        if isinstance(th, str):
+            _fail(f'{where}.{th_key}', f"{th!r} is neither a number nor 'calibrate'")
+        return ThresholdDetector(_number(f'{where}.{th_key}', th, 1e-9, hi), n, margin)
+
+    residual = threshold('residual', _keys(f'{name}: detectors.residual', det.get('residual') or {},
+                                           ('threshold', 'debounce', 'margin')), 0.5, 3)
+    g_hat = threshold('g_hat', _keys(f'{name}: detectors.g_hat', det.get('g_hat') or {},
+                                     ('threshold', 'debounce', 'margin')), 3.0, 3)
+    tree_fields = [f.name for f in dataclasses.fields(TreeParams) if f.name != 'random_state']
+    tree_in = _keys(f'{name}: detectors.tree', det.get('tree') or {}, tree_fields)
+    tree_threshold = threshold('tree', tree_in, 0.5, 2, 'probability_threshold', 'debounce_frames',
+                               hi=1.0 - 1e-9)
+    tree_in['probability_threshold'] = tree_threshold.threshold or 0.5
+    try:
+        tree = TreeParams(**tree_in)
+    except (TypeError, ValueError) as err:
+        _fail(f'{name}: detectors.tree', str(err))
+    return CampaignConfig(
+        configuration=conf,
+        fault_free_fraction=_number(f'{name}: fault_free_fraction', top.get('fault_free_fraction', 0.2), 0.0, 1.0),
+        train_fraction=_number(f'{name}: train_fraction', top.get('train_fraction', 0.5), 0.0, 1.0),
+        onset_s=_range(f'{name}: onset_s', top.get('onset_s', [3.0, 12.0]), 0.0, 600.0),
+        min_fault_s=_number(f'{name}: min_fault_s', top.get('min_fault_s', 2.0), 0.0, 600.0),
+        scenarios=tuple(scenarios), sensors=dict(sensors), faults=tuple(faults),
+        residual=residual, g_hat=g_hat, tree=tree, tree_threshold=tree_threshold,
+        arm_s=_number(f'{name}: detectors.arm_s', det.get('arm_s', 1.0), 0.0, 600.0), source=name)
+
+
+# --- drawing the runs ------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a campaign: base scenario, fault (None: fault-free), noise seed, split."""
+
+    index: int
+    scenario: str
+    duration_s: float
+    seed: int
+    fault: Optional[FaultSpec]
+    split: str                     # 'train' | 'test'
+
+    @property
+    def onset_s(self) -> Optional[float]:
+        return None if self.fault is None else self.fault.onset_s
+
+
+def _scenario_durations(config: CampaignConfig, duration_s: Optional[float]) -> dict[str, float]:
+    from vehicle_sim.scenario import load_scenario
+
+    out = {}
+    for name in config.scenarios:
+        d = load_scenario(name).duration_s
+        out[name] = d if duration_s is None else min(d, duration_s)
+    return out
+
+
+def draw_run(config: CampaignConfig, seed: int, index: int, durations: Mapping[str, float]) -> RunSpec:
+    """Run ``index`` of a campaign seeded ``seed`` (its draws depend on (seed, index) only)."""
+    rng = np.random.default_rng([seed, index])
+    scenario = config.scenarios[int(rng.integers(len(config.scenarios)))]
+    fault_free = bool(rng.random() < config.fault_free_fraction)
+    weights = np.array([f.weight for f in config.faults])
+    choice = config.faults[int(rng.choice(len(config.faults), p=weights / weights.sum()))]
+    target = choice.targets[int(rng.integers(len(choice.targets)))]
+    magnitude = float(rng.uniform(*choice.magnitude))
+    if choice.either_sign and rng.random() < 0.5:
+        magnitude = -magnitude
+    frequency = float(rng.uniform(*choice.frequency_hz)) if choice.kind == 'dynamic_input' else 0.0
+    duration = durations[scenario]
+    lo, hi = config.onset_s
+    hi = min(hi, duration - config.min_fault_s)
+    if hi < lo:
+        raise CampaignError(f'scenario {scenario} ({duration:g} s) leaves no onset in '
+                            f'[{lo:g}, {config.onset_s[1]:g}] s with min_fault_s '
+                            f'{config.min_fault_s:g} s; shorten the onset range or min_fault_s')
+    onset = round(float(rng.uniform(lo, hi)), 3)
+    noise_seed = int(rng.integers(2 ** 32))
+    split = 'train' if rng.random() < config.train_fraction else 'test'
+    fault = None if fault_free else FaultSpec(kind=choice.kind, target=target, magnitude=magnitude,
+                                              onset_s=onset, frequency_hz=frequency)
+    return RunSpec(index, scenario, duration, noise_seed, fault, split)
+
+
+def draw_runs(config: CampaignConfig, runs: int, seed: int,
+              duration_s: Optional[float] = None) -> list[RunSpec]:
+    """The ``runs`` runs of a campaign (``duration_s`` cuts longer scenarios)."""
+    durations = _scenario_durations(config, duration_s)
+    return [draw_run(config, seed, i, durations) for i in range(runs)]
+
+
+# --- one run ---------------------------------------------------------------------------------
+
+_PARAMS_CACHE: dict[tuple[str, str], dict] = {}
+
+
+def run_spec(spec: RunSpec, config: CampaignConfig) -> dict[str, Any]:
+    """
+    Drive one run headlessly and keep what the detectors see.
+
+    Returns the run's ``abs_residual`` |e| (sensed) and ``g_hat_norm`` per control period,
+    ``features`` (frames x FEATURES) and ``frame_t``, and its outcome: ``max_abs_e_m``
+    (true lateral offset), ``left_lane`` (|e| beyond (lane - vehicle width)/2 of the
+    monitor's road-exit margin), ``period``, ``wall_s``.
+    """
+    from ftc_common.node_config import config_defaults
+    from ftc_tools.headless import node_params, run_headless
+    from vehicle_sim.scenario import FrozenDict, load_scenario
+
+    base = load_scenario(spec.scenario)
+    key = (spec.scenario, config.configuration)
+    if key not in _PARAMS_CACHE:    # node parameters do not depend on faults, noise or seed
+        _PARAMS_CACHE[key] = node_params(base, config.configuration)
+    scenario = dataclasses.replace(
+        base, name=f'{base.name}-campaign-{spec.index}', duration_s=spec.duration_s,
+        faults=() if spec.fault is None else (spec.fault,),
+        sensor_overrides=FrozenDict(dict(config.sensors)), seed=spec.seed)
+    start = time.perf_counter()
+    run = run_headless(scenario, config.configuration, record=False, params=_PARAMS_CACHE[key])
+    wall = time.perf_counter() - start
+    period = scenario.control_period_s
+    stride = frame_stride(period)
+    g_norm = np.linalg.norm(run.g_hat, axis=1)
+    feats = frame_features(run.sensed_lateral_offset, run.sensed_heading_error, run.g_hat,
+                           run.sensed_yaw_rate, run.sensed_speed, run.sensed_curvature,
+                           run.output_error, run.sensed_position, period, stride)
+    vehicle_width = config_defaults('fault_monitor', 'fault_monitor.yaml', 'fault_monitor')['vehicle_width_m']
+    margin = 0.5 * (scenario.lane_width_m - vehicle_width)
+    max_e = float(np.max(np.abs(run.lateral_offset)))
+    return {'index': spec.index, 'abs_residual': np.abs(run.sensed_lateral_offset),
+            'g_hat_norm': g_norm, 'features': feats, 'frame_t': run.t[::stride],
+            'max_abs_e_m': max_e, 'left_lane': bool(max_e > margin), 'period': period,
+            'wall_s': wall}
+
+
+# --- the data of a campaign ------------------------------------------------------------------
+
+@dataclass
+class CampaignData:
+    """The runs of a campaign and what the detectors see of each (``results[i]`` of specs[i])."""
+
+    specs: list[RunSpec]
+    results: list[dict[str, Any]]
+    seed: int
+    requested_runs: int
+
+    @property
+    def complete(self) -> bool:
+        return len(self.results) == self.requested_runs
+
+    def save(self, path: Path) -> None:
+        """``series.npz``: ragged series concatenated, with offsets per run."""
+        def cat(key: str) -> tuple[np.ndarray, np.ndarray]:
+            parts = [r[key] for r in self.results]
+            offsets = np.cumsum([0] + [len(p) for p in parts])
+            return (np.concatenate(parts) if parts else np.zeros(0)), offsets
+        arrays = {}
+        for key in ('abs_residual', 'g_hat_norm', 'features', 'frame_t'):
+            arrays[key], arrays[key + '_offsets'] = cat(key)
+        arrays['index'] = np.array([r['index'] for r in self.results], dtype=np.int64)
+        arrays['period'] = np.array([r['period'] for r in self.results])
+        arrays['feature_names'] = np.array(FEATURES)
+        np.savez_compressed(path, **arrays)
+
+
+def load_series(path: Path) -> dict[int, dict[str, np.ndarray]]:
+    """Run index -> its series from a ``series.npz`` (inverse of :meth:`CampaignData.save`)."""
+    with np.load(path) as z:
+        out = {}
+        for j, index in enumerate(z['index']):
+            run = {'period': float(z['period'][j])}
+            for key in ('abs_residual', 'g_hat_norm', 'features', 'frame_t'):
+                a, b = z[key + '_offsets'][j], z[key + '_offsets'][j + 1]
+                run[key] = z[key][a:b]
+            out[int(index)] = run
+    return out
+
+
+# --- scoring ---------------------------------------------------------------------------------
+
+@dataclass
+class Scored:
+    """
+    Per detector: the outcome and frame counts of each run (in ``runs`` order), and the
+    thresholds used (calibrated ones resolved).
+    """
+
+    runs: list[int]
+    outcomes: dict[str, list[detection.RunOutcome]]
+    counts: dict[str, list[detection.FrameCounts]]
+    tree: Optional[TreeDetector]
+    thresholds: dict[str, float]
+    notes: list[str]
+
+
+def _armed(values: np.ndarray, times: np.ndarray, arm_s: float) -> np.ndarray:
+    """The series with the samples before ``arm_s`` blanked (NaN: the rule skips them)."""
+    out = np.array(values, dtype=float)
+    out[times < arm_s - 1e-9] = np.nan
+    return out
+
+
+def _sample_times(run: Mapping[str, Any]) -> np.ndarray:
+    return np.arange(len(run['abs_residual'])) * run['period']
+
+
+def _healthy(values: np.ndarray, times: np.ndarray, spec: RunSpec) -> np.ndarray:
+    """The samples of a run before its fault (all of a fault-free run)."""
+    return values if spec.onset_s is None else values[times < spec.onset_s - 1e-9]
+
+
+def _frame_decisions(frame_t: np.ndarray, alarm_s: Optional[float]) -> np.ndarray:
+    return np.zeros(frame_t.size, bool) if alarm_s is None else frame_t >= alarm_s - 1e-9
+
+
+def _train_runs(specs: Sequence[RunSpec], series: Mapping[int, Any]) -> list[RunSpec]:
+    return [s for s in specs if s.split == 'train' and s.index in series]
+
+
+def train_tree(specs: Sequence[RunSpec], series: Mapping[int, Mapping[str, np.ndarray]],
+               params: TreeParams, seed: int, arm_s: float = 0.0) -> TreeDetector:
+    """The tree trained on the armed frames of the 'train' runs (CampaignError if it cannot be)."""
+    train = _train_runs(specs, series)
+    if not train:
+        raise CampaignError('no run in the training split; use more runs or a larger train_fraction')
+    keep = [series[s.index]['frame_t'] >= arm_s - 1e-9 for s in train]
+    X = np.concatenate([series[s.index]['features'][k] for s, k in zip(train, keep)])
+    y = np.concatenate([frame_labels(series[s.index]['frame_t'], s.onset_s)[k]
+                        for s, k in zip(train, keep)])
+    if y.all() or not y.any():
+        raise CampaignError('the training split has frames of one class only (all faulty or all '
+                            'healthy); use more runs')
+    return TreeDetector(dataclasses.replace(params, random_state=int(seed) % 2 ** 32),
+                        FEATURES).fit(X, y)
+
+
+def _tree_flags(tree: TreeDetector, run: Mapping[str, Any], threshold: float, arm_s: float) -> np.ndarray:
+    flags = tree.classify(run['features'], threshold)
+    flags[run['frame_t'] < arm_s - 1e-9] = False
+    return flags
+
+
+def resolve_thresholds(specs: Sequence[RunSpec], series: Mapping[int, Mapping[str, Any]],
+                       config: CampaignConfig, tree: Optional[TreeDetector],
+                       residual: ThresholdDetector, g_hat: ThresholdDetector,
+                       tree_threshold: ThresholdDetector) -> tuple[dict[str, float], list[str]]:
+    """Each detector's threshold: as given, or calibrated on the healthy (pre-onset, armed)
+    samples of the training runs so that none of them would alarm."""
+    train = _train_runs(specs, series)
+    out: dict[str, float] = {}
+    notes: list[str] = []
+    for name, det, key in (('residual', residual, 'abs_residual'), ('g_hat', g_hat, 'g_hat_norm')):
+        if det.threshold is not None:
+            out[name] = det.threshold
+            continue
+        healthy = []
+        for s in train:
+            run = series[s.index]
+            t = _sample_times(run)
+            healthy.append(_healthy(_armed(run[key], t, config.arm_s), t, s))
+        out[name] = detection.calibrated_threshold(healthy, det.debounce, det.margin)
+    if tree is not None:
+        if tree_threshold.threshold is not None:
+            out['tree'] = tree_threshold.threshold
+        else:
+            healthy = []
+            for s in train:
+                run = series[s.index]
+                p = tree.probability(run['features'])
+                p[run['frame_t'] < config.arm_s - 1e-9] = np.nan
+                healthy.append(_healthy(p, run['frame_t'], s))
+            out['tree'] = detection.calibrated_threshold(healthy, tree_threshold.debounce,
+                                                         tree_threshold.margin)
+            if out['tree'] >= 1.0:
+                notes.append('tree: healthy training frames reach P(faulty) = 1 on '
+                             f'{tree_threshold.debounce} frames in a row; no probability '
+                             'threshold is free of false alarms, the tree never alarms')
+    for name, value in out.items():
+        if not math.isfinite(value):
+            notes.append(f'{name}: no healthy training sample to calibrate on; threshold 0')
+            out[name] = 0.0
+    return out, notes
+
+
+def score(specs: Sequence[RunSpec], series: Mapping[int, Mapping[str, np.ndarray]],
+          config: CampaignConfig, seed: int, *,
+          residual: Optional[ThresholdDetector] = None, g_hat: Optional[ThresholdDetector] = None,
+          tree: Optional[TreeDetector] = None, tree_threshold: Optional[ThresholdDetector] = None,
+          splits: Sequence[str] = ('train', 'test')) -> Scored:
+    """
+    Every detector on the runs of ``splits`` (default: all; the summary uses 'test' only).
+
+    ``residual``/``g_hat``/``tree_threshold`` default to the campaign's (calibrated ones are
+    calibrated on the 'train' runs); ``tree`` is trained here unless given (None if it cannot
+    be, with the reason in ``notes``). Samples before ``config.arm_s`` are not judged.
+    """
+    residual = residual or config.residual
+    g_hat = g_hat or config.g_hat
+    tree_threshold = tree_threshold or config.tree_threshold
+    notes = []
+    if tree is None:
+        try:
+            tree = train_tree(specs, series, config.tree, seed, config.arm_s)
+        except CampaignError as err:
+            notes.append(f'tree not trained: {err}')
+    thresholds, more = resolve_thresholds(specs, series, config, tree, residual, g_hat, tree_threshold)
+    notes += more
+    chosen = [s for s in specs if s.split in splits and s.index in series]
+    outcomes: dict[str, list] = {d: [] for d in DETECTORS}
+    counts: dict[str, list] = {d: [] for d in DETECTORS}
+    for s in chosen:
+        run = series[s.index]
+        labels = frame_labels(run['frame_t'], s.onset_s)
+        t = _sample_times(run)
+        for name, key, det in (('residual', 'abs_residual', residual), ('g_hat', 'g_hat_norm', g_hat)):
+            start = time.perf_counter()
+            k = detection.first_alarm_index(_armed(run[key], t, config.arm_s), thresholds[name],
+                                            det.debounce)
+            cost = time.perf_counter() - start
+            alarm = None if k is None else float(t[k])
+            outcomes[name].append(detection.RunOutcome(alarm, s.onset_s))
+            counts[name].append(detection.frame_counts(labels, _frame_decisions(run['frame_t'], alarm), cost))
+        if tree is not None:
+            start = time.perf_counter()
+            flags = _tree_flags(tree, run, thresholds['tree'], config.arm_s)
+            j = detection.first_alarm_index(flags.astype(float), 0.5, tree_threshold.debounce)
+            cost = time.perf_counter() - start
+            alarm = None if j is None else float(run['frame_t'][j])
+            outcomes['tree'].append(detection.RunOutcome(alarm, s.onset_s))
+            counts['tree'].append(detection.frame_counts(labels, _frame_decisions(run['frame_t'], alarm), cost))
+    if tree is None:
+        del outcomes['tree'], counts['tree']
+    return Scored([s.index for s in chosen], outcomes, counts, tree, thresholds, notes)
+
+
+def summaries(scored: Scored) -> dict[str, detection.DetectorSummary]:
+    return {name: detection.summarise(scored.counts[name], scored.outcomes[name])
+            for name in scored.outcomes}
+
+
+def by_kind(specs: Sequence[RunSpec], scored: Scored) -> dict[str, dict[str, float]]:
+    """Run detection rate [%] per fault kind and detector (held-out runs scored)."""
+    kind_of = {s.index: (s.fault.kind if s.fault else None) for s in specs}
+    out: dict[str, dict[str, float]] = {}
+    for name, outs in scored.outcomes.items():
+        per: dict[str, list[bool]] = {}
+        for index, o in zip(scored.runs, outs):
+            if kind_of[index] is not None:
+                per.setdefault(kind_of[index], []).append(o.detected)
+        out[name] = {k: 100.0 * sum(v) / len(v) for k, v in sorted(per.items())}
+    return out
+
+
+# --- running ---------------------------------------------------------------------------------
+
+class RunProgress:
+    """``campaign: 123/1000 runs [#####   ] 4.2 runs/s, ETA 3m29s`` on stderr (in place on a
+    terminal, every 10 % otherwise)."""
+
+    def __init__(self, total: int, label: str = 'campaign', stream=None) -> None:
+        self.total, self.label = total, label
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = self.stream.isatty()
+        self.start = time.monotonic()
+        self._decile = -1
+
+    def update(self, done: int) -> None:
+        frac = done / self.total if self.total else 1.0
+        wall = time.monotonic() - self.start
+        rate = done / wall if wall > 0 else 0.0
+        eta = (self.total - done) / rate if rate > 0 else float('nan')
+        eta_text = f'{int(eta // 60)}m{int(eta % 60):02d}s' if math.isfinite(eta) else '?'
+        line = (f"{self.label}: {done}/{self.total} runs [{'#' * int(frac * 30):<30}] "
+                f"{rate:.2f} runs/s, ETA {eta_text}")
+        if self.tty:
+            self.stream.write('\r' + line)
+            self.stream.flush()
+        elif int(frac * 10) > self._decile:
+            self._decile = int(frac * 10)
+            print(line, file=self.stream, flush=True)
+
+    def finish(self) -> None:
+        if self.tty:
+            self.stream.write('\n')
+            self.stream.flush()
+
+
+_WORKER_CONFIG: Optional[CampaignConfig] = None
+
+
+def _init_worker(config: CampaignConfig) -> None:
+    global _WORKER_CONFIG
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # the parent handles Ctrl-C
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _WORKER_CONFIG = config
+
+
+def _worker_run(spec: RunSpec) -> dict[str, Any]:
+    assert _WORKER_CONFIG is not None
+    return run_spec(spec, _WORKER_CONFIG)
+
+
+def execute(specs: Sequence[RunSpec], config: CampaignConfig, workers: int = 1,
+            on_result: Optional[Callable[[int], None]] = None) -> tuple[list[dict], bool]:
+    """
+    Run ``specs`` over ``workers`` processes (1: in this process). Returns (results in spec
+    order, interrupted): on Ctrl-C the finished runs are returned with interrupted = True.
+    """
+    results: dict[int, dict] = {}
+    interrupted = False
+    try:
+        if workers <= 1:
+            for spec in specs:
+                results[spec.index] = run_spec(spec, config)
+                if on_result:
+                    on_result(len(results))
+        else:
+            ctx = multiprocessing.get_context('fork')
+            pool = ctx.Pool(workers, initializer=_init_worker, initargs=(config,))
+            try:
+                for result in pool.imap_unordered(_worker_run, specs, chunksize=1):
+                    results[result['index']] = result
+                    if on_result:
+                        on_result(len(results))
+                pool.close()
+            finally:
+                pool.terminate()
+                pool.join()
+    except KeyboardInterrupt:
+        interrupted = True
+    return [results[s.index] for s in specs if s.index in results], interrupted
+
+
+# --- writing ---------------------------------------------------------------------------------
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return ''
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return repr(value)   # shortest text that reads back to the same float
+    return str(value)
+
+
+RUN_COLUMNS = ('run', 'split', 'scenario', 'duration_s', 'fault_kind', 'fault_target',
+               'magnitude', 'frequency_hz', 'onset_s', 'noise_seed', 'max_abs_e_m', 'left_lane')
+
+
+def run_rows(data: CampaignData, scored: Scored) -> list[dict[str, str]]:
+    """runs.csv rows: the draw, the outcome, and per detector alarm/delay/false alarm/frames."""
+    result_of = {r['index']: r for r in data.results}
+    position = {index: j for j, index in enumerate(scored.runs)}
+    rows = []
+    for s in data.specs:
+        if s.index not in result_of:
+            continue
+        r = result_of[s.index]
+        f = s.fault
+        row = {'run': s.index, 'split': s.split, 'scenario': s.scenario, 'duration_s': s.duration_s,
+               'fault_kind': f.kind if f else 'none', 'fault_target': f.target if f else '',
+               'magnitude': f.magnitude if f else None, 'frequency_hz': f.frequency_hz if f else None,
+               'onset_s': s.onset_s, 'noise_seed': s.seed, 'max_abs_e_m': r['max_abs_e_m'],
+               'left_lane': r['left_lane']}
+        for name in DETECTORS:
+            j = position.get(s.index)
+            if name not in scored.outcomes or j is None:
+                row.update({f'{name}_{k}': None for k in ('alarm_s', 'delay_s', 'false_alarm',
+                                                          'faulty_frames', 'detected_frames')})
+                continue
+            o, c = scored.outcomes[name][j], scored.counts[name][j]
+            row.update({f'{name}_alarm_s': o.alarm_s, f'{name}_delay_s': o.delay_s,
+                        f'{name}_false_alarm': o.false_alarm, f'{name}_faulty_frames': c.faulty,
+                        f'{name}_detected_frames': c.detected})
+        rows.append({k: _fmt(v) for k, v in row.items()})
+    return rows
+
+
+def summary_table(sums: Mapping[str, detection.DetectorSummary], title: str) -> str:
+    """Markdown table: one row per detector, the SUMMARY_COLUMNS."""
+    head = '| detector | ' + ' | '.join(h for _, h, _ in SUMMARY_COLUMNS) + ' |'
+    lines = [title, '', head, '|' + '---|' * (len(SUMMARY_COLUMNS) + 1)]
+    for name, s in sums.items():
+        cells = []
+        for key, _, fmt in SUMMARY_COLUMNS:
+            v = getattr(s, key)
+            cells.append('-' if v is None or (isinstance(v, float) and math.isnan(v)) else fmt.format(v))
+        lines.append(f'| {name} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def write_campaign(out: Path, data: CampaignData, config: CampaignConfig, wall_s: float,
+                   workers: int) -> dict[str, Any]:
+    """Score ``data`` and write runs.csv, series.npz, summary.json/.md, tree.txt, campaign.yaml."""
+    out.mkdir(parents=True, exist_ok=True)
+    series = {r['index']: r for r in data.results}
+    scored_all = score(data.specs, series, config, data.seed)
+    held_out = score(data.specs, series, config, data.seed, tree=scored_all.tree, splits=('test',))
+    rows = run_rows(data, scored_all)
+    columns = list(RUN_COLUMNS) + [f'{d}_{k}' for d in DETECTORS for k in (
+        'alarm_s', 'delay_s', 'false_alarm', 'faulty_frames', 'detected_frames')]
+    with open(out / 'runs.csv', 'w', newline='') as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+    data.save(out / 'series.npz')
+    sums = summaries(held_out)
+    done = len(data.results)
+    simulated = sum(s.duration_s for s in data.specs if s.index in series)
+    summary = {
+        'seed': data.seed, 'runs_requested': data.requested_runs, 'runs_completed': done,
+        'complete': data.complete, 'workers': workers, 'configuration': config.configuration,
+        'campaign_file': config.source,
+        'held_out_runs': len(held_out.runs),
+        'held_out_faulty_runs': sum(1 for i in held_out.runs if data.specs[i].fault is not None),
+        'wall_time_s': wall_s, 'runs_per_s': done / wall_s if wall_s > 0 else None,
+        'simulated_s_per_wall_s': simulated / wall_s if wall_s > 0 else None,
+        'detectors': {name: dataclasses.asdict(s) for name, s in sums.items()},
+        'detection_rate_by_kind_pct': by_kind(data.specs, held_out),
+        'thresholds': held_out.thresholds,
+        'calibrated': [name for name, det in (('residual', config.residual), ('g_hat', config.g_hat),
+                                              ('tree', config.tree_threshold)) if det.threshold is None],
+        'arm_s': config.arm_s, 'tree_params': dataclasses.asdict(config.tree),
+        'notes': held_out.notes,
+    }
+    if held_out.tree is not None:
+        summary['tree_importances'] = held_out.tree.importances()
+        (out / 'tree.txt').write_text(
+            'feature importances (weighted Gini):\n' + ''.join(
+                f'  {k}: {v:.3f}\n' for k, v in summary['tree_importances'].items())
+            + '\n' + held_out.tree.describe())
+    (out / 'summary.json').write_text(json.dumps(summary, indent=2, default=_json_default) + '\n')
+    title = (f'Campaign seed {data.seed}: {done}/{data.requested_runs} runs '
+             f'({"complete" if data.complete else "INTERRUPTED, partial"}), detectors scored on '
+             f'{summary["held_out_runs"]} held-out runs ({summary["held_out_faulty_runs"]} faulty)')
+    from ftc_tools.campaign_report import threshold_text
+    table = summary_table(sums, title) + '\n\n' + threshold_text(config, held_out.thresholds)
+    notes = ''.join(f'\nnote: {n}' for n in held_out.notes)
+    (out / 'summary.md').write_text(table + '\n' + notes + '\n')
+    (out / 'campaign.yaml').write_text(
+        f'# scripts/ftc campaign --runs {data.requested_runs} --seed {data.seed} --campaign '
+        f'{config.source}\n' + Path(config.source).read_text())
+    summary['table'] = table + notes
+    return summary
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    raise TypeError(f'not JSON serialisable: {type(value).__name__}')
+
+
+def run_campaign(out: Path, runs: int, workers: int = 1, seed: int = 0,
+                 campaign_file: Optional[str | Path] = None, duration_s: Optional[float] = None,
+                 progress: bool = True) -> dict[str, Any]:
+    """Draw, run, score and write a campaign (module docstring); returns the summary."""
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
+        raise CampaignError(f'--runs must be an integer >= 1, got {runs!r}')
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise CampaignError(f'--workers must be an integer >= 1, got {workers!r}')
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
+        raise CampaignError(f'--duration must be a number of seconds > 0, got {duration_s!r}')
+    if not 0 <= seed < 2 ** 63:
+        raise CampaignError(f'--seed must be an integer in [0, 2^63), got {seed}')
+    config = load_campaign(campaign_file)
+    specs = draw_runs(config, runs, seed, duration_s)
+    bar = RunProgress(len(specs)) if progress else None
+    start = time.perf_counter()
+    results, interrupted = execute(specs, config, min(workers, len(specs)),
+                                   bar.update if bar else None)
+    wall = time.perf_counter() - start
+    if bar:
+        bar.finish()
+    if interrupted:
+        print(f'campaign: interrupted after {len(results)}/{len(specs)} runs; scoring and '
+              'writing those', file=sys.stderr)
+    if not results:
+        raise CampaignError('no run finished; nothing to write')
+    data = CampaignData(specs, results, seed, runs)
+    summary = write_campaign(out, data, config, wall, workers)
+    summary['interrupted'] = interrupted
+    return summary
+
+
+def default_workers() -> int:
+    """One worker per core this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:     # not Linux
+        return os.cpu_count() or 1
+
+
+__all__ = ['CampaignConfig', 'CampaignData', 'CampaignError', 'DETECTORS', 'RunSpec', 'by_kind',
+           'default_campaign_file', 'draw_run', 'draw_runs', 'execute', 'load_campaign',
+           'load_series', 'run_campaign', 'run_spec', 'score', 'summaries', 'train_tree',
+           'write_campaign']

@@ -1,0 +1,235 @@
+"""
+``scripts/ftc report CAMPAIGN_DIR``: tables and PNG plots of a campaign directory.
+
+Reads what ``scripts/ftc campaign`` wrote (campaign.yaml, runs.csv, series.npz,
+summary.json), re-scores the held-out runs with the same functions
+(:func:`ftc_tools.campaign.score`; the tree is retrained on the same runs with the same
+seed, so it is the campaign's tree) and writes to OUT:
+
+* ``report.md``: the summary table (seed 002's FD rate, loss rate and FD time per frame,
+  frame false positives, run detection and false-alarm rates, median / p95 delay), the run
+  detection rate per fault kind, and the threshold sweeps;
+* ``delay_distribution.png``: detection delay (alarm - onset) per detector;
+* ``detection_by_kind.png``: run detection rate per fault kind and detector;
+* ``threshold_sweep.png``: detection rate and false-alarm rate of each detector as its
+  threshold varies (||g_hat|| and |r| thresholds, the tree's probability threshold), with
+  the campaign's operating points marked.
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import Any, Optional, Sequence
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from ftc_tools.campaign import (CampaignError, DETECTORS, RunSpec, ThresholdDetector, by_kind,
+                                load_campaign, load_series, score, summaries, summary_table)
+from vehicle_sim.faults import FaultSpec
+
+#: Threshold grids of the sweeps.
+SWEEPS = {
+    'residual': tuple(float(v) for v in np.round(np.geomspace(0.02, 1.0, 12), 4)),
+    'g_hat': tuple(float(v) for v in np.round(np.geomspace(0.1, 6.0, 14), 4)),
+    'tree': tuple(float(v) for v in np.round(np.linspace(0.1, 0.9, 9), 2)),
+}
+_UNITS = {'residual': '|r| threshold [m]', 'g_hat': '||g_hat|| threshold', 'tree': 'P(faulty) threshold'}
+
+
+def _float(text: str) -> Optional[float]:
+    return float(text) if text not in ('', None) else None
+
+
+def read_specs(path: Path) -> list[RunSpec]:
+    """The runs of a runs.csv (RunSpec of each row)."""
+    specs = []
+    with open(path, newline='') as fh:
+        for row in csv.DictReader(fh):
+            fault = None
+            if row['fault_kind'] != 'none':
+                fault = FaultSpec(kind=row['fault_kind'], target=row['fault_target'],
+                                  magnitude=float(row['magnitude']), onset_s=float(row['onset_s']),
+                                  frequency_hz=_float(row['frequency_hz']) or 0.0)
+            specs.append(RunSpec(int(row['run']), row['scenario'], float(row['duration_s']),
+                                 int(row['noise_seed']), fault, row['split']))
+    return specs
+
+
+def load_campaign_dir(directory: Path):
+    """(config, specs, series, summary) of a campaign directory; CampaignError if incomplete."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise CampaignError(f'{directory} is not a directory')
+    missing = [n for n in ('campaign.yaml', 'runs.csv', 'series.npz', 'summary.json')
+               if not (directory / n).is_file()]
+    if missing:
+        raise CampaignError(f'{directory} is not a campaign directory (missing {", ".join(missing)}); '
+                            'write one with scripts/ftc campaign')
+    try:
+        config = load_campaign(directory / 'campaign.yaml')
+        specs = read_specs(directory / 'runs.csv')
+        series = load_series(directory / 'series.npz')
+        summary = json.loads((directory / 'summary.json').read_text())
+    except (KeyError, ValueError, OSError) as err:
+        if isinstance(err, CampaignError):
+            raise
+        raise CampaignError(f'{directory}: unreadable campaign files ({type(err).__name__}: {err})') from None
+    if set(series) != {s.index for s in specs}:
+        raise CampaignError(f'{directory}: runs.csv and series.npz list different runs')
+    return config, specs, series, summary
+
+
+def sweep(config, specs: Sequence[RunSpec], series, seed: int, tree) -> dict[str, list[dict]]:
+    """Per detector and threshold (SWEEPS): its summary on the held-out runs."""
+    out: dict[str, list[dict]] = {name: [] for name in DETECTORS}
+    for name in DETECTORS:
+        if name == 'tree' and tree is None:
+            continue
+        for th in SWEEPS[name]:
+            kw: dict[str, Any] = {'tree': tree}
+            if name == 'residual':
+                kw['residual'] = ThresholdDetector(th, config.residual.debounce)
+            elif name == 'g_hat':
+                kw['g_hat'] = ThresholdDetector(th, config.g_hat.debounce)
+            else:
+                kw['tree_threshold'] = ThresholdDetector(th, config.tree_threshold.debounce)
+            scored = score(specs, series, config, seed, splits=('test',), **kw)
+            s = summaries(scored)[name]
+            out[name].append({'threshold': th, **dataclasses.asdict(s)})
+    return out
+
+
+def _cell(v: Any, fmt: str) -> str:
+    return '-' if v is None or (isinstance(v, float) and math.isnan(v)) else fmt.format(v)
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    FigureCanvasAgg(fig)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def plot_delays(held_out, path: Path) -> Path:
+    fig = Figure(figsize=(7, 4), layout='constrained')
+    ax = fig.add_subplot()
+    names = list(held_out.outcomes)
+    data = [[o.delay_s for o in held_out.outcomes[n] if o.delay_s is not None] for n in names]
+    for i, (name, d) in enumerate(zip(names, data)):
+        if d:
+            ax.boxplot([d], positions=[i], widths=0.5, showfliers=True)
+            ax.scatter(np.full(len(d), i) + np.random.default_rng(i).uniform(-0.15, 0.15, len(d)),
+                       d, s=6, alpha=0.4)
+    ax.set_xticks(range(len(names)), [f'{n}\n({len(d)} detected)' for n, d in zip(names, data)])
+    ax.axhline(0.3, color='grey', ls='--', lw=0.8, label='0.3 s target (median)')
+    ax.set_ylabel('detection delay: alarm - onset [s]')
+    ax.set_title('Detection delay per detector (held-out runs)')
+    ax.legend(loc='upper right')
+    return _save(fig, path)
+
+
+def plot_by_kind(rates: dict[str, dict[str, float]], path: Path) -> Path:
+    fig = Figure(figsize=(8, 4), layout='constrained')
+    ax = fig.add_subplot()
+    kinds = sorted({k for r in rates.values() for k in r})
+    width = 0.8 / max(len(rates), 1)
+    for j, (name, r) in enumerate(rates.items()):
+        ax.bar(np.arange(len(kinds)) + j * width, [r.get(k, np.nan) for k in kinds], width, label=name)
+    ax.set_xticks(np.arange(len(kinds)) + 0.4 - width / 2, kinds, rotation=20, ha='right')
+    ax.set_ylabel('faulty runs detected [%]')
+    ax.set_ylim(0, 105)
+    ax.set_title('Run detection rate by fault kind (held-out runs)')
+    ax.legend()
+    return _save(fig, path)
+
+
+def plot_sweep(sweeps: dict[str, list[dict]], operating: dict[str, float], path: Path) -> Path:
+    fig = Figure(figsize=(11, 3.8), layout='constrained')
+    axes = fig.subplots(1, len(DETECTORS))
+    for ax, name in zip(axes, DETECTORS):
+        rows = sweeps.get(name) or []
+        if not rows:
+            ax.text(0.5, 0.5, 'not trained', ha='center', transform=ax.transAxes)
+            continue
+        th = [r['threshold'] for r in rows]
+        ax.plot(th, [r['detection_rate_pct'] for r in rows], 'o-', label='detected faulty runs %')
+        ax.plot(th, [r['false_alarm_rate_pct'] for r in rows], 's-', label='false-alarm runs %')
+        ax.plot(th, [r['fd_rate_pct'] for r in rows], '^-', ms=4, label='FD rate % (frames)')
+        if name in operating:
+            ax.axvline(operating[name], color='grey', ls='--', lw=0.8)
+        if name != 'tree':
+            ax.set_xscale('log')
+        ax.set_xlabel(_UNITS[name])
+        ax.set_title(name)
+        ax.set_ylim(-2, 102)
+    axes[0].set_ylabel('%')
+    axes[0].legend(fontsize=7, loc='center left')
+    fig.suptitle('Threshold sweep (held-out runs); dashed: the campaign\'s threshold')
+    return _save(fig, path)
+
+
+def threshold_text(config, thresholds: dict[str, float]) -> str:
+    """One paragraph: the loop, the thresholds used (calibrated or given), the metrics."""
+    def th(name: str, det, unit: str = '') -> str:
+        value = thresholds.get(name)
+        how = ' (calibrated on the training runs)' if det.threshold is None else ''
+        return '-' if value is None else f'{value:.4g}{unit}{how}'
+    return (f"Loop: {config.configuration}. Alarms: |r| > {th('residual', config.residual, ' m')} on "
+            f"{config.residual.debounce} periods; ||g_hat|| > {th('g_hat', config.g_hat)} on "
+            f"{config.g_hat.debounce} periods; tree P(faulty) > {th('tree', config.tree_threshold)} "
+            f"on {config.tree_threshold.debounce} frames; nothing judged before "
+            f"{config.arm_s:g} s. FD rate, loss rate: seed 002 eqs 15, 17 (pooled 20 Hz frames); "
+            "FD time: the detector's computation per frame (eq 16).")
+
+
+def write_report(campaign_dir: Path, out: Path) -> list[Path]:
+    """Write report.md and the PNGs to ``out``; returns their paths (report.md first)."""
+    config, specs, series, summary = load_campaign_dir(campaign_dir)
+    seed = int(summary['seed'])
+    scored = score(specs, series, config, seed)       # trains the tree on the 'train' runs
+    held_out = score(specs, series, config, seed, tree=scored.tree, splits=('test',))
+    if not held_out.runs:
+        raise CampaignError(f'{campaign_dir}: no held-out run to score; run a larger campaign')
+    sums = summaries(held_out)
+    rates = by_kind(specs, held_out)
+    sweeps = sweep(config, specs, series, seed, scored.tree)
+    out.mkdir(parents=True, exist_ok=True)
+    faulty = sum(1 for i in held_out.runs if specs[i].fault is not None)
+    lines = [summary_table(sums, f'# Campaign {campaign_dir.name}: seed {seed}, '
+                                 f'{len(specs)} runs, {len(held_out.runs)} held out ({faulty} faulty)'),
+             '', threshold_text(config, held_out.thresholds),
+             '', '## Run detection rate by fault kind [%]', '',
+             '| fault kind | runs | ' + ' | '.join(rates) + ' |', '|---|---|' + '---|' * len(rates)]
+    kinds = sorted({k for r in rates.values() for k in r})
+    kind_count = {k: sum(1 for i in held_out.runs if specs[i].fault and specs[i].fault.kind == k)
+                  for k in kinds}
+    for k in kinds:
+        lines.append(f'| {k} | {kind_count[k]} | ' + ' | '.join(
+            _cell(rates[n].get(k), '{:.1f}') for n in rates) + ' |')
+    lines += ['', '## Threshold sweeps (held-out runs)', '']
+    for name, rows in sweeps.items():
+        if not rows:
+            continue
+        lines += [f'### {name} ({_UNITS[name]})', '',
+                  '| threshold | detected runs % | false-alarm runs % | FD rate % | loss rate % | median delay s |',
+                  '|---|---|---|---|---|---|']
+        for r in rows:
+            lines.append(f"| {r['threshold']:g} | {_cell(r['detection_rate_pct'], '{:.1f}')} | "
+                         f"{_cell(r['false_alarm_rate_pct'], '{:.1f}')} | {_cell(r['fd_rate_pct'], '{:.2f}')} | "
+                         f"{_cell(r['loss_rate_pct'], '{:.2f}')} | {_cell(r['median_delay_s'], '{:.3f}')} |")
+        lines.append('')
+    notes = held_out.notes + scored.notes
+    lines += [f'note: {n}' for n in notes]
+    report = out / 'report.md'
+    report.write_text('\n'.join(lines) + '\n')
+    (out / 'sweeps.json').write_text(json.dumps(sweeps, indent=2) + '\n')
+    return [report, out / 'sweeps.json', plot_delays(held_out, out / 'delay_distribution.png'),
+            plot_by_kind(rates, out / 'detection_by_kind.png'),
+            plot_sweep(sweeps, held_out.thresholds, out / 'threshold_sweep.png')]
+
+
+__all__ = ['SWEEPS', 'load_campaign_dir', 'read_specs', 'sweep', 'write_report']
