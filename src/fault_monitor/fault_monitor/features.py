@@ -18,9 +18,19 @@ abs_g_hat_yaw                   |g_hat[1]| (gamma_dot channel)                  
 abs_yaw_rate_error              |gamma - vx*rho|: IMU yaw rate vs the path's       rad/s
 abs_reference_lateral_accel     vx^2 |rho|: how hard the path turns                m/s^2
 output_error_norm               ||y - C x_hat||, the SMO's output error (1.5)      mixed
+steer_residual                  |delta_f measured - servo model of the command|    rad
+torque_residual                 max over wheels |T applied - motor model of T cmd| N m
 displacement_divergence         D_F(p, q) of eq 13 [fix] with F = ||.||^2:         m^2
                                 ||p - q||^2, p, q consecutive GNSS positions
 ==============================  =================================================  =======
+
+The two actuator residuals [proposed, beyond the papers] compare what an actuator reports
+(ActuatorState: the front road-wheel angle sensor, each in-wheel motor's torque estimate)
+with a first-order model of it driven by the command it was given (the vehicle's
+``front_steer_tau`` with its ``front_steer_rate_max``, and ``motor_tau``;
+:func:`first_order_response`): the classic
+actuator-level residual of fault diagnosis. Servo rate limits and the unmodelled inner loop
+leave a few mrad during fast steering, which the tree learns to tolerate.
 
 The design model's mismatch grows with the lateral acceleration (tyres leave their linear
 range), so ||g_hat|| alone cannot tell a small fault in a gentle turn from a healthy car in
@@ -32,7 +42,8 @@ feature importances show how little it carries here).
 """
 from __future__ import annotations
 
-from typing import Final
+import math
+from typing import Final, Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -42,7 +53,12 @@ from fault_monitor.detection import FRAME_PERIOD_S
 FEATURES: Final[tuple[str, ...]] = (
     'abs_lateral_residual', 'abs_heading_error', 'g_hat_norm', 'g_hat_norm_mean',
     'abs_g_hat_sideslip', 'abs_g_hat_yaw', 'abs_yaw_rate_error', 'abs_reference_lateral_accel',
-    'output_error_norm', 'displacement_divergence')
+    'output_error_norm', 'steer_residual', 'torque_residual', 'displacement_divergence')
+#: The control-rate series :func:`frame_features` needs (name -> shape per sample).
+SERIES: Final[dict[str, tuple[int, ...]]] = {
+    'lateral_offset': (), 'heading_error': (), 'g_hat': (4,), 'yaw_rate': (), 'speed': (),
+    'curvature': (), 'output_error': (3,), 'position': (2,), 'front_steer_measured': (),
+    'front_steer_command': (), 'wheel_torque_applied': (4,), 'wheel_torque_command': (4,)}
 #: [s] window of g_hat_norm_mean
 MEAN_WINDOW_S: Final[float] = 0.5
 
@@ -65,40 +81,66 @@ def causal_mean(values: ArrayLike, window: int) -> NDArray[np.float64]:
     return (c[k] - c[lo]) / (k - lo)
 
 
-def frame_features(lateral_offset: ArrayLike, heading_error: ArrayLike, g_hat: ArrayLike,
-                   yaw_rate: ArrayLike, speed: ArrayLike, curvature: ArrayLike,
-                   output_error: ArrayLike, position: ArrayLike, period: float,
-                   stride: int) -> NDArray[np.float64]:
+def first_order_response(command: ArrayLike, period: float, tau: float,
+                         rate_max: float = math.inf) -> NDArray[np.float64]:
+    """
+    Output of a first-order lag tau fed with ``command`` held over each period (ZOH): the
+    response at sample k to the commands of samples < k, starting at command[0], its change
+    per period limited to ``rate_max * period`` (a servo's rate limit). Shape as ``command``
+    (per-sample rows for several channels).
+    """
+    u = np.asarray(command, dtype=float)
+    a = math.exp(-period / tau) if tau > 0 else 0.0
+    step_max = rate_max * period
+    y = np.empty_like(u)
+    if u.shape[0] == 0:
+        return y
+    y[0] = u[0]
+    for k in range(1, u.shape[0]):
+        y[k] = y[k - 1] + np.clip((1.0 - a) * (u[k - 1] - y[k - 1]), -step_max, step_max)
+    return y
+
+
+def frame_features(series: Mapping[str, ArrayLike], period: float, stride: int,
+                   steer_tau: float, motor_tau: float,
+                   steer_rate_max: float = math.inf) -> NDArray[np.float64]:
     """
     Feature matrix (frames, len(FEATURES)) from control-rate series of one run.
 
-    Every argument is one value per control period of ``period`` s (``g_hat``: (n, 4),
-    ``output_error``: (n, 3), ``position``: (n, 2) x, y); frames are the samples 0, stride,
-    2*stride, ... The first frame's displacement divergence is that of the second (no frame
-    before it).
+    ``series`` holds every key of :data:`SERIES`, one value (row) per control period of
+    ``period`` s: the sensed path projection (lateral_offset, heading_error, speed,
+    curvature), the IMU yaw_rate, GNSS position, the estimator's g_hat and output_error,
+    the actuator-state front_steer_measured and wheel_torque_applied, and the commands
+    computed at the same samples (front_steer_command, wheel_torque_command; each acts
+    over the following period). Frames are the samples 0, stride, 2*stride, ... The first
+    frame's displacement divergence is that of the second (no frame before it).
     """
-    cols = [np.asarray(a, dtype=float) for a in (lateral_offset, heading_error, yaw_rate,
-                                                 speed, curvature)]
-    g = np.asarray(g_hat, dtype=float)
-    oe = np.asarray(output_error, dtype=float)
-    p = np.asarray(position, dtype=float)
-    n = cols[0].size
-    if any(c.shape != (n,) for c in cols) or g.shape != (n, 4) or oe.shape != (n, 3) \
-            or p.shape != (n, 2):
+    missing = [k for k in SERIES if k not in series]
+    if missing:
+        raise ValueError(f'frame_features: missing series {", ".join(missing)}')
+    a = {k: np.asarray(series[k], dtype=float) for k in SERIES}
+    n = a['lateral_offset'].shape[0]
+    bad = [f'{k} {a[k].shape}' for k, shape in SERIES.items() if a[k].shape != (n, *shape)]
+    if bad:
         raise ValueError('frame_features: every series needs one value per control period '
-                         f'({n}; g_hat ({n}, 4), output_error ({n}, 3), position ({n}, 2)); got '
-                         f'{[c.shape for c in cols]}, {g.shape}, {oe.shape}, {p.shape}')
-    g_norm = np.linalg.norm(g, axis=1)
+                         f'({n}); got {", ".join(bad)}')
+    g_norm = np.linalg.norm(a['g_hat'], axis=1)
     g_mean = causal_mean(g_norm, max(1, int(round(MEAN_WINDOW_S / period))))
-    e, psi, gamma, vx, rho = (c[::stride] for c in cols)
-    q = p[::stride]
-    d = np.sum(np.diff(q, axis=0) ** 2, axis=1)
-    divergence = np.concatenate((d[:1], d)) if d.size else np.zeros(q.shape[0])
-    gs = g[::stride]
+    steer_res = np.abs(a['front_steer_measured']
+                       - first_order_response(a['front_steer_command'], period, steer_tau,
+                                              steer_rate_max))
+    torque_res = np.max(np.abs(a['wheel_torque_applied']
+                               - first_order_response(a['wheel_torque_command'], period, motor_tau)),
+                        axis=1)
+    f = {k: v[::stride] for k, v in a.items()}
+    d = np.sum(np.diff(f['position'], axis=0) ** 2, axis=1)
+    divergence = np.concatenate((d[:1], d)) if d.size else np.zeros(f['position'].shape[0])
     return np.column_stack((
-        np.abs(e), np.abs(psi), g_norm[::stride], g_mean[::stride], np.abs(gs[:, 0]),
-        np.abs(gs[:, 1]), np.abs(gamma - vx * rho), vx ** 2 * np.abs(rho),
-        np.linalg.norm(oe[::stride], axis=1), divergence))
+        np.abs(f['lateral_offset']), np.abs(f['heading_error']), g_norm[::stride],
+        g_mean[::stride], np.abs(f['g_hat'][:, 0]), np.abs(f['g_hat'][:, 1]),
+        np.abs(f['yaw_rate'] - f['speed'] * f['curvature']),
+        f['speed'] ** 2 * np.abs(f['curvature']), np.linalg.norm(f['output_error'], axis=1),
+        steer_res[::stride], torque_res[::stride], divergence))
 
 
 def frame_labels(frame_times: ArrayLike, onset_s: float | None) -> NDArray[np.bool_]:
@@ -107,4 +149,4 @@ def frame_labels(frame_times: ArrayLike, onset_s: float | None) -> NDArray[np.bo
     return np.zeros(t.shape, dtype=bool) if onset_s is None else t >= onset_s
 
 
-__all__ = ['FEATURES', 'MEAN_WINDOW_S', 'causal_mean', 'frame_features', 'frame_labels', 'frame_stride']
+__all__ = ['FEATURES', 'MEAN_WINDOW_S', 'SERIES', 'causal_mean', 'first_order_response', 'frame_features', 'frame_labels', 'frame_stride']

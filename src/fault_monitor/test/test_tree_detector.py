@@ -5,7 +5,8 @@ computations, the sklearn tree splitting where eq 11 says it should, and the fra
 """
 from __future__ import annotations
 
-from fault_monitor.features import FEATURES, causal_mean, frame_features, frame_labels, frame_stride
+from fault_monitor.features import (FEATURES, causal_mean, first_order_response, frame_features,
+                                    frame_labels, frame_stride)
 from fault_monitor.tree_detector import (TreeDetector, TreeParams, balanced_weights,
                                          diagnostic_rate, gini, information_gain)
 import numpy as np
@@ -70,19 +71,28 @@ def test_tree_alarm_latches_with_debounce():
         TreeDetector().fit(X, np.ones(6, bool))
 
 
+def _series(n: int, period: float) -> dict:
+    t = np.arange(n) * period
+    g = np.zeros((n, 4))
+    g[:, 1] = 2.0
+    g[:, 0] = -1.0
+    return {'lateral_offset': np.linspace(-0.1, 0.1, n), 'heading_error': np.full(n, -0.02),
+            'g_hat': g, 'yaw_rate': np.full(n, 0.3), 'speed': np.full(n, 20.0),
+            'curvature': np.full(n, 0.01), 'output_error': np.full((n, 3), 0.1),
+            'position': np.column_stack((20.0 * t, np.zeros(n))),   # 20 m/s straight ahead
+            'front_steer_measured': np.full(n, 0.05), 'front_steer_command': np.full(n, 0.05),
+            'wheel_torque_applied': np.full((n, 4), 100.0),
+            'wheel_torque_command': np.full((n, 4), 100.0)}
+
+
 def test_frame_features_by_hand():
     period, n = 0.01, 11
     stride = frame_stride(period)
     assert stride == 5
-    t = np.arange(n) * period
-    e = np.linspace(-0.1, 0.1, n)
-    g = np.zeros((n, 4))
-    g[:, 1] = 2.0
-    g[:, 0] = -1.0
-    x = 20.0 * t                                     # 20 m/s straight ahead
-    pos = np.column_stack((x, np.zeros(n)))
-    F = frame_features(e, np.full(n, -0.02), g, np.full(n, 0.3), np.full(n, 20.0),
-                       np.full(n, 0.01), np.full((n, 3), 0.1), pos, period, stride)
+    series = _series(n, period)
+    series['wheel_torque_applied'][:, 2] = 40.0       # one motor delivers 40 of 100 N m
+    series['front_steer_measured'][:] = 0.08          # the wheels steer 0.03 rad more
+    F = frame_features(series, period, stride, steer_tau=0.03, motor_tau=0.02)
     assert F.shape == (3, len(FEATURES))
     col = {name: F[:, i] for i, name in enumerate(FEATURES)}
     assert col['abs_lateral_residual'].tolist() == pytest.approx([0.1, 0.0, 0.1])
@@ -94,11 +104,30 @@ def test_frame_features_by_hand():
     assert col['abs_yaw_rate_error'] == pytest.approx(0.1)         # 0.3 - 20 * 0.01
     assert col['abs_reference_lateral_accel'] == pytest.approx(4.0)  # 20^2 * 0.01
     assert col['output_error_norm'] == pytest.approx(0.1 * np.sqrt(3))
+    # constant commands: the lag models sit on them, the residuals are the faults themselves
+    assert col['steer_residual'] == pytest.approx(0.03)
+    assert col['torque_residual'] == pytest.approx(60.0)
     assert col['displacement_divergence'] == pytest.approx(1.0)    # (20 m/s * 0.05 s)^2
+    short = dict(series, lateral_offset=series['lateral_offset'][:-1])
     with pytest.raises(ValueError, match='one value per control period'):
-        frame_features(e[:-1], e, g, e, e, e, np.zeros((n, 3)), pos, period, stride)
+        frame_features(short, period, stride, 0.03, 0.02)
+    with pytest.raises(ValueError, match='missing series g_hat'):
+        frame_features({k: v for k, v in series.items() if k != 'g_hat'}, period, stride, 0.03, 0.02)
     with pytest.raises(ValueError, match='not a multiple'):
         frame_stride(0.03)
+
+
+def test_first_order_response_is_the_zoh_lag():
+    # a step from 0 to 1 at sample 1: y_k = 1 - exp(-(k - 1) T / tau) for k >= 1
+    period, tau = 0.01, 0.03
+    u = np.array([0.0] + [1.0] * 10)
+    y = first_order_response(u, period, tau)
+    k = np.arange(1, 11)
+    assert y[0] == 0.0 and y[1] == 0.0
+    assert y[2:] == pytest.approx(1.0 - np.exp(-(k[1:] - 1) * period / tau))
+    # a rate limit of 2 rad/s caps each 10 ms step at 0.02
+    limited = first_order_response(u, period, tau, rate_max=2.0)
+    assert limited[2:6] == pytest.approx([0.02, 0.04, 0.06, 0.08])
 
 
 def test_causal_mean_and_labels():

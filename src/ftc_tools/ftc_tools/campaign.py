@@ -332,6 +332,11 @@ def draw_runs(config: CampaignConfig, runs: int, seed: int,
 _PARAMS_CACHE: dict[tuple[str, str], dict] = {}
 
 
+def _vehicle(scenario):
+    from ftc_common.vehicle import load_vehicle_params
+    return load_vehicle_params(scenario.vehicle, scenario.vehicle_overrides)
+
+
 def run_spec(spec: RunSpec, config: CampaignConfig) -> dict[str, Any]:
     """
     Drive one run headlessly and keep what the detectors see.
@@ -359,9 +364,15 @@ def run_spec(spec: RunSpec, config: CampaignConfig) -> dict[str, Any]:
     period = scenario.control_period_s
     stride = frame_stride(period)
     g_norm = np.linalg.norm(run.g_hat, axis=1)
-    feats = frame_features(run.sensed_lateral_offset, run.sensed_heading_error, run.g_hat,
-                           run.sensed_yaw_rate, run.sensed_speed, run.sensed_curvature,
-                           run.output_error, run.sensed_position, period, stride)
+    vehicle = _vehicle(scenario)
+    feats = frame_features({
+        'lateral_offset': run.sensed_lateral_offset, 'heading_error': run.sensed_heading_error,
+        'g_hat': run.g_hat, 'yaw_rate': run.sensed_yaw_rate, 'speed': run.sensed_speed,
+        'curvature': run.sensed_curvature, 'output_error': run.output_error,
+        'position': run.sensed_position, 'front_steer_measured': run.sensed_front_steer,
+        'front_steer_command': run.front_steer_cmd, 'wheel_torque_applied': run.reported_torque,
+        'wheel_torque_command': run.wheel_torque_cmd}, period, stride,
+        vehicle.front_steer_tau, vehicle.motor_tau, vehicle.front_steer_rate_max)
     vehicle_width = config_defaults('fault_monitor', 'fault_monitor.yaml', 'fault_monitor')['vehicle_width_m']
     margin = 0.5 * (scenario.lane_width_m - vehicle_width)
     max_e = float(np.max(np.abs(run.lateral_offset)))

@@ -36,7 +36,7 @@ from vehicle_sim.faults import FaultSpec
 SWEEPS = {
     'residual': tuple(float(v) for v in np.round(np.geomspace(0.02, 1.0, 12), 4)),
     'g_hat': tuple(float(v) for v in np.round(np.geomspace(0.1, 6.0, 14), 4)),
-    'tree': tuple(float(v) for v in np.round(np.linspace(0.1, 0.9, 9), 2)),
+    'tree': tuple(float(v) for v in np.round(np.linspace(0.1, 0.9, 9), 2)) + (0.95, 0.99),
 }
 _UNITS = {'residual': '|r| threshold [m]', 'g_hat': '||g_hat|| threshold', 'tree': 'P(faulty) threshold'}
 

@@ -578,7 +578,9 @@ class HeadlessRun:
     What the stages saw (the simulator's sensed messages, noise included): ``sensed_*``
     lateral offset [m], heading error [rad], IMU yaw rate [rad/s], speed [m/s], curvature
     [1/m] of the sensed path projection, ``sensed_position`` (n+1, 2) GNSS x, y [m];
-    ``output_error`` (n+1, 3) the observer's y - C x_hat (NaN without it).
+    ``output_error`` (n+1, 3) the observer's y - C x_hat (NaN without it);
+    ``sensed_front_steer`` [rad] and ``reported_torque`` (n+1, 4) [N m]: the actuator
+    state's front road-wheel angle (sensor noise included) and motor torques.
     ``metrics``: :func:`graph_metrics` (the graph's metrics.json; empty, with the reason in
     ``notes``, when they cannot be computed, e.g. a run shorter than the 0.5 s lag search
     of the estimate metrics, on which metrics_from_bag fails too); ``recorded``: the
@@ -620,6 +622,8 @@ class HeadlessRun:
     sensed_curvature: FloatArray
     sensed_position: FloatArray
     output_error: FloatArray
+    sensed_front_steer: FloatArray
+    reported_torque: FloatArray
     recorded: Optional[MemoryRun]
     metrics: dict
     alarm_time_s: Optional[float] = None
@@ -696,6 +700,8 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
     for name in ('x_hat', 'g_hat', 'wheel_torque_cmd', 'applied_torque'):
         series[name] = np.full((n + 1, 4), np.nan)
     series['sensed_position'] = np.full((n + 1, 2), np.nan)
+    series['sensed_front_steer'] = np.full(n + 1, np.nan)
+    series['reported_torque'] = np.full((n + 1, 4), np.nan)
     series['output_error'] = np.full((n + 1, 3), np.nan)
 
     inputs = PlantInputs()
@@ -760,6 +766,9 @@ def _record(series: dict, k: int, out: StepOutputs, bus: dict, last_steer: float
     series['sensed_curvature'][k] = path.curvature
     series['sensed_yaw_rate'][k] = bus[topics.IMU].angular_velocity.z
     series['sensed_position'][k] = (odom.pose.pose.position.x, odom.pose.pose.position.y)
+    act = bus[topics.ACTUATOR_STATE]
+    series['sensed_front_steer'][k] = act.front_steer_angle
+    series['reported_torque'][k] = _wheel_array(act.applied_torque)
     if topics.STATE_ESTIMATE in bus:
         s = bus[topics.STATE_ESTIMATE]
         series['x_hat'][k] = (s.sideslip, s.yaw_rate, s.heading_error, s.lateral_offset)

@@ -66,8 +66,12 @@ class Simulation:
                            x0=x0 - e0 * math.sin(heading0), y0=y0 + e0 * math.cos(heading0),
                            heading0=heading0 + psi0, speed0=sc.speed, faults=sc.faults)
         self.sensors = Sensors(sc.sensors, seed=sc.seed)
-        self._s_sensed: float | None = None
-        self._s_true: float | None = None
+        # The run starts at the path's s = 0 (offset e0, psi0 from it): both projections track
+        # from there. A global first search could pick another branch where the path comes
+        # back to its start (a closed circle: s = length), and the tracked s would then run
+        # off the path's end onto its straight extension (found by noisy campaign runs).
+        self._s_sensed: float | None = 0.0
+        self._s_true: float | None = 0.0
         self._was_active: dict[FaultSpec, bool] = {f: False for f in sc.faults}
 
     @property
