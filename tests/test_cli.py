@@ -59,13 +59,21 @@ def test_ctrl_c_leaves_a_complete_bag(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "ftc_tools.cli", "run", "chen2019_case2_circle",
                              "--config", "nominal", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    # wait until the simulator is stepping (its log and the bag's data file exist) ...
-    while time.monotonic() < deadline and not list((out / "bag").glob("*.mcap")):
-        time.sleep(0.1)
-    time.sleep(1.5)
+    deadline = time.monotonic() + 120
+    # wait until the loop has stepped past t = 1 s: the progress line (printed every 10 % of
+    # the 12 s run when stderr is not a terminal) says so; a fixed sleep after the bag file
+    # appears was not enough on a loaded machine
+    seen = []
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        seen.append(line)
+        if " t = " in line and float(line.split(" t = ")[1].split("/")[0]) >= 1.0:
+            break
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
+    stderr = "".join(seen) + stderr
     assert proc.returncode == 130, stderr[-2000:]
     assert (out / "bag" / "metadata.yaml").exists()
     counts = bag_counts(out / "bag")

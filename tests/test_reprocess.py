@@ -53,3 +53,47 @@ def test_cli_reports_and_refuses_bad_input(case1, tmp_path):
     bad = subprocess.run([sys.executable, "-m", "ftc_tools.cli", "reprocess", str(tmp_path),
                           "--stage", "observer"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
+
+
+@pytest.fixture(scope="module")
+def combined(recorded_run):
+    """A double lane change with combined_ftc: its monitor uses both residuals (||g_hat|| > 3)."""
+    run_dir, _, _ = recorded_run("haddad2014_double_lane_change", "combined_ftc")
+    return run_dir
+
+
+def test_monitor_recomputed_equals_recorded(combined):
+    from ftc_tools.reprocess import reprocess
+
+    result = reprocess(combined / "bag", "monitor")
+    assert result.periods >= 1400          # 14 s at 10 ms
+    fields = {"mode", "residual", "threshold", "fault_estimate_residual", "fault_estimate_threshold",
+              "alarm", "alarm_time"}
+    assert {k.split(".")[-1] for k in result.max_abs_diff} == fields
+    assert result.max_diff <= 1e-9, {k: v for k, v in result.max_abs_diff.items() if v > 1e-9}
+    assert any(f["alarm"] for f in result.recomputed["status"].values())   # the fault trips it
+
+
+def test_monitor_with_a_higher_threshold_differs_and_the_new_bag_reads_back(combined, tmp_path):
+    from ftc_tools.bag_io import read_bag
+    from ftc_tools.reprocess import reprocess, write_reprocessed_bag
+
+    params = tmp_path / "monitor.yaml"
+    params.write_text(yaml.safe_dump({"fault_monitor": {"ros__parameters": {"fault_estimate_threshold": 1000.0}}}))
+    result = reprocess(combined / "bag", "monitor", params)
+    assert result.max_abs_diff["/ftc/monitor_status.alarm"] == 1.0
+    assert result.max_abs_diff["/ftc/monitor_status.residual"] <= 1e-9     # same inputs
+    assert not any(f["alarm"] for f in result.recomputed["status"].values())
+    out = tmp_path / "bag2"
+    assert write_reprocessed_bag(combined / "bag", out, result) == result.periods
+    alarms = [m.alarm for _, _, m in read_bag(out, {"/ftc/monitor_status"})]
+    assert len(alarms) == result.periods and not any(alarms)
+
+
+def test_monitor_of_a_run_without_one_is_refused(case1):
+    result = subprocess.run([sys.executable, "-m", "ftc_tools.cli", "reprocess", str(case1),
+                             "--stage", "monitor"], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "had no fault_monitor node" in lines[0], result.stderr
+    assert "active_ftc, combined_ftc" in lines[0]

@@ -83,26 +83,115 @@ class BagWriter:
             self._writer.close()
 
 
-def read_bag(path: str | Path, topic_names: set[str] | None = None):
+class BadBag(ValueError):
+    """A bag that cannot be read as asked; ``str()`` is one sentence naming the file and the fault."""
+
+
+def _expected_count(bag: Path) -> int | None:
+    """The message count metadata.yaml claims (what the recorder wrote), None if unreadable."""
+    import yaml
+    try:
+        info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        return int(info["message_count"])
+    except Exception:   # noqa: BLE001 - a damaged metadata.yaml only loses the count
+        return None
+
+
+def scan_damage(path: str | Path):
+    """(the scan of ``path``'s single MCAP file, None if not one MCAP file; one-sentence damage or None).
+
+    ValueError (BadBag) when the file is not MCAP at all or empty.
+    """
+    from ftc_tools.bag_salvage import scan_mcap
+
+    bag = Path(path)
+    files = sorted(bag.glob("*.mcap"))
+    if len(files) != 1:
+        return None, None
+    try:
+        scan = scan_mcap(files[0])
+    except ValueError as err:
+        raise BadBag(str(err)) from None
+    return scan, (scan.damage(_expected_count(bag)) if scan.damaged else None)
+
+
+def _bad(path: Path, err: Exception, needs: str) -> BadBag:
+    """The one-sentence BadBag for a read of ``path`` that failed with ``err``."""
+    if isinstance(err, BadBag):
+        return err
+    try:
+        _, damage = scan_damage(path)
+    except BadBag as bad:
+        return bad
+    if damage:
+        return BadBag(f"{damage}; only scripts/ftc replay can use the readable part, {needs}")
+    return BadBag(f"{path} cannot be read ({type(err).__name__}: {err})")
+
+
+def open_reader(path: str | Path, needs: str = "this command needs the whole bag", allow_empty: bool = False,
+                typestore=None):
+    """An opened rosbags AnyReader of ``path`` (``typestore``: default ROS 2 Jazzy); BadBag (one
+    sentence) if it is not a readable rosbag2 bag, or holds no messages (unless ``allow_empty``).
+    The caller closes it."""
+    from rosbags.highlevel import AnyReader
+
+    bag = Path(path)
+    if not (bag / "metadata.yaml").exists():
+        raise BadBag(f"{bag} is not a rosbag2 bag (no metadata.yaml)")
+    reader = AnyReader([bag], default_typestore=typestore or get_typestore(Stores.ROS2_JAZZY))
+    try:
+        reader.open()
+    except Exception as err:   # noqa: BLE001 - rosbags raises several kinds; all become one sentence
+        raise _bad(bag, err, needs) from None
+    if reader.message_count == 0 and not allow_empty:
+        reader.close()
+        raise BadBag(f"{bag} holds no messages (an empty bag)")
+    return reader
+
+
+def read_bag(path: str | Path, topic_names: set[str] | None = None,
+             needs: str = "this command needs the whole bag", allow_empty: bool = False):
     """Yield ``(topic, timestamp_ns, message)`` in time order (rosbags message objects).
 
     The types come from the bag's own schemas, so any rosbag2 bag whose definitions it
-    carries can be read, not only ours.
+    carries can be read, not only ours. A topic of this project recorded with another type
+    than ``ftc_common.topics.TOPIC_TYPES`` names, and a bag that cannot be read (truncated,
+    corrupt, or empty unless ``allow_empty``), raise BadBag with one sentence (``needs`` ends it:
+    why the readable part is not enough).
     """
-    from rosbags.highlevel import AnyReader
+    from ftc_common.topics import TOPIC_TYPES
 
-    with AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+    bag = Path(path)
+    reader = open_reader(bag, needs, allow_empty)
+    try:
         conns = [c for c in reader.connections if topic_names is None or c.topic in topic_names]
-        for conn, timestamp, raw in reader.messages(connections=conns):
-            yield conn.topic, timestamp, reader.deserialize(raw, conn.msgtype)
+        for c in conns:
+            expected = TOPIC_TYPES.get(c.topic)
+            if expected is not None and c.msgtype != expected:
+                raise BadBag(f"{bag}: topic {c.topic} was recorded as {c.msgtype}, not {expected}")
+        try:
+            for conn, timestamp, raw in reader.messages(connections=conns):
+                try:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                except Exception as err:   # noqa: BLE001 - garbage bytes fail in many ways
+                    raise BadBag(f"{bag} is corrupt: a {conn.msgtype} message on {conn.topic} at "
+                                 f"t = {timestamp * 1e-9:.3f} s does not decode ({type(err).__name__})") from None
+                yield conn.topic, timestamp, msg
+        except BadBag:
+            raise
+        except Exception as err:   # noqa: BLE001 - a malformed record half-way
+            raise _bad(bag, err, needs) from None
+    finally:
+        reader.close()
 
 
 def bag_counts(path: str | Path) -> dict[str, int]:
     """Message count per topic from the bag's metadata."""
-    from rosbags.highlevel import AnyReader
-
-    with AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+    reader = open_reader(path, allow_empty=True)
+    try:
         counts: Counter[str] = Counter()
         for conn in reader.connections:
             counts[conn.topic] += conn.msgcount
         return dict(counts)
+    finally:
+        reader.close()

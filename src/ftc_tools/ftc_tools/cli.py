@@ -73,7 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "difference per output field between recomputed and recorded outputs.")
     reprocess.add_argument("bag", type=Path, help="a run directory (with bag/) or a bag directory")
     reprocess.add_argument("--stage", required=True,
-                           choices=["observer", "fault_estimator", "controller", "allocator"])
+                           choices=["observer", "fault_estimator", "controller", "allocator", "monitor"],
+                           help="monitor: the fault monitor of active_ftc and combined_ftc")
     reprocess.add_argument("--params", type=Path, metavar="FILE",
                            help="parameter YAML (ros__parameters of the node, or a flat mapping)")
     reprocess.add_argument("--out", type=Path, metavar="BAG2",
@@ -242,7 +243,14 @@ def cmd_metrics(args) -> int:
     except ScenarioError as err:
         print(f"scripts/ftc metrics: cannot tell the bag's scenario ({err})", file=sys.stderr)
         return 2
-    metrics = metrics_from_bag(bag, scenario, old.get("configuration", "unknown"), old.get("wall_time_s"))
+    from ftc_tools.bag_io import BadBag
+    from ftc_tools.run_metrics import REQUIRED
+    try:
+        metrics = metrics_from_bag(bag, scenario, old.get("configuration", "unknown"), old.get("wall_time_s"),
+                                   required=REQUIRED)
+    except BadBag as err:
+        print(f"scripts/ftc metrics: {err}", file=sys.stderr)
+        return 2
     from ftc_tools.metrics import format_summary
     print(format_summary(metrics))
     return 0
@@ -257,7 +265,13 @@ def cmd_plot(args) -> int:
         print(f"scripts/ftc plot: {err}", file=sys.stderr)
         return 2
     out = args.out or run_dirs[0] / "plots"
-    for path in plot_runs(run_dirs, out):
+    from ftc_tools.bag_io import BadBag
+    try:
+        paths = plot_runs(run_dirs, out)
+    except BadBag as err:
+        print(f"scripts/ftc plot: {err}", file=sys.stderr)
+        return 2
+    for path in paths:
         print(path)
     return 0
 

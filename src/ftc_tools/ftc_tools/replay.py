@@ -5,7 +5,10 @@ with the QoS it was recorded with (``offered_qos_profiles`` of the bag's metadat
 recorded timing scaled by ``rate``. With ``clock`` the bag's time is published on /clock
 (the recorded /clock, if any, is then not replayed), so nodes with ``use_sim_time`` follow the
 replay. Works on any rosbag2 bag whose message types are importable here (ROS 2 Jazzy
-standard types and ftc_msgs); topics of unknown types are skipped with a warning.
+standard types and ftc_msgs); topics of unknown types are skipped with a warning. A damaged
+MCAP file (truncated by a crash, or with a corrupt chunk) is first scanned
+(:mod:`ftc_tools.bag_salvage`): its readable chunks are replayed, after one sentence saying
+what was lost; a bag that is empty or not readable at all is refused in one sentence.
 
 The pacing loop runs in the replay's own main thread, not in a ROS callback.
 """
@@ -52,10 +55,9 @@ class BagPlayer:
     """Publish the messages of ``bag`` from ``node`` (an rclpy node of the caller's)."""
 
     def __init__(self, node, bag: str | Path, options: ReplayOptions) -> None:
-        from rosbags.highlevel import AnyReader
-        from rosbags.typesys import Stores, get_typestore
-
         from ftc_common.ros_io import message_class
+        from ftc_tools.bag_io import BadBag, open_reader, scan_damage
+        from ftc_tools.bag_salvage import SalvageReader
 
         if options.rate <= 0.0:
             raise ValueError(f"--rate must be > 0, got {options.rate}")
@@ -63,8 +65,14 @@ class BagPlayer:
         self.bag = Path(bag)
         if not (self.bag / "metadata.yaml").exists():
             raise ValueError(f"{self.bag} is not a rosbag2 bag (no metadata.yaml)")
-        self.reader = AnyReader([self.bag], default_typestore=get_typestore(Stores.ROS2_JAZZY))
-        self.reader.open()
+        scan, self.damage = scan_damage(self.bag)
+        if self.damage is not None:
+            self.reader = SalvageReader(scan)
+            if not self.reader.message_count:
+                self.reader.close()
+                raise BadBag(f"{self.damage}; nothing to replay")
+        else:
+            self.reader = open_reader(self.bag)
         self.publishers = {}
         self.connections = []
         for conn in self.reader.connections:
@@ -75,7 +83,8 @@ class BagPlayer:
             try:
                 cls = message_class(conn.msgtype)
             except (ImportError, AttributeError, ValueError):
-                print(f"replay: skipping {conn.topic}: type {conn.msgtype} is not known here", file=sys.stderr)
+                print(f"replay: skipping {conn.topic} ({conn.msgcount} messages): type {conn.msgtype} "
+                      "is not known here", file=sys.stderr)
                 continue
             if conn.topic not in self.publishers:
                 self.publishers[conn.topic] = node.create_publisher(
@@ -83,7 +92,9 @@ class BagPlayer:
             self.connections.append(conn)
         missing = set(options.topics) - {c.topic for c in self.connections}
         if missing:
-            raise ValueError(f"topics not in {self.bag} (or of unknown type): {', '.join(sorted(missing))}")
+            self.reader.close()
+            raise BadBag(f"{self.bag} has no {', '.join(sorted(missing))} to replay "
+                         "(not recorded, or of a type not known here)")
         self.clock_pub = None
         if options.clock:
             from rosgraph_msgs.msg import Clock
@@ -147,6 +158,8 @@ def main(bag: str, options: ReplayOptions) -> int:
     player = None
     try:
         player = BagPlayer(node, bag, options)
+        if player.damage:
+            print(f"replay: {player.damage}; replaying the readable part", file=sys.stderr)
         duration = player.reader.duration * 1e-9
         print(f"replay: {bag}: {len(player.connections)} topics, {duration:.2f} s at rate {options.rate:g}"
               f"{' (looping)' if options.loop else ''}", file=sys.stderr)

@@ -11,6 +11,7 @@ tuning can be tried on yesterday's drive. Pure: no rclpy (messages are rosbags' 
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,6 +36,12 @@ class StageSpec:
     previous: dict[str, str]        # input key -> topic, stamp t_k-1
     build: Callable[[dict], object]
     step: Callable[[object, dict, dict, dict], dict]   # -> output name -> fields
+    #: current inputs the node subscribes only when this parameter is > 0 (input key -> name)
+    when: dict[str, str] = dataclasses.field(default_factory=dict)
+
+    def inputs(self, params: dict) -> dict[str, str]:
+        """The current inputs (key -> topic) of a node run with ``params``."""
+        return {k: t for k, t in self.current.items() if k not in self.when or params[self.when[k]] > 0}
 
 
 def _observer_build(p):
@@ -80,6 +87,18 @@ def _allocator_step(alg, p, cur, prev):
                                       cur["imu"], cur["actuators"])}
 
 
+def _monitor_build(p):
+    from fault_monitor.stages import monitor_from_params
+    return monitor_from_params(p)
+
+
+def _monitor_step(alg, p, cur, prev):
+    from fault_monitor.stages import monitor_step
+    stamp = cur["path"].header.stamp       # seconds as the node's seconds_from_time
+    out, fields = monitor_step(alg, stamp.sec + stamp.nanosec * 1e-9, cur["path"], cur.get("fault"))
+    return {"status": {**fields, "alarm_time": 0.0 if out.alarm_time is None else out.alarm_time}}
+
+
 STAGES: dict[str, StageSpec] = {
     "observer": StageSpec(
         "observer", "ftc_observer", "observer.yaml", {"state": topics.STATE_ESTIMATE},
@@ -100,6 +119,10 @@ STAGES: dict[str, StageSpec] = {
         {"cmd": topics.UPPER_COMMAND, "state": topics.STATE_ESTIMATE, "fault": topics.FAULT_ESTIMATE,
          "path": topics.PATH_MEASUREMENT, "imu": topics.IMU, "actuators": topics.ACTUATOR_STATE}, {},
         _allocator_build, _allocator_step),
+    "monitor": StageSpec(
+        "fault_monitor", "fault_monitor", "fault_monitor.yaml", {"status": topics.MONITOR_STATUS},
+        {"path": topics.PATH_MEASUREMENT, "fault": topics.FAULT_ESTIMATE}, {},
+        _monitor_build, _monitor_step, when={"fault": "fault_estimate_threshold"}),
 }
 
 
@@ -140,7 +163,9 @@ def _stamp_ns(msg) -> int:
 
 
 def _numbers(value) -> np.ndarray | None:
-    """Numeric content of a field (scalars, arrays, WheelValues); None if not numeric."""
+    """Numeric content of a field (scalars, arrays, WheelValues, Time in s); None if not numeric."""
+    if hasattr(value, "nanosec"):
+        return np.array([value.sec + value.nanosec * 1e-9])
     if hasattr(value, "front_left"):
         return np.array([value.front_left, value.front_right, value.rear_left, value.rear_right], float)
     try:
@@ -150,9 +175,19 @@ def _numbers(value) -> np.ndarray | None:
     return arr.reshape(-1)
 
 
+def _configurations_with(node: str) -> list[str]:
+    from ftc_tools.configurations import CONFIGURATIONS
+    return [c.name for c in CONFIGURATIONS.values() if any(n.name == node for n in c.nodes)]
+
+
 def reprocess(bag: str | Path, stage_name: str, params_file: str | Path | None = None) -> ReprocessResult:
-    """Recompute ``stage_name``'s outputs over ``bag`` (see the module docstring)."""
-    from ftc_tools.bag_io import read_bag
+    """Recompute ``stage_name``'s outputs over ``bag`` (see the module docstring).
+
+    ValueError (one sentence) for an unknown stage or parameter, and a bag that lacks the
+    stage's outputs (its configuration had no such node) or one of its inputs; BadBag
+    (:mod:`ftc_tools.bag_io`) for a bag that cannot be read whole.
+    """
+    from ftc_tools.bag_io import BadBag, read_bag
 
     if stage_name not in STAGES:
         raise ValueError(f"unknown stage {stage_name!r}; choose one of {', '.join(STAGES)}")
@@ -160,29 +195,34 @@ def reprocess(bag: str | Path, stage_name: str, params_file: str | Path | None =
     bag = Path(bag)
     params = stage_parameters(stage, bag, Path(params_file) if params_file else None)
     algorithm = stage.build(params)
-    wanted = {*stage.current.values(), *stage.previous.values(), *stage.outputs.values()}
+    current = stage.inputs(params)
+    wanted = {*current.values(), *stage.previous.values(), *stage.outputs.values()}
     by_topic: dict[str, dict[int, object]] = {t: {} for t in wanted}
-    for topic, _, msg in read_bag(bag, wanted):
+    for topic, _, msg in read_bag(bag, wanted, needs="reprocess needs the whole run"):
         by_topic[topic][_stamp_ns(msg)] = msg
     recorded_out = {name: by_topic[t] for name, t in stage.outputs.items()}
     if not any(recorded_out.values()):
-        raise ValueError(f"{bag} has no recorded output of stage {stage_name} "
-                         f"({', '.join(stage.outputs.values())}); was it in the run's configuration?")
-    stamps = sorted(set.intersection(*(set(by_topic[t]) for t in stage.current.values())))
+        raise ValueError(f"{bag} has no {', '.join(stage.outputs.values())} messages, so its run had no "
+                         f"{stage.node} node to compare with; only the configurations "
+                         f"{', '.join(_configurations_with(stage.node))} have one")
+    absent = sorted(t for t in {*current.values(), *stage.previous.values()} if not by_topic[t])
+    if absent:
+        raise BadBag(f"{bag} has no {', '.join(absent)} messages, an input of stage {stage_name}")
+    stamps = sorted(set.intersection(*(set(by_topic[t]) for t in current.values())))
     period = int(np.median(np.diff(stamps))) if len(stamps) > 1 else 0
     diffs: dict[str, float] = {}
     recomputed: dict[str, dict[int, dict]] = {name: {} for name in stage.outputs}
     last = None
     held = 0
     for i, ts in enumerate(stamps):
-        current = {k: by_topic[t][ts] for k, t in stage.current.items()}
+        inputs = {k: by_topic[t][ts] for k, t in current.items()}
         previous = {}
         for k, t in stage.previous.items():
             previous[k] = None if i == 0 else by_topic[t].get(ts - period)
         if i > 0 and any(v is None for v in previous.values()):
             continue   # the node waits for the previous command too
         try:
-            last = stage.step(algorithm, params, current, previous)
+            last = stage.step(algorithm, params, inputs, previous)
         except InvalidInput:
             held += 1   # the node republishes its last output
             if last is None:
@@ -209,10 +249,9 @@ def write_reprocessed_bag(src: str | Path, dst: str | Path, result: ReprocessRes
 
     Returns the number of messages replaced. Timestamps and every other message are kept.
     """
-    from rosbags.highlevel import AnyReader
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from ftc_tools.bag_io import make_typestore
+    from ftc_tools.bag_io import make_typestore, open_reader
 
     stage = STAGES[result.stage]
     out_topics = {t: name for name, t in stage.outputs.items()}
@@ -221,7 +260,8 @@ def write_reprocessed_bag(src: str | Path, dst: str | Path, result: ReprocessRes
         raise ValueError(f"{dst} already exists; choose another --out")
     store = make_typestore()
     replaced = 0
-    with AnyReader([Path(src)], default_typestore=store) as reader:
+    reader = open_reader(src, needs="reprocess needs the whole run", typestore=store)
+    try:
         writer = Writer(dst, version=Writer.VERSION_LATEST, storage_plugin=StoragePlugin.MCAP)
         writer.open()
         try:
@@ -240,13 +280,17 @@ def write_reprocessed_bag(src: str | Path, dst: str | Path, result: ReprocessRes
                 writer.write(conns[conn.id], t_ns, raw)
         finally:
             writer.close()
+    finally:
+        reader.close()
     return replaced
 
 
 def _apply(msg, fields: dict) -> None:
     for field, value in fields.items():
         current = getattr(msg, field)
-        if hasattr(current, "front_left"):
+        if hasattr(current, "nanosec"):     # builtin_interfaces/Time from seconds
+            current.sec, current.nanosec = divmod(int(round(value * 1e9)), 1_000_000_000)
+        elif hasattr(current, "front_left"):
             current.front_left, current.front_right, current.rear_left, current.rear_right = \
                 (float(v) for v in value)
         elif isinstance(current, np.ndarray):

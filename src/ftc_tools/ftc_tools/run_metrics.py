@@ -33,21 +33,36 @@ def _wheels(values) -> list[float]:
     return [values.front_left, values.front_right, values.rear_left, values.rear_right]
 
 
-class RecordedRun:
-    """The topics of one bag the metrics use, keyed by header stamp [s]."""
+#: topics a recorded run's metrics are computed from (the ground truth)
+REQUIRED = (topics.GROUND_TRUTH_PATH_MEASUREMENT, topics.GROUND_TRUTH_ODOM)
 
-    def __init__(self, bag: str | Path) -> None:
+
+class RecordedRun:
+    """The topics of one bag the metrics use, keyed by header stamp [s].
+
+    With ``required`` (e.g. REQUIRED), a bag without messages on one of those topics, or
+    without any message, raises BadBag; without, such a bag (a run stopped at once) gives
+    empty series. An unreadable bag raises BadBag either way.
+    """
+
+    def __init__(self, bag: str | Path, required: tuple[str, ...] = ()) -> None:
+        from ftc_tools.bag_io import BadBag
+
         self.rows: dict[str, dict[float, object]] = defaultdict(dict)
         self.fault_events = []
         wanted = {topics.GROUND_TRUTH_PATH_MEASUREMENT, topics.GROUND_TRUTH_ODOM, topics.FAULT_EVENTS,
                   topics.STATE_ESTIMATE, topics.FAULT_ESTIMATE, topics.UPPER_COMMAND,
                   topics.FRONT_STEER_CMD, topics.WHEEL_TORQUE_CMD, topics.PATH_MEASUREMENT,
                   topics.IMU, topics.ACTUATOR_STATE, topics.MONITOR_STATUS, topics.REAR_STEER_CMD}
-        for topic, _, msg in read_bag(bag, wanted):
+        for topic, _, msg in read_bag(bag, wanted, needs="the metrics need the whole run",
+                                      allow_empty=not required):
             if topic == topics.FAULT_EVENTS:
                 self.fault_events.append(msg)
             else:
                 self.rows[topic][_stamp(msg)] = msg
+        absent = [t for t in required if not self.rows.get(t)]
+        if absent:
+            raise BadBag(f"{bag} has no {', '.join(absent)} messages, which the metrics are computed from")
         self.t = np.array(sorted(self.rows[topics.GROUND_TRUTH_PATH_MEASUREMENT]))
 
     def series(self, topic: str, field) -> np.ndarray:
@@ -81,9 +96,10 @@ def _truth_series(run: RecordedRun) -> RunSeries:
                      reference_yaw_rate=vx * run.series(truth, lambda m: m.curvature))
 
 
-def metrics_from_bag(bag: str | Path, scenario, configuration: str, wall_time_s: float | None) -> dict:
-    """metrics.json content for a run of ``scenario`` recorded in ``bag``."""
-    return metrics_from_run(RecordedRun(bag), scenario, configuration, wall_time_s)
+def metrics_from_bag(bag: str | Path, scenario, configuration: str, wall_time_s: float | None,
+                     required: tuple[str, ...] = ()) -> dict:
+    """metrics.json content for a run of ``scenario`` recorded in ``bag`` (``required``: see RecordedRun)."""
+    return metrics_from_run(RecordedRun(bag, required), scenario, configuration, wall_time_s)
 
 
 def metrics_from_run(run, scenario, configuration: str, wall_time_s: float | None) -> dict:
