@@ -49,10 +49,14 @@ KF_MODES = ('adaptive', 'fixed')
 BX_CONVENTIONS = ('physical', 'paper_literal')
 SPEED_KEEPING_MODES = ('augmented', 'none', 'load_proportional')
 
-_SIDE = np.array(SIDE)                 # +1 left, -1 right (WHEELS order)
-_FRONT = np.array(IS_FRONT)            # True for the steered front wheels
+# The per-wheel formulas below are written out for this order (FL, FR, RL, RR): +1 left,
+# -1 right; the front wheels are the steered ones.
+if SIDE != (1.0, -1.0, 1.0, -1.0) or IS_FRONT != (True, True, False, False):
+    raise ImportError('ftc_allocator.allocation assumes WHEELS = (FL, FR, RL, RR)')
 #: Seed 000 wheel number 1..4 of each WHEELS entry (1 = FR, 2 = FL, 3 = RL, 4 = RR).
 _SEED_NUMBER = np.array([SEED000_NUMBER[name] for name in WHEELS])
+#: (-1)^n of the seed 000 wheel number n, WHEELS order (eq 3).
+_PAPER_SIGN = tuple(1.0 if n % 2 == 0 else -1.0 for n in _SEED_NUMBER.tolist())
 #: |Fx| above limit*(1 + _SAT_TOL) + _SAT_ABS counts as over the limit (rounding only).
 _SAT_TOL = 1e-9
 _SAT_ABS = 1e-9
@@ -169,6 +173,12 @@ class AllocationResult:
 # --- pure functions ----------------------------------------------------------------------
 
 
+def _frozen(values: list) -> FloatArray:
+    out = np.array(values, dtype=np.float64)
+    out.flags.writeable = False
+    return out
+
+
 def vertical_loads(vehicle: Any, ax: float, ay: float,
                    fz_min_fraction: float = 0.05) -> FloatArray:
     """
@@ -188,6 +198,12 @@ def vertical_loads(vehicle: Any, ax: float, ay: float,
     :param ax: body longitudinal acceleration [m/s^2] (IMU at the CG, centripetal included)
     :param ay: body lateral acceleration [m/s^2], left positive
     """
+    return np.array(_vertical_loads(vehicle, ax, ay, fz_min_fraction))
+
+
+def _vertical_loads(vehicle: Any, ax: float, ay: float,
+                    fz_min_fraction: float) -> list[float]:
+    """:func:`vertical_loads` as a float list (WHEELS order: FL, FR, RL, RR; SIDE +1 left)."""
     m, lf, lr, h = vehicle.m, vehicle.lf, vehicle.lr, vehicle.h
     wheelbase = lf + lr
     mg = m * G_ACC
@@ -198,7 +214,8 @@ def vertical_loads(vehicle: Any, ax: float, ay: float,
     d_rear = lf * m * ay * h / (2.0 * vehicle.br * wheelbase)
     d_front = min(max(d_front, -(0.5 * front - fmin)), 0.5 * front - fmin)
     d_rear = min(max(d_rear, -(0.5 * rear - fmin)), 0.5 * rear - fmin)
-    return np.where(_FRONT, 0.5 * front - _SIDE * d_front, 0.5 * rear - _SIDE * d_rear)
+    return [0.5 * front - d_front, 0.5 * front + d_front, 0.5 * rear - d_rear,
+            0.5 * rear + d_rear]
 
 
 def weights(fz: ArrayLike, m: float) -> FloatArray:
@@ -228,15 +245,22 @@ def bx_row(vehicle: Any, front_steer: float, rear_steer: float = 0.0,
     Table 1); rear_steer is ignored (the paper has none). For figure reproduction only: it
     pairs FR with RL and gives FR the sign of a left wheel.
     """
+    return np.array(_bx_row(vehicle, front_steer, rear_steer, convention))
+
+
+def _bx_row(vehicle: Any, front_steer: float, rear_steer: float,
+            convention: str) -> list[float]:
+    """:func:`bx_row` as a float list (x_i*sin(delta_i) - y_i*cos(delta_i), WHEELS order)."""
     if convention == 'physical':
-        x = np.where(_FRONT, vehicle.lf, -vehicle.lr)
-        y = _SIDE * np.where(_FRONT, vehicle.bf, vehicle.br)
-        delta = np.where(_FRONT, front_steer, rear_steer)
-        return x * np.sin(delta) - y * np.cos(delta)
+        lf, lr, bf, br = vehicle.lf, vehicle.lr, vehicle.bf, vehicle.br
+        sf, cf = math.sin(front_steer), math.cos(front_steer)
+        sr, cr = math.sin(rear_steer), math.cos(rear_steer)
+        return [lf * sf - bf * cf, lf * sf + bf * cf, -lr * sr - br * cr, -lr * sr + br * cr]
     if convention == 'paper_literal':
-        b_s = np.where(_FRONT, vehicle.bf, vehicle.br)
-        sign = np.where(_SEED_NUMBER % 2 == 0, 1.0, -1.0)  # (-1)^n
-        return sign * b_s * math.cos(front_steer) + vehicle.lf * math.sin(front_steer)
+        c, sn = math.cos(front_steer), math.sin(front_steer)
+        lf_s = vehicle.lf * sn
+        return [sign * b_s * c + lf_s for sign, b_s in
+                zip(_PAPER_SIGN, (vehicle.bf, vehicle.bf, vehicle.br, vehicle.br))]
     raise ValueError(f'convention must be one of {BX_CONVENTIONS}, got {convention!r}')
 
 
@@ -247,7 +271,13 @@ def force_row(front_steer: float, rear_steer: float = 0.0) -> FloatArray:
     EQUATIONS.md 1.8 writes [cos(delta_f), cos(delta_f), 1, 1] (seed 000 has no rear
     steering); with rear steering the rear entries are cos(delta_r).
     """
-    return np.cos(np.where(_FRONT, front_steer, rear_steer))
+    return np.array(_force_row(front_steer, rear_steer))
+
+
+def _force_row(front_steer: float, rear_steer: float) -> list[float]:
+    """:func:`force_row` as a float list."""
+    cf, cr = math.cos(front_steer), math.cos(rear_steer)
+    return [cf, cf, cr, cr]
 
 
 def adaptive_kf(beta_hat: float, g1_norm: float, kf0: float = 5e-3, kf_min: float = 0.05,
@@ -346,6 +376,72 @@ def allocate_with_limits(solve: Solver, rows: ArrayLike, demand: ArrayLike, limi
     return force, at_limit
 
 
+def _solve2(g00: float, g01: float, g10: float, g11: float, v0: float,
+            v1: float) -> tuple[float, float]:
+    """[g00 g01; g10 g11]^-1*[v0, v1] by LU with partial pivoting (as LAPACK's gesv)."""
+    if abs(g10) > abs(g00):  # pivot on the larger first-column entry
+        g00, g01, g10, g11, v0, v1 = g10, g11, g00, g01, v1, v0
+    ratio = g10 / g00
+    z1 = (v1 - ratio * v0) / (g11 - ratio * g01)
+    return (v0 - g01 * z1) / g00, z1
+
+
+def _allocate_augmented(rows: list[list[float]], w_inv: list[float], kf: float,
+                        demand: list[float], row_weights: list[float]) -> list[float]:
+    """:func:`allocate_augmented` on float lists, one or two rows restricted to the free
+    wheels, ``w_inv`` = 1/w_i of those wheels."""
+    ridge = kf / (1.0 - kf)
+    if len(rows) == 1:
+        (r0,), (q0,) = rows, row_weights
+        g00 = 0.0
+        for a, wi in zip(r0, w_inv):
+            g00 += a * wi * a
+        z0 = demand[0] / (g00 + ridge / q0)
+        return [wi * (a * z0) for a, wi in zip(r0, w_inv)]
+    r0, r1 = rows
+    q0, q1 = row_weights
+    g00 = g01 = g10 = g11 = 0.0
+    for a, b, wi in zip(r0, r1, w_inv):  # (Ba*W^-1)*Ba'
+        aw, bw = a * wi, b * wi
+        g00 += aw * a
+        g01 += aw * b
+        g10 += bw * a
+        g11 += bw * b
+    z0, z1 = _solve2(g00 + ridge / q0, g01, g10, g11 + ridge / q1, demand[0], demand[1])
+    return [wi * (a * z0 + b * z1) for a, b, wi in zip(r0, r1, w_inv)]
+
+
+def _allocate_with_limits(solve: Callable[[list[int], list[float]], list[float]],
+                          rows: list[list[float]], demand: list[float], limit: list[float],
+                          passes: int) -> tuple[list[float], list[bool]]:
+    """:func:`allocate_with_limits` on float lists; ``solve(free_indices, reduced_demand)``."""
+    n = len(limit)
+    force = [0.0] * n
+    free = [i for i in range(n) if limit[i] > _SAT_ABS]
+    fixed = [i for i in range(n) if not limit[i] > _SAT_ABS]
+    for _ in range(passes):
+        if not free:
+            break
+        v = [d - sum(row[i] * force[i] for i in fixed) for row, d in zip(rows, demand)] \
+            if fixed else demand
+        over = []
+        for i, fi in zip(free, solve(free, v)):
+            force[i] = fi
+            if abs(fi) > limit[i] * (1.0 + _SAT_TOL) + _SAT_ABS:
+                over.append(i)
+        if not over:
+            break
+        for i in over:
+            force[i] = min(max(force[i], -limit[i]), limit[i])
+        free = [i for i in free if i not in over]
+        fixed = [i for i in range(n) if i not in free]
+    force = [lim if f > lim else -lim if f < -lim else f  # clip(f, -lim, lim)
+             for f, lim in zip(force, limit)]
+    at_limit = [lim > _SAT_ABS and abs(f) >= lim * (1.0 - _SAT_TOL)
+                for f, lim in zip(force, limit)]
+    return force, at_limit
+
+
 def speed_force_demand(m: float, k_v: float, v_ref: float, vx: float, f_r: float,
                        integral_force: float = 0.0) -> float:
     """
@@ -386,6 +482,7 @@ class TorqueAllocator:
         self._period = float(period)
         self._integral = 0.0          # [m] int(v_ref - vx) dt
         self._last: Optional[AllocationResult] = None
+        self._saturated_forces: list[float] = []  # of self._last (see _update_integral)
         self.invalid_inputs = 0       # periods with non-finite inputs since reset()
 
     @property
@@ -425,6 +522,7 @@ class TorqueAllocator:
         """Clear the speed integral, the last result and the invalid-input count."""
         self._integral = 0.0
         self._last = None
+        self._saturated_forces = []
         self.invalid_inputs = 0
 
     def _clamped_integral(self, integral: float) -> float:
@@ -446,9 +544,8 @@ class TorqueAllocator:
         if p.k_i <= 0.0 or p.speed_keeping == 'none':
             self._integral = 0.0
             return
-        last = self._last
-        if last is not None and last.valid and last.saturated_wheels is not None \
-                and np.any(last.saturated_wheels & (last.force * error > 0.0)):
+        # _saturated_forces: forces of the wheels at their limit in the last valid result
+        if any(f * error > 0.0 for f in self._saturated_forces):
             return
         self._integral = self._clamped_integral(self._integral + error * self._period)
 
@@ -474,19 +571,24 @@ class TorqueAllocator:
         """
         p = self._params
         veh = self._vehicle
-        inputs = (yaw_moment, front_steer, ax, ay, vx, v_ref, rear_steer)
         cap = None if wheel_torque_limit is None \
             else np.asarray(wheel_torque_limit, dtype=np.float64)
-        if not all(math.isfinite(x) for x in inputs) or (
+        isfinite = math.isfinite
+        if not (isfinite(yaw_moment) and isfinite(front_steer) and isfinite(ax)
+                and isfinite(ay) and isfinite(vx) and isfinite(v_ref)
+                and isfinite(rear_steer)) or (
                 cap is not None and (cap.shape != (4,) or not np.all(np.isfinite(cap)))):
             return self._invalid(yaw_moment)
 
-        fz = vertical_loads(veh, ax, ay, p.fz_min_fraction)
-        w = weights(fz, veh.m)
+        # The formulas of the pure functions above, on float lists (4 wheels: numpy's
+        # per-call cost would dominate).
+        fz = _vertical_loads(veh, ax, ay, p.fz_min_fraction)
+        mg = veh.m * G_ACC
+        w = [mg / (4.0 * z) for z in fz]                                  # weights(), eq 31
         kf = (adaptive_kf(beta_hat, g1_norm, p.kf0, p.kf_min, p.kf_max)
               if p.kf_mode == 'adaptive' else p.kf_fixed)
-        bx = bx_row(veh, front_steer, rear_steer, p.bx_convention)
-        fr = force_row(front_steer, rear_steer)
+        bx = _bx_row(veh, front_steer, rear_steer, p.bx_convention)
+        fr = _force_row(front_steer, rear_steer)
 
         error = v_ref - vx
         self._update_integral(error)
@@ -496,54 +598,68 @@ class TorqueAllocator:
             total = speed_force_demand(veh.m, p.k_v, v_ref, vx, p.f_r,
                                        veh.m * p.k_i * self._integral)
 
-        t_max = np.full(4, p.torque_limit) if cap is None \
-            else np.minimum(p.torque_limit, np.abs(cap))
-        limit = np.minimum(t_max / veh.r, p.mu_road * fz)
+        t_max = [p.torque_limit] * 4 if cap is None \
+            else [min(p.torque_limit, abs(c)) for c in cap.tolist()]
+        mu_road, r = p.mu_road, veh.r
+        limit = [min(t / r, mu_road * z) for t, z in zip(t_max, fz)]
 
         rows, demand, solve = self._problem(p, bx, fr, w, fz, kf, yaw_moment, total)
-        force, at_limit = allocate_with_limits(solve, rows, demand, limit, p.passes)
+        force, at_limit = _allocate_with_limits(solve, rows, demand, limit, p.passes)
 
-        for array in (force, fz, w, limit, at_limit):
-            array.flags.writeable = False
-        torque = veh.r * force
-        torque.flags.writeable = False
+        # one read-only block, one row per result array
+        torque_a, force_a, fz_a, w_a, limit_a = _frozen([[r * f for f in force], force, fz, w,
+                                                         limit])
+        at_limit_a = np.array(at_limit, dtype=bool)
+        at_limit_a.flags.writeable = False
+        self._saturated_forces = [f for f, at in zip(force, at_limit) if at]
         result = AllocationResult(
-            torque=torque, force=force, vertical_load=fz, kf=kf,
-            yaw_moment_demand=float(yaw_moment), yaw_moment_achieved=float(bx @ force),
-            total_force_demand=float(total), saturated=bool(at_limit.any()),
-            total_force_achieved=float(fr @ force), force_limit=limit,
-            saturated_wheels=at_limit, weights=w)
+            torque=torque_a, force=force_a, vertical_load=fz_a, kf=kf,
+            yaw_moment_demand=float(yaw_moment),
+            yaw_moment_achieved=bx[0] * force[0] + bx[1] * force[1] + bx[2] * force[2]
+            + bx[3] * force[3],
+            total_force_demand=float(total), saturated=any(at_limit),
+            total_force_achieved=fr[0] * force[0] + fr[1] * force[1] + fr[2] * force[2]
+            + fr[3] * force[3], force_limit=limit_a,
+            saturated_wheels=at_limit_a, weights=w_a)
         self._last = result
         return result
 
-    def _problem(self, p: AllocatorParams, bx: FloatArray, fr: FloatArray, w: FloatArray,
-                 fz: FloatArray, kf: float, yaw_moment: float,
-                 total: float) -> tuple[FloatArray, FloatArray, Solver]:
+    def _problem(self, p: AllocatorParams, bx: list[float], fr: list[float], w: list[float],
+                 fz: list[float], kf: float, yaw_moment: float, total: float
+                 ) -> tuple[list[list[float]], list[float],
+                            Callable[[list[int], list[float]], list[float]]]:
         """Return the rows Ba, the demand v and the free-wheel solver of the speed-keeping mode."""
+        w_inv = [1.0 / wi for wi in w]
         if p.speed_keeping == 'augmented':
             b_s = 0.5 * (self._vehicle.bf + self._vehicle.br)
-            rows = np.vstack((fr, bx))
-            q = p.moment_row_weight * np.array([p.force_row_weight * b_s * b_s, 1.0])
+            rows = [fr, bx]
+            q = [p.moment_row_weight * (p.force_row_weight * b_s * b_s),
+                 p.moment_row_weight * 1.0]
 
-            def solve(free: NDArray[np.bool_], v: FloatArray) -> FloatArray:
-                return allocate_augmented(rows[:, free], w[free], kf, v, q)
+            def solve(free: list[int], v: list[float]) -> list[float]:
+                if len(free) == 4:
+                    return _allocate_augmented(rows, w_inv, kf, v, q)
+                return _allocate_augmented([[fr[i] for i in free], [bx[i] for i in free]],
+                                           [w_inv[i] for i in free], kf, v, q)
 
-            return rows, np.array([total, yaw_moment]), solve
+            return rows, [total, yaw_moment], solve
         if p.speed_keeping == 'load_proportional':
-            rows = np.vstack((fr, bx))
-
-            def solve(free: NDArray[np.bool_], v: FloatArray) -> FloatArray:
+            def solve(free: list[int], v: list[float]) -> list[float]:
                 # eq 30 split of the remaining force plus (27) of the remaining moment
-                return (load_proportional_split(fz[free], v[0])
-                        + allocate_augmented(bx[free], w[free], kf, v[1:], [p.moment_row_weight]))
+                fz_free = [fz[i] for i in free]
+                fz_sum = sum(fz_free)
+                moment = _allocate_augmented([[bx[i] for i in free]], [w_inv[i] for i in free],
+                                             kf, v[1:], [p.moment_row_weight])
+                return [z / fz_sum * v[0] + m for z, m in zip(fz_free, moment)]
 
-            return rows, np.array([total, yaw_moment]), solve
+            return [fr, bx], [total, yaw_moment], solve
 
-        def solve(free: NDArray[np.bool_], v: FloatArray) -> FloatArray:
+        def solve(free: list[int], v: list[float]) -> list[float]:
             # (27) when moment_row_weight = 1
-            return allocate_augmented(bx[free], w[free], kf, v, [p.moment_row_weight])
+            return _allocate_augmented([[bx[i] for i in free]], [w_inv[i] for i in free], kf,
+                                       v, [p.moment_row_weight])
 
-        return bx[np.newaxis, :], np.array([yaw_moment]), solve
+        return [bx], [yaw_moment], solve
 
     def _invalid(self, yaw_moment: float) -> AllocationResult:
         self.invalid_inputs += 1
@@ -553,4 +669,5 @@ class TorqueAllocator:
             yaw_moment_demand=float(yaw_moment), yaw_moment_achieved=0.0,
             total_force_demand=0.0, saturated=False, valid=False)
         self._last = result
+        self._saturated_forces = []
         return result

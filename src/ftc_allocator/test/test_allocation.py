@@ -14,8 +14,8 @@ import sys
 
 from ftc_allocator.allocation import (
     adaptive_kf, allocate_augmented, allocate_closed_form, allocate_with_limits,
-    AllocatorParams, bx_row, force_row, load_proportional_split, TorqueAllocator,
-    vertical_loads, weights)
+    AllocatorParams, bx_row, force_row, load_proportional_split, speed_force_demand,
+    TorqueAllocator, vertical_loads, weights)
 from ftc_common.vehicle import G_ACC, load_vehicle_params, wheel_positions
 from ftc_common.wheels import FL, FR, INDEX, RL, RR, SEED000_NUMBER, WHEELS
 import numpy as np
@@ -357,6 +357,75 @@ def test_allocate_with_limits_passes():
     np.testing.assert_allclose(one[1:], allocate_closed_form(bx, w, 0.05, 2000.0)[1:])
     assert float(bx @ three) > float(bx @ one) + 50.0
     assert list(sat) == [True, False, False, False]
+
+
+def _pure_function_step(p: AllocatorParams, yaw_moment, front_steer, ax, ay, vx, v_ref,
+                        beta_hat, g1_norm, rear_steer, cap):
+    """One first-period step of TorqueAllocator written with the public pure functions."""
+    fz = vertical_loads(VEH, ax, ay, p.fz_min_fraction)
+    w = weights(fz, VEH.m)
+    kf = adaptive_kf(beta_hat, g1_norm, p.kf0, p.kf_min, p.kf_max) \
+        if p.kf_mode == 'adaptive' else p.kf_fixed
+    bx = bx_row(VEH, front_steer, rear_steer, p.bx_convention)
+    fr = force_row(front_steer, rear_steer)
+    integral = 0.0 if p.k_i <= 0.0 or p.speed_keeping == 'none' else min(max(
+        (v_ref - vx) * 0.01, -p.integral_force_max / (VEH.m * p.k_i)),
+        p.integral_force_max / (VEH.m * p.k_i))
+    total = 0.0 if p.speed_keeping == 'none' else speed_force_demand(
+        VEH.m, p.k_v, v_ref, vx, p.f_r, VEH.m * p.k_i * integral)
+    t_max = np.full(4, p.torque_limit) if cap is None \
+        else np.minimum(p.torque_limit, np.abs(cap))
+    limit = np.minimum(t_max / VEH.r, p.mu_road * fz)
+    if p.speed_keeping == 'augmented':
+        b_s = 0.5 * (VEH.bf + VEH.br)
+        rows, demand = np.vstack((fr, bx)), np.array([total, yaw_moment])
+        q = p.moment_row_weight * np.array([p.force_row_weight * b_s * b_s, 1.0])
+
+        def solve(free, v):
+            return allocate_augmented(rows[:, free], w[free], kf, v, q)
+    elif p.speed_keeping == 'load_proportional':
+        rows, demand = np.vstack((fr, bx)), np.array([total, yaw_moment])
+
+        def solve(free, v):
+            return (load_proportional_split(fz[free], v[0])
+                    + allocate_augmented(bx[free], w[free], kf, v[1:], [p.moment_row_weight]))
+    else:
+        rows, demand = bx[np.newaxis, :], np.array([yaw_moment])
+
+        def solve(free, v):
+            return allocate_augmented(bx[free], w[free], kf, v, [p.moment_row_weight])
+    force, at_limit = allocate_with_limits(solve, rows, demand, limit, p.passes)
+    return dict(torque=VEH.r * force, force=force, vertical_load=fz, weights=w, kf=kf,
+                force_limit=limit, saturated_wheels=at_limit, total_force_demand=total,
+                yaw_moment_achieved=float(bx @ force), total_force_achieved=float(fr @ force))
+
+
+@pytest.mark.parametrize('speed_keeping', ['augmented', 'load_proportional', 'none'])
+@pytest.mark.parametrize('convention, kf_mode', [('physical', 'adaptive'),
+                                                 ('paper_literal', 'fixed')])
+def test_step_is_the_pure_functions(speed_keeping, convention, kf_mode):
+    # TorqueAllocator.step writes eqs 29, 31, 32', 3'/3, the augmented solve and the
+    # saturate/re-solve loop out on floats (speed); the public functions are the reference.
+    p = dataclasses.replace(AllocatorParams(), speed_keeping=speed_keeping,
+                            bx_convention=convention, kf_mode=kf_mode, mu_road=0.5)
+    rng = np.random.default_rng(3)
+    saturated = 0
+    for k in range(200):
+        args = (rng.normal() * 3000.0, rng.normal() * 0.1, rng.normal() * 2.0,
+                rng.normal() * 4.0, 20.0 + rng.normal(), 20.0, rng.normal() * 0.02,
+                abs(rng.normal()), rng.normal() * 0.05 if k % 2 else 0.0)
+        cap = None if k % 3 else np.abs(rng.normal(size=4)) * 400.0 * (rng.random(4) > 0.2)
+        got = TorqueAllocator(VEH, p).step(*args, wheel_torque_limit=cap)
+        want = _pure_function_step(p, *args, cap)
+        for name, value in want.items():
+            if name == 'saturated_wheels':
+                np.testing.assert_array_equal(got.saturated_wheels, value)
+            else:  # summation order (BLAS) only; the 2x2 solve amplifies it a little
+                np.testing.assert_allclose(getattr(got, name), value, rtol=1e-9, atol=1e-9,
+                                           err_msg=name)
+        assert got.saturated == bool(np.any(want['saturated_wheels']))
+        saturated += got.saturated
+    assert saturated > 20  # the re-allocation passes were exercised
 
 
 def test_friction_limit_follows_the_loads():

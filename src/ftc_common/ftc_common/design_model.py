@@ -143,7 +143,10 @@ def coefficients(p: DesignParams, vx: float, v_min: float = V_MIN) -> Coefficien
         raise ValueError(f'vx must be finite, got {vx!r}')
     v = max(float(vx), v_min)
     m, iz, lf, lr, cf, cr = p.m, p.Iz, p.lf, p.lr, p.Cf, p.Cr
-    return Coefficients(
+    # Called several times per control period: filled in like Coefficients(...) would, without
+    # the per-field object.__setattr__ of the frozen dataclass's __init__ (same fields/values).
+    out = object.__new__(Coefficients)
+    out.__dict__.update(
         a1=-(cf + cr) / (m * v),
         a2=-(1.0 + (cf * lf - cr * lr) / (m * v * v)),
         a3=(cr * lr - cf * lf) / iz,
@@ -154,6 +157,7 @@ def coefficients(p: DesignParams, vx: float, v_min: float = V_MIN) -> Coefficien
         vx=v,
         b4=cr / (m * v),
         b5=-cr * lr / iz)
+    return out
 
 
 def f(x: FloatArray, rho: float, c: Coefficients) -> FloatArray:

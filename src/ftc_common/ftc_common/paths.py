@@ -202,18 +202,25 @@ class Path:
             return (self._xl[j] + d * self._cl[j], self._yl[j] + d * self._snl[j],
                     self._thl[j], 0.0)
         i = min(max(bisect_right(sl, s) - 1, 0), self._n - 2)
-        h = sl[i + 1] - sl[i]
+        j = i + 1
+        s_i = sl[i]
+        h = sl[j] - s_i
         if h <= 0.0:  # s == length and the table ends with a curvature jump
-            return self._xl[i + 1], self._yl[i + 1], self._thl[i + 1], self._kl[i + 1]
-        t = (s - sl[i]) / h
-        h00, h10, h01, h11 = _hermite_basis(t)
-        h10 *= h
-        h11 *= h
-        x = h00 * self._xl[i] + h10 * self._cl[i] + h01 * self._xl[i + 1] + h11 * self._cl[i + 1]
-        y = h00 * self._yl[i] + h10 * self._snl[i] + h01 * self._yl[i + 1] + h11 * self._snl[i + 1]
-        th = (h00 * self._thl[i] + h10 * self._kl[i]
-              + h01 * self._thl[i + 1] + h11 * self._kl[i + 1])
-        k = self._kl[i] + t * (self._kl[i + 1] - self._kl[i])
+            return self._xl[j], self._yl[j], self._thl[j], self._kl[j]
+        t = (s - s_i) / h
+        # _hermite_basis(t) inlined (same expressions), h10 and h11 scaled by h
+        t2 = t * t
+        t3 = t2 * t
+        h00 = 2 * t3 - 3 * t2 + 1
+        h10 = (t3 - 2 * t2 + t) * h
+        h01 = -2 * t3 + 3 * t2
+        h11 = (t3 - t2) * h
+        xl, cl, yl, snl, thl, kl = self._xl, self._cl, self._yl, self._snl, self._thl, self._kl
+        k_i = kl[i]
+        x = h00 * xl[i] + h10 * cl[i] + h01 * xl[j] + h11 * cl[j]
+        y = h00 * yl[i] + h10 * snl[i] + h01 * yl[j] + h11 * snl[j]
+        th = h00 * thl[i] + h10 * k_i + h01 * thl[j] + h11 * kl[j]
+        k = k_i + t * (kl[j] - k_i)
         return x, y, th, k
 
     def _eval_array(self, s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -286,9 +293,10 @@ class Path:
     def _newton(self, x: float, y: float, s: float,
                 converge_or_keep: bool = False) -> float | None:
         """Foot-point Newton iteration from s; None if it does not converge (or the last s)."""
+        evaluate, cos, sin = self._eval, math.cos, math.sin
         for _ in range(_NEWTON_MAX_ITER):
-            px, py, th, k = self._eval(s)
-            c, sn = math.cos(th), math.sin(th)
+            px, py, th, k = evaluate(s)
+            c, sn = cos(th), sin(th)
             dx, dy = x - px, y - py
             along = dx * c + dy * sn
             e = -dx * sn + dy * c

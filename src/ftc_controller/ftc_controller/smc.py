@@ -80,7 +80,7 @@ from dataclasses import dataclass, field, replace
 import math
 from typing import Final, Optional
 
-from ftc_common.design_model import B1_inv, B_rear, coefficients, DesignParams, f
+from ftc_common.design_model import coefficients, DesignParams
 import numpy as np
 from numpy.typing import NDArray
 
@@ -310,23 +310,32 @@ class SlidingModeController:
         gamma_d_dot = v * rho_f_dot if abs(v * self._rho_f) < limit else 0.0
         return gamma_d, gamma_d_dot
 
-    def _switching(self, s: FloatArray, g1: FloatArray) -> tuple[FloatArray, FloatArray,
-                                                                  FloatArray, bool]:
-        """u2 of eq 21 with the widened layer; returns (u2, tau per channel, layer, in_layer)."""
+    def _switching(self, s0: float, s1: float, g0: float, g1: float
+                   ) -> tuple[float, float, float, float, float, float, bool]:
+        """
+        u2 of eq 21 with the widened layer, on floats (s = [s0, s1], g1_hat = [g0, g1]).
+
+        Returns (u2_1, u2_2, tau_1, tau_2, xi2_eff_1, xi2_eff_2, in_layer).
+        """
         p = self._params
         kmax = p.layer_gain_max
         if p.switching == 'vector_norm':
             tau = (p.epsilon + p.tde_error_bound if p.explicit_compensation
-                   else float(np.linalg.norm(g1)) + p.epsilon)
+                   else math.sqrt(g0 * g0 + g1 * g1) + p.epsilon)
             xi = max(p.xi2, tau / kmax)
-            norm = float(np.linalg.norm(s))
-            u2 = -tau * s / max(norm, xi)
-            return u2, np.array([tau, tau]), np.array([xi, xi]), norm <= xi
-        eps = np.asarray(p.epsilon_componentwise)
-        taus = eps + p.tde_error_bound if p.explicit_compensation else np.abs(g1) + eps
-        xis = np.maximum(np.asarray(p.xi2_componentwise), taus / kmax)
-        u2 = -taus * np.clip(s / xis, -1.0, 1.0)
-        return u2, taus, xis, bool(np.all(np.abs(s) <= xis))
+            norm = math.sqrt(s0 * s0 + s1 * s1)
+            den = max(norm, xi)
+            return -tau * s0 / den, -tau * s1 / den, tau, tau, xi, xi, norm <= xi
+        eps0, eps1 = p.epsilon_componentwise
+        if p.explicit_compensation:
+            tau0, tau1 = eps0 + p.tde_error_bound, eps1 + p.tde_error_bound
+        else:
+            tau0, tau1 = abs(g0) + eps0, abs(g1) + eps1
+        xi0 = max(p.xi2_componentwise[0], tau0 / kmax)
+        xi1 = max(p.xi2_componentwise[1], tau1 / kmax)
+        u0 = -tau0 * min(max(s0 / xi0, -1.0), 1.0)
+        u1 = -tau1 * min(max(s1 / xi1, -1.0), 1.0)
+        return u0, u1, tau0, tau1, xi0, xi1, abs(s0) <= xi0 and abs(s1) <= xi1
 
     def step(self, x_c: FloatArray, vx: float, rho: float, g_hat: FloatArray, *,
              rear_steer: float = 0.0) -> SmcOutput:
@@ -347,39 +356,51 @@ class SlidingModeController:
             (zero commands before the first valid period), the filter not advanced and
             ``invalid_inputs`` incremented
         """
-        x = np.asarray(x_c, dtype=float).reshape(4)
-        g1 = np.asarray(g_hat, dtype=float).reshape(4)[:2]
+        beta, gamma, psi, e = np.asarray(x_c, dtype=float).reshape(4).tolist()
+        g0, g1 = np.asarray(g_hat, dtype=float).reshape(4)[:2].tolist()
         rear = float(rear_steer)
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(g1))
-                and math.isfinite(vx) and math.isfinite(rho) and math.isfinite(rear)):
+        isfinite = math.isfinite
+        if not (isfinite(beta) and isfinite(gamma) and isfinite(psi) and isfinite(e)
+                and isfinite(g0) and isfinite(g1)
+                and isfinite(vx) and isfinite(rho) and isfinite(rear)):
             self.invalid_inputs += 1
             last = self._last or SmcOutput(0.0, 0.0, np.zeros(2), 0.0, 0.0, False)
             return replace(last, held=True)
+        # Floats throughout (2-vectors): the operations of the matrix form in the comments.
         p = self._params
         v = max(float(vx), p.v_min)
+        rho = float(rho)
         c = coefficients(self._design, v, v_min=p.v_min)
-        k = surface_matrix(p, v)
-        gamma_d, gamma_d_dot = self._reference(float(rho), v, float(x[1]))
-        x1r = np.array([0.0, gamma_d])
-        x1r_dot = np.array([0.0, gamma_d_dot if p.feedforward == 'fixed' else 0.0])
-        fx = f(x, float(rho), c)
-        s = (x[:2] - x1r) + k @ x[2:]                                    # eq 18, x2r = 0
-        u2, taus, xis, in_layer = self._switching(s, g1)                 # eq 21
-        w = -fx[:2] - k @ fx[2:] + x1r_dot + u2                          # eqs 19, 20
-        if rear != 0.0:
-            w = w - B_rear(c)[:2] * rear                                 # known rear input
+        k21, k22 = 2.0 * p.zeta * p.wn, p.wn**2 / v                      # surface_matrix()
+        gamma_d, gamma_d_dot = self._reference(rho, v, gamma)
+        # x1r = [0, gamma_d], x1r_dot = [0, gamma_d_dot ('fixed') or 0]; f = f(x, rho, c)
+        fx0 = c.a1 * beta + c.a2 * gamma
+        fx1 = c.a3 * beta + c.a4 * gamma
+        fx2 = gamma - c.vx * rho
+        fx3 = c.vx * (psi + beta)
+        s0 = beta                                          # eq 18, x2r = 0: s = (x1 - x1r)
+        s1 = (gamma - gamma_d) + (k21 * psi + k22 * e)     # + k*x2, k = [0 0; k21 k22]
+        u2_0, u2_1, tau0, tau1, xi0, xi1, in_layer = self._switching(s0, s1, g0, g1)  # eq 21
+        # eqs 19, 20: w = -f1 - k*f2 + x1r_dot + u2
+        w0 = -fx0 + u2_0
+        w1 = ((-fx1 - (k21 * fx2 + k22 * fx3))
+              + (gamma_d_dot if p.feedforward == 'fixed' else 0.0)) + u2_1
+        if rear != 0.0:                                    # known rear input B_rear[:2]*d_r
+            w0 = w0 - c.b4 * rear
+            w1 = w1 - c.b5 * rear
         if p.explicit_compensation:
-            w = w - g1
-        u = B1_inv(c) @ w
-        delta = min(max(float(u[0]), -p.steer_limit), p.steer_limit)
-        moment_raw = (float(w[1]) - c.b2 * delta) / c.b3                # = u[1] if unlimited
+            w0 = w0 - g0
+            w1 = w1 - g1
+        u0 = (1.0 / c.b1) * w0                             # u = B1_inv(c) @ w, first entry
+        delta = min(max(u0, -p.steer_limit), p.steer_limit)
+        moment_raw = (w1 - c.b2 * delta) / c.b3            # = u[1] if unlimited
         moment = min(max(moment_raw, -p.yaw_moment_limit), p.yaw_moment_limit)
-        saturated = delta != float(u[0]) or moment != moment_raw
-        s.setflags(write=False)
-        taus.setflags(write=False)
-        xis.setflags(write=False)
-        tau = float(taus[0]) if p.switching == 'vector_norm' else float(np.linalg.norm(taus))
-        out = SmcOutput(front_steer=delta, yaw_moment=moment, surface=s, tau=tau,
+        saturated = delta != u0 or moment != moment_raw
+        block = np.array((s0, s1, tau0, tau1, xi0, xi1))  # read-only, the arrays are views
+        block.setflags(write=False)
+        surface, taus, xis = block[0:2], block[2:4], block[4:6]
+        tau = tau0 if p.switching == 'vector_norm' else math.sqrt(tau0 * tau0 + tau1 * tau1)
+        out = SmcOutput(front_steer=delta, yaw_moment=moment, surface=surface, tau=tau,
                         reference_yaw_rate=gamma_d, saturated=saturated, tau_components=taus,
                         layer=xis, in_layer=in_layer, reference_yaw_rate_dot=gamma_d_dot)
         self._last = out

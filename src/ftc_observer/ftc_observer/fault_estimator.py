@@ -52,7 +52,7 @@ from dataclasses import dataclass
 import math
 from typing import Optional
 
-from ftc_common.design_model import B, B_rear, coefficients, DesignParams, f, V_MIN
+from ftc_common.design_model import coefficients, DesignParams, V_MIN
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -99,13 +99,13 @@ class TimeDelayEstimator:
 
     def reset(self) -> None:
         """Forget the history and the filter state (the next estimates are zeros again)."""
-        # (x_hat, vx, rho) of the previous sample and x_hat of the one before it
-        self._prev: Optional[tuple[FloatArray, float, float]] = None
-        self._prev2: Optional[FloatArray] = None
+        # (x_hat, vx, rho) of the previous sample and x_hat of the one before it (float lists)
+        self._prev: Optional[tuple[list[float], float, float]] = None
+        self._prev2: Optional[list[float]] = None
         # rear road-wheel angles d_r of the previous sample and of the one before it
         self._rear_prev = 0.0
         self._rear_prev2 = 0.0
-        self._g: Optional[FloatArray] = None
+        self._g: Optional[list[float]] = None
         self.invalid_inputs = 0
 
     @property
@@ -139,30 +139,44 @@ class TimeDelayEstimator:
             inj = np.asarray(injection, dtype=float).reshape(-1)
             if inj.shape != (4,):
                 raise ValueError(f'injection needs 4 entries, got {inj.shape}')
-        finite = bool(np.all(np.isfinite(x)) and np.all(np.isfinite(u))
-                      and math.isfinite(vx) and math.isfinite(rho) and math.isfinite(rear)
-                      and (inj is None or np.all(np.isfinite(inj))))
+        xl = x.tolist()
+        u0, u1 = u.tolist()
+        isfinite = math.isfinite
+        finite = (all(isfinite(v) for v in xl) and isfinite(u0) and isfinite(u1)
+                  and isfinite(vx) and isfinite(rho) and isfinite(rear)
+                  and (inj is None or bool(np.all(np.isfinite(inj)))))
         if not finite:
             self.invalid_inputs += 1
             return self._output()
-        raw: Optional[FloatArray] = None
+        raw: Optional[list[float]] = None
         if inj is not None:
-            raw = inj
+            raw = inj.tolist()
         elif self._prev is not None and self._prev2 is not None:
-            x1, vx1, rho1 = self._prev
+            (b, g, psi, e), vx1, rho1 = self._prev
             c = coefficients(self.design, vx1, self.params.v_min)
-            raw = (x1 - self._prev2) / self.period - f(x1, rho1, c) - B(c) @ u
+            b2, g2, psi2, e2 = self._prev2
+            dt = self.period
+            # (x1 - x2)/dt - f(x1, rho1, c) - B(c) @ u, B(c) @ u = [b1*u0, b2*u0 + b3*u1, 0, 0]
+            raw = [(b - b2) / dt - (c.a1 * b + c.a2 * g) - c.b1 * u0,
+                   (g - g2) / dt - (c.a3 * b + c.a4 * g) - (c.b2 * u0 + c.b3 * u1),
+                   (psi - psi2) / dt - (g - c.vx * rho1),
+                   (e - e2) / dt - c.vx * (psi + b)]
             if self._rear_prev != 0.0 or self._rear_prev2 != 0.0:
-                raw = raw - B_rear(c) * (0.5 * (self._rear_prev2 + self._rear_prev))
+                # - B_rear(c)*mean(d_r), B_rear = [b4, b5, 0, 0]
+                rear_mean = 0.5 * (self._rear_prev2 + self._rear_prev)
+                raw[0] = raw[0] - c.b4 * rear_mean
+                raw[1] = raw[1] - c.b5 * rear_mean
         self._prev2 = None if self._prev is None else self._prev[0]
-        self._prev = (x.copy(), float(vx), float(rho))
+        self._prev = (xl, float(vx), float(rho))
         self._rear_prev2, self._rear_prev = self._rear_prev, rear
         if raw is not None:
-            self._g = raw.copy() if self._g is None else self._g + self._alpha * (raw - self._g)
+            a = self._alpha
+            self._g = raw if self._g is None else [gi + a * (ri - gi)
+                                                   for gi, ri in zip(self._g, raw)]
         return self._output()
 
     def _output(self) -> FloatArray:
-        return np.zeros(4) if self._g is None else self._g.copy()
+        return np.zeros(4) if self._g is None else np.array(self._g)
 
 
 __all__ = ['TDE_FORMS', 'TdeParams', 'TimeDelayEstimator']

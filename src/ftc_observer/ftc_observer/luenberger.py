@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import math
 from typing import Optional
 
-from ftc_common.design_model import A, B, B_rear, C, coefficients, DesignParams, E, V_MIN
+from ftc_common.design_model import A, B_rear, C, coefficients, DesignParams, V_MIN
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 import scipy.linalg
@@ -88,12 +88,20 @@ def discretise(design: DesignParams, vx: float, dt: float,
     and rho constant over dt).
     """
     c = coefficients(design, vx, v_min)
-    m = np.zeros((7, 7))
-    m[:4, :4] = A(c)
-    m[:4, 4:6] = B(c)
-    m[:4, 6] = E(c)
-    phi = scipy.linalg.expm(m * dt)
+    # [[A, B, E], [0, 0, 0]]*dt, entries as A(c), B(c), E(c) (design_model) times dt
+    a1, a2, a3, a4, b1, b2, b3, v = (q * dt for q in (c.a1, c.a2, c.a3, c.a4, c.b1, c.b2, c.b3,
+                                                      c.vx))
+    m = np.array([[a1, a2, 0.0, 0.0, b1, 0.0, 0.0],
+                  [a3, a4, 0.0, 0.0, b2, b3, 0.0],
+                  [0.0, 1.0 * dt, 0.0, 0.0, 0.0, 0.0, -c.vx * dt],
+                  [v, 0.0, v, 0.0, 0.0, 0.0, 0.0],
+                  _ZERO_ROW, _ZERO_ROW, _ZERO_ROW])
+    phi = scipy.linalg.expm(m)
     return phi[:4, :4], phi[:4, 4:6], phi[:4, 6]
+
+
+_ZERO_ROW = (0.0,) * 7
+_ZEROS3 = np.zeros(3)
 
 
 def rear_input_column(design: DesignParams, vx: float, dt: float,
@@ -154,15 +162,20 @@ class LuenbergerObserver:
 
     def gain(self, vx: float) -> FloatArray:
         """Observer gain (M or Ld, 4x3) used at speed vx (per speed bin, cached; a copy)."""
+        return self._gain(vx).copy()
+
+    def _gain(self, vx: float) -> FloatArray:
+        """The cached gain itself (not to be modified)."""
         p = self.params
         index = round(max(vx, p.v_min) / p.speed_bin)
         gain = self._gains.get(index)
         if gain is None:
             ad, _, _ = discretise(self.design, max(index * p.speed_bin, p.v_min), self.period,
                                   p.v_min)
-            gain = observer_gain(ad, self.period, p.poles, p.form)
+            # C order, as the copy gain() hands out (the BLAS kernel depends on the layout)
+            gain = observer_gain(ad, self.period, p.poles, p.form).copy()
             self._gains[index] = gain
-        return gain.copy()
+        return gain
 
     def step(self, y: ArrayLike, vx: float, rho: float, u_prev: ArrayLike, *,
              rear_steer: float = 0.0) -> ObserverOutput:
@@ -183,7 +196,7 @@ class LuenbergerObserver:
         rear = float(rear_steer)
         if y.shape != (3,) or u.shape != (2,):
             raise ValueError(f'y needs 3 and u_prev 2 entries, got {y.shape}, {u.shape}')
-        if not (np.all(np.isfinite(y)) and np.all(np.isfinite(u))
+        if not (all(map(math.isfinite, y.tolist())) and all(map(math.isfinite, u.tolist()))
                 and math.isfinite(vx) and math.isfinite(rho) and math.isfinite(rear)):
             self.invalid_inputs += 1
             if self._last is None:
@@ -194,21 +207,23 @@ class LuenbergerObserver:
             injection = np.zeros(4)
         else:
             ad, bd, ed = discretise(self.design, vx, self.period, self.params.v_min)
-            gain = self.gain(vx)
+            gain = self._gain(vx)
             x_pred = ad @ self._x + bd @ u + ed * self._rho_prev
             if rear != 0.0 or self._rear_prev != 0.0:
                 brd = rear_input_column(self.design, vx, self.period, self.params.v_min)
                 x_pred = x_pred + brd * (0.5 * (self._rear_prev + rear))
             if self.params.form == 'current':
-                correction = gain @ (y - C @ x_pred)
+                correction = gain @ (y - x_pred[1:])  # C*x = x[1:]
             else:
-                correction = gain @ (self._y_prev - C @ self._x)
+                correction = gain @ (self._y_prev - self._x[1:])
             x = x_pred + correction
             injection = correction / self.period
         self._x = x
         self._y_prev, self._rho_prev, self._rear_prev = y, float(rho), rear
-        out = ObserverOutput(x_hat=_frozen(x), output_error=_frozen(C @ x - y),
-                             switching_gain=_frozen(np.zeros(3)), injection=_frozen(injection))
+        # one read-only block [x_hat, e_y, 0, injection], the fields are views of it
+        block = _frozen(np.concatenate((x, x[1:] - y, _ZEROS3, injection)))
+        out = ObserverOutput(x_hat=block[:4], output_error=block[4:7],
+                             switching_gain=block[7:10], injection=block[10:])
         self._last = out
         return out
 

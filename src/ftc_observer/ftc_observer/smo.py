@@ -70,8 +70,7 @@ from dataclasses import dataclass, field
 import math
 from typing import Optional
 
-from ftc_common.design_model import (A, B, B_rear, C, Coefficients, coefficients, DesignParams, f,
-                                     V_MIN)
+from ftc_common.design_model import A, C, Coefficients, coefficients, DesignParams, V_MIN
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 import scipy.signal
@@ -243,47 +242,45 @@ class SlidingModeObserver:
             raise ValueError(f'mu_min {params.mu_min} exceeds mu_max = '
                              f'{tuple(self.mu_max)} at dt_sub = {self.dt_sub:g} s')
         self._gains: dict[int, FloatArray] = {}
+        # The per-substep loop runs on Python floats (3- and 4-vectors: numpy's per-call cost
+        # dominates); these are the same numbers as the arrays above, as float tuples.
+        self._gain_rows: dict[int, tuple[tuple[float, ...], ...]] = {}
+        self._consts = (*self._xi1.tolist(), *self._xi0.tolist(), *self._k.tolist(),
+                        *self._mu_min.tolist(), *self.mu_max.tolist(),
+                        params.switching == 'componentwise', params.mu_law == 'plestan',
+                        params.measurement_hold == 'foh',
+                        params.injection_map == 'steering_matched', params.xi1_norm,
+                        params.v_min, self.substeps, self.dt_sub)
         self.invalid_inputs = 0
         self.reset(x0)
 
     def reset(self, x0: Optional[ArrayLike] = None) -> None:
         """Forget the history; the next step() initialises from x0 (or [0, y] if None)."""
         self._x0 = None if x0 is None else _as_vector('x0', x0, 4).copy()
-        self._x: Optional[FloatArray] = None
-        self._y_prev = np.zeros(3)
+        # state as float lists [beta, gamma, psi, e], [gamma, psi, e] (see __init__)
+        self._x: Optional[list[float]] = None
+        self._y_prev = [0.0, 0.0, 0.0]
         self._rho_prev = 0.0
         self._rear_prev = 0.0
-        self._e_prev = np.zeros(3)
-        self._mu = np.clip(np.asarray(self.params.mu0, dtype=float), self._mu_min, self.mu_max)
+        self._e_prev = [0.0, 0.0, 0.0]
+        self._mu = np.clip(np.asarray(self.params.mu0, dtype=float), self._mu_min,
+                           self.mu_max).tolist()
         self._last: Optional[ObserverOutput] = None
         self.invalid_inputs = 0
 
-    def gain(self, vx: float) -> FloatArray:
-        """Output-injection gain H (4x3) used at speed vx (per speed bin, cached; a copy)."""
+    def _bin(self, vx: float) -> int:
         p = self.params
         index = round(max(vx, p.v_min) / p.speed_bin)
-        h = self._gains.get(index)
-        if h is None:
+        if index not in self._gains:
             c = coefficients(self.design, max(index * p.speed_bin, p.v_min), p.v_min)
             h = output_injection_gain(c, p.poles)
             self._gains[index] = h
-        return h.copy()
+            self._gain_rows[index] = tuple(tuple(row) for row in h.tolist())
+        return index
 
-    def _switching(self, e_y: FloatArray) -> FloatArray:
-        """lambda_y of eq 13: componentwise sat (Issue C) or the printed vector-norm form."""
-        if self.params.switching == 'componentwise':
-            return -self._mu * np.clip(e_y / self._xi1, -1.0, 1.0)
-        return -self._mu * e_y / max(float(np.linalg.norm(e_y)), self.params.xi1_norm)
-
-    def _adapt(self, e_y: FloatArray) -> None:
-        """Switching-gain law, eq 15' (Plestan) or eq 15 literal (product crossing)."""
-        mag = np.abs(e_y)
-        if self.params.mu_law == 'plestan':
-            sign = np.sign(mag - self._xi0)
-        else:
-            sign = np.sign((mag - self._xi0) * (np.abs(self._e_prev) - self._xi0))
-        self._mu = np.clip(self._mu + self._k * mag * sign, self._mu_min, self.mu_max)
-        self._e_prev = e_y
+    def gain(self, vx: float) -> FloatArray:
+        """Output-injection gain H (4x3) used at speed vx (per speed bin, cached; a copy)."""
+        return self._gains[self._bin(vx)].copy()
 
     def step(self, y: ArrayLike, vx: float, rho: float, u_prev: ArrayLike, *,
              rear_steer: float = 0.0) -> ObserverOutput:
@@ -300,51 +297,120 @@ class SlidingModeObserver:
         """
         y = _as_vector('y', y, 3)
         u = _as_vector('u_prev', u_prev, 2)
+        y0, y1, y2 = yl = y.tolist()
+        u0, u1 = u.tolist()
         rear = float(rear_steer)
-        if not (np.all(np.isfinite(y)) and np.all(np.isfinite(u))
-                and math.isfinite(vx) and math.isfinite(rho) and math.isfinite(rear)):
+        isfinite = math.isfinite
+        if not (isfinite(y0) and isfinite(y1) and isfinite(y2) and isfinite(u0)
+                and isfinite(u1) and isfinite(vx) and isfinite(rho) and isfinite(rear)):
             self.invalid_inputs += 1
             if self._last is None:
                 raise ValueError('the first observer sample must be finite')
             return self._last
+        rho = float(rho)
         if self._x is None:
-            x = self._x0.copy() if self._x0 is not None else np.concatenate(([0.0], y))
+            x = self._x0.tolist() if self._x0 is not None else [0.0, y0, y1, y2]
             self._x = x
-            self._y_prev, self._rho_prev, self._rear_prev = y, float(rho), rear
-            self._e_prev = x[1:] - y
-            return self._publish(x, y, np.zeros(4))
-        p = self.params
-        c = coefficients(self.design, vx, p.v_min)
-        h = self.gain(vx)
-        gam = injection_map(c, p.injection_map)
-        bu = B(c) @ u
+            self._y_prev, self._rho_prev, self._rear_prev = yl, rho, rear
+            self._e_prev = [x[1] - y0, x[2] - y1, x[3] - y2]
+            return self._publish(x, yl, [0.0, 0.0, 0.0, 0.0])
+        xi1_0, xi1_1, xi1_2, xi0_0, xi0_1, xi0_2, k0, k1, k2, lo0, lo1, lo2, hi0, hi1, hi2, \
+            componentwise, plestan, foh, steering_matched, xi1_norm, v_min, n, dt = self._consts
+        c = coefficients(self.design, vx, v_min)
+        (h00, h01, h02), (h10, h11, h12), (h20, h21, h22), (h30, h31, h32) = \
+            self._gain_rows[self._bin(vx)]
+        # Gamma of injection_map(): C' with Gamma[0, 0] = b1/b2 ('steering_matched') or 0
+        g00 = c.b1 / c.b2 if steering_matched else 0.0
+        # B(c) @ u = [b1*u0, b2*u0 + b3*u1, 0, 0]
+        known0 = c.b1 * u0
+        known1 = c.b2 * u0 + c.b3 * u1
+        yp0, yp1, yp2 = self._y_prev
+        rho_p, rear_p = self._rho_prev, self._rear_prev
         # Known rear-steer input (4.3 item 1); skipped when the rear axle does not steer, so a
         # front-steer-only run computes exactly what it did before the argument existed.
-        b_rear = B_rear(c) if (rear != 0.0 or self._rear_prev != 0.0) else None
-        n = self.substeps
-        x = self._x
-        inj_sum = np.zeros(4)
+        with_rear = rear != 0.0 or rear_p != 0.0
+        b4, b5 = c.b4, c.b5
+        a1, a2, a3, a4, v = c.a1, c.a2, c.a3, c.a4, c.vx
+        mu0, mu1, mu2 = self._mu
+        ep0, ep1, ep2 = self._e_prev
+        x0, x1, x2, x3 = self._x
+        s0 = s1 = s2 = s3 = 0.0
+        e0 = e1 = e2 = 0.0
+        dy0, dy1, dy2, drho, drear = y0 - yp0, y1 - yp1, y2 - yp2, rho - rho_p, rear - rear_p
         for j in range(n):
-            if p.measurement_hold == 'foh':
+            if foh:
                 w = (j + 0.5) / n  # sample at the substep midpoint
-                y_j = self._y_prev + w * (y - self._y_prev)
-                rho_j = self._rho_prev + w * (rho - self._rho_prev)
-                rear_j = self._rear_prev + w * (rear - self._rear_prev)
+                yj0 = yp0 + w * dy0
+                yj1 = yp1 + w * dy1
+                yj2 = yp2 + w * dy2
+                rho_j = rho_p + w * drho
+                rear_j = rear_p + w * drear
             else:
-                y_j, rho_j, rear_j = y, rho, rear
-            e_y = x[1:] - y_j
-            inj = -(h @ e_y) + gam @ self._switching(e_y)
-            known = bu if b_rear is None else bu + b_rear * rear_j
-            x = x + self.dt_sub * (f(x, rho_j, c) + known + inj)
-            inj_sum += inj
-            self._adapt(e_y)
+                yj0, yj1, yj2, rho_j, rear_j = y0, y1, y2, rho, rear
+            e0 = x1 - yj0
+            e1 = x2 - yj1
+            e2 = x3 - yj2
+            # lambda_y of eq 13: componentwise sat (Issue C) or the printed vector-norm form
+            if componentwise:  # -mu*clip(e_y/xi1, -1, 1)
+                r0, r1, r2 = e0 / xi1_0, e1 / xi1_1, e2 / xi1_2
+                l0 = -mu0 * (1.0 if r0 > 1.0 else -1.0 if r0 < -1.0 else r0)
+                l1 = -mu1 * (1.0 if r1 > 1.0 else -1.0 if r1 < -1.0 else r1)
+                l2 = -mu2 * (1.0 if r2 > 1.0 else -1.0 if r2 < -1.0 else r2)
+            else:
+                den = max(math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), xi1_norm)
+                l0 = -mu0 * e0 / den
+                l1 = -mu1 * e1 / den
+                l2 = -mu2 * e2 / den
+            # injection -(H*e_y) + Gamma*lambda_y
+            i0 = -(h00 * e0 + h01 * e1 + h02 * e2) + g00 * l0
+            i1 = -(h10 * e0 + h11 * e1 + h12 * e2) + l0
+            i2 = -(h20 * e0 + h21 * e1 + h22 * e2) + l1
+            i3 = -(h30 * e0 + h31 * e1 + h32 * e2) + l2
+            # f(x, rho_j) of eq 11 (design_model.f) + B*u (+ B_rear*d_r) + injection
+            f0 = a1 * x0 + a2 * x1
+            f1 = a3 * x0 + a4 * x1
+            f2 = x1 - v * rho_j
+            f3 = v * (x2 + x0)
+            if with_rear:
+                x0 = x0 + dt * ((f0 + (known0 + b4 * rear_j)) + i0)
+                x1 = x1 + dt * ((f1 + (known1 + b5 * rear_j)) + i1)
+            else:
+                x0 = x0 + dt * ((f0 + known0) + i0)
+                x1 = x1 + dt * ((f1 + known1) + i1)
+            x2 = x2 + dt * (f2 + i2)
+            x3 = x3 + dt * (f3 + i3)
+            s0 += i0
+            s1 += i1
+            s2 += i2
+            s3 += i3
+            # switching-gain law, eq 15' (Plestan) or eq 15 literal (product crossing)
+            m0, m1, m2 = abs(e0), abs(e1), abs(e2)
+            if plestan:
+                q0, q1, q2 = m0 - xi0_0, m1 - xi0_1, m2 - xi0_2
+            else:
+                q0 = (m0 - xi0_0) * (abs(ep0) - xi0_0)
+                q1 = (m1 - xi0_1) * (abs(ep1) - xi0_1)
+                q2 = (m2 - xi0_2) * (abs(ep2) - xi0_2)
+            # mu <- clip(mu + K*|e_y|*sgn(q), mu_min, mu_max)
+            mu0 = mu0 + k0 * m0 if q0 > 0.0 else mu0 - k0 * m0 if q0 < 0.0 else mu0
+            mu1 = mu1 + k1 * m1 if q1 > 0.0 else mu1 - k1 * m1 if q1 < 0.0 else mu1
+            mu2 = mu2 + k2 * m2 if q2 > 0.0 else mu2 - k2 * m2 if q2 < 0.0 else mu2
+            mu0 = hi0 if mu0 > hi0 else lo0 if mu0 < lo0 else mu0
+            mu1 = hi1 if mu1 > hi1 else lo1 if mu1 < lo1 else mu1
+            mu2 = hi2 if mu2 > hi2 else lo2 if mu2 < lo2 else mu2
+            ep0, ep1, ep2 = e0, e1, e2
+        self._mu = [mu0, mu1, mu2]
+        self._e_prev = [e0, e1, e2]
+        x = [x0, x1, x2, x3]
         self._x = x
-        self._y_prev, self._rho_prev, self._rear_prev = y, float(rho), rear
-        return self._publish(x, y, inj_sum / n)
+        self._y_prev, self._rho_prev, self._rear_prev = yl, rho, rear
+        return self._publish(x, yl, [s0 / n, s1 / n, s2 / n, s3 / n])
 
-    def _publish(self, x: FloatArray, y: FloatArray, injection: FloatArray) -> ObserverOutput:
-        out = ObserverOutput(x_hat=_frozen(x), output_error=_frozen(x[1:] - y),
-                             switching_gain=_frozen(self._mu), injection=_frozen(injection))
+    def _publish(self, x: list[float], y: list[float], injection: list[float]) -> ObserverOutput:
+        # one read-only block [x_hat, e_y, mu, injection], the fields are views of it
+        block = _frozen([*x, x[1] - y[0], x[2] - y[1], x[3] - y[2], *self._mu, *injection])
+        out = ObserverOutput(x_hat=block[:4], output_error=block[4:7],
+                             switching_gain=block[7:10], injection=block[10:])
         self._last = out
         return out
 

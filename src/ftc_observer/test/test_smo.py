@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from ftc_common.design_model import A, B, B_rear, C, coefficients, DesignParams, E
+from ftc_common.design_model import A, B, B_rear, C, coefficients, DesignParams, E, f
 from ftc_observer.estimation_metrics import estimate_lag_s, rms_error
 from ftc_observer.smo import (
     injection_map, ObserverOutput, output_injection_gain, SlidingModeObserver, SmoParams)
@@ -291,6 +291,78 @@ def test_switching_dominates_a_matched_fault_and_mu_stays_clamped():
     obs = SlidingModeObserver(P, SmoParams(), PERIOD)
     run = simulate_linear(obs, t_end=3.0, fault=lambda t: 50.0 if t >= 1.0 else 0.0)
     assert np.max(run['mu'][:, 0]) == pytest.approx(obs.mu_max[0], rel=1e-12)
+
+
+class _MatrixFormObserver:
+    """
+    Eqs 12-15 in matrix form with the design_model functions (f, B, B_rear, injection_map, H),
+    substepped as in the module docstring: the reference the observer's float loop is checked
+    against (the observer writes the same operations out on floats, for speed).
+    """
+
+    def __init__(self, obs: SlidingModeObserver) -> None:
+        self.obs, self.p = obs, obs.params
+        self.mu = np.clip(np.asarray(self.p.mu0, float), obs._mu_min, obs.mu_max)
+        self.x = None
+
+    def step(self, y, vx, rho, u, rear=0.0):
+        obs, p = self.obs, self.p
+        y, u = np.asarray(y, float), np.asarray(u, float)
+        if self.x is None:
+            self.x, self.e_prev = np.r_[0.0, y], np.r_[0.0, y][1:] - y
+            self.prev = (y, rho, rear)
+            return self.x, self.mu, np.zeros(4)
+        c = coefficients(P, vx, p.v_min)
+        h, gam, bu = obs.gain(vx), injection_map(c, p.injection_map), B(c) @ u
+        y_p, rho_p, rear_p = self.prev
+        x, inj_sum, n = self.x, np.zeros(4), obs.substeps
+        for j in range(n):
+            w = (j + 0.5) / n if p.measurement_hold == 'foh' else 1.0
+            y_j, rho_j = y_p + w * (y - y_p), rho_p + w * (rho - rho_p)
+            e_y = x[1:] - y_j
+            if p.switching == 'componentwise':
+                lam = -self.mu * np.clip(e_y / np.asarray(p.xi1), -1.0, 1.0)
+            else:
+                lam = -self.mu * e_y / max(float(np.linalg.norm(e_y)), p.xi1_norm)
+            inj = -(h @ e_y) + gam @ lam
+            known = bu + B_rear(c) * (rear_p + w * (rear - rear_p))
+            x = x + obs.dt_sub * (f(x, rho_j, c) + known + inj)
+            inj_sum += inj
+            mag, xi0 = np.abs(e_y), np.asarray(p.xi0)
+            sign = np.sign(mag - xi0) if p.mu_law == 'plestan' \
+                else np.sign((mag - xi0) * (np.abs(self.e_prev) - xi0))
+            self.mu = np.clip(self.mu + obs._k * mag * sign, obs._mu_min, obs.mu_max)
+            self.e_prev = e_y
+        self.x, self.prev = x, (y, rho, rear)
+        return x, self.mu, inj_sum / n
+
+
+@pytest.mark.parametrize('switching, injection, mu_law, hold', [
+    ('componentwise', 'steering_matched', 'plestan', 'foh'),
+    ('componentwise', 'output', 'product_crossing', 'zoh'),
+    ('vector_norm', 'steering_matched', 'product_crossing', 'foh'),
+    ('vector_norm', 'output', 'plestan', 'zoh')])
+@pytest.mark.parametrize('rear', [False, True])
+def test_step_is_the_matrix_form_of_eqs_12_to_15(switching, injection, mu_law, hold, rear):
+    params = SmoParams(switching=switching, injection_map=injection, mu_law=mu_law,
+                       measurement_hold=hold)
+    obs = SlidingModeObserver(P, params, PERIOD)
+    ref = _MatrixFormObserver(obs)
+    rng = np.random.default_rng(7)
+    for k in range(300):
+        t = k * PERIOD
+        y = np.array([0.2 * math.sin(t), 0.05 * math.cos(2 * t), 0.5 * math.sin(0.7 * t)]) \
+            + rng.normal(size=3) * 1e-3
+        vx, rho = 15.0 + 5.0 * math.sin(0.1 * t), 0.01 * math.sin(0.3 * t)
+        u = np.array([0.03 * math.sin(t), 500.0 * math.cos(t)])
+        d_r = 0.01 * math.sin(t) if rear else 0.0
+        out = obs.step(y, vx, rho, u, rear_steer=d_r)
+        x, mu, inj = ref.step(y, vx, rho, u, d_r)
+        # the same operations; only the summation order (BLAS) of H*e_y and B*u may differ
+        np.testing.assert_allclose(out.x_hat, x, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(out.switching_gain, mu, rtol=1e-12)
+        np.testing.assert_allclose(out.injection, inj, rtol=1e-10, atol=1e-13)
+        np.testing.assert_allclose(out.output_error, x[1:] - y, rtol=1e-10, atol=1e-15)
 
 
 # --- known rear-steer input (EQUATIONS.md 4.3 item 1) ------------------------------------------

@@ -414,14 +414,16 @@ class CampaignData:
 
 def load_series(path: Path) -> dict[int, dict[str, np.ndarray]]:
     """Run index -> its series from a ``series.npz`` (inverse of :meth:`CampaignData.save`)."""
-    with np.load(path) as z:
-        out = {}
-        for j, index in enumerate(z['index']):
-            run = {'period': float(z['period'][j])}
-            for key in ('abs_residual', 'g_hat_norm', 'features', 'frame_t'):
-                a, b = z[key + '_offsets'][j], z[key + '_offsets'][j + 1]
-                run[key] = z[key][a:b]
-            out[int(index)] = run
+    keys = ('abs_residual', 'g_hat_norm', 'features', 'frame_t')
+    with np.load(path) as z:     # each z[...] decompresses the whole array: read each once
+        arrays = {k: z[k] for k in keys + tuple(k + '_offsets' for k in keys) + ('index', 'period')}
+    out = {}
+    for j, index in enumerate(arrays['index']):
+        run: dict[str, Any] = {'period': float(arrays['period'][j])}
+        for key in keys:
+            a, b = arrays[key + '_offsets'][j], arrays[key + '_offsets'][j + 1]
+            run[key] = arrays[key][a:b]
+        out[int(index)] = run
     return out
 
 
@@ -637,10 +639,18 @@ class RunProgress:
 _WORKER_CONFIG: Optional[CampaignConfig] = None
 
 
+def _single_threaded_blas() -> None:
+    """One BLAS thread per process: the loop's linear algebra is tiny, and OpenBLAS threads of
+    two workers fighting over two cores made scipy's expm 25-100x slower (measured)."""
+    from threadpoolctl import threadpool_limits
+    threadpool_limits(1)
+
+
 def _init_worker(config: CampaignConfig) -> None:
     global _WORKER_CONFIG
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the parent handles Ctrl-C
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _single_threaded_blas()
     _WORKER_CONFIG = config
 
 
@@ -659,6 +669,7 @@ def execute(specs: Sequence[RunSpec], config: CampaignConfig, workers: int = 1,
     interrupted = False
     try:
         if workers <= 1:
+            _single_threaded_blas()
             for spec in specs:
                 results[spec.index] = run_spec(spec, config)
                 if on_result:
