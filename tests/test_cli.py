@@ -56,27 +56,24 @@ def test_ctrl_c_leaves_a_complete_bag(tmp_path):
     from ftc_tools.bag_io import bag_counts
 
     out = tmp_path / "interrupted"
-    proc = subprocess.Popen([sys.executable, "-m", "ftc_tools.cli", "run", "chen2019_case2_circle",
+    # interrupt once the recorder has flushed its first chunk (~1 MB, a few seconds of the
+    # 20 s circle, which runs 3-5 s of wall time multi-process here): the loop is then
+    # stepping whatever the machine's load (a fixed sleep after the bag file appeared was
+    # sometimes before the first step, sometimes after a 12 s run had ended)
+    proc = subprocess.Popen([sys.executable, "-m", "ftc_tools.cli", "run", "steady_state_circle",
                              "--config", "nominal", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
-    # wait until the loop has stepped past t = 1 s: the progress line (printed every 10 % of
-    # the 12 s run when stderr is not a terminal) says so; a fixed sleep after the bag file
-    # appears was not enough on a loaded machine
-    seen = []
-    while time.monotonic() < deadline:
-        line = proc.stderr.readline()
-        if not line:
-            break
-        seen.append(line)
-        if " t = " in line and float(line.split(" t = ")[1].split("/")[0]) >= 1.0:
-            break
+    def flushed() -> bool:
+        return any(p.stat().st_size > 100_000 for p in (out / "bag").glob("*.mcap"))
+
+    while time.monotonic() < deadline and proc.poll() is None and not flushed():
+        time.sleep(0.02)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
-    stderr = "".join(seen) + stderr
     assert proc.returncode == 130, stderr[-2000:]
     assert (out / "bag" / "metadata.yaml").exists()
     counts = bag_counts(out / "bag")
     assert counts.get("/sensors/path_measurement", 0) > 10
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["interrupted"] is True and metrics["duration_s"] < 12.0
+    assert metrics["interrupted"] is True and metrics["duration_s"] < 20.0
