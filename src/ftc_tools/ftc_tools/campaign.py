@@ -54,6 +54,7 @@ import yaml
 from fault_monitor import detection
 from fault_monitor.features import FEATURES, frame_features, frame_labels, frame_stride
 from fault_monitor.tree_detector import TreeDetector, TreeParams
+from ftc_tools.progress import ProgressLine
 from vehicle_sim.faults import FAULT_KINDS, FaultSpec
 
 DETECTORS = ('residual', 'g_hat', 'tree')
@@ -604,36 +605,20 @@ def by_kind(specs: Sequence[RunSpec], scored: Scored) -> dict[str, dict[str, flo
 
 # --- running ---------------------------------------------------------------------------------
 
-class RunProgress:
-    """``campaign: 123/1000 runs [#####   ] 4.2 runs/s, ETA 3m29s`` on stderr (in place on a
-    terminal, every 10 % otherwise)."""
+class RunProgress(ProgressLine):
+    """``campaign: 123/1000 runs [#####   ] 4.2 runs/s, ETA 3m29s`` (ProgressLine)."""
 
     def __init__(self, total: int, label: str = 'campaign', stream=None) -> None:
+        super().__init__(stream)
         self.total, self.label = total, label
-        self.stream = stream if stream is not None else sys.stderr
-        self.tty = self.stream.isatty()
-        self.start = time.monotonic()
-        self._decile = -1
 
-    def update(self, done: int) -> None:
-        frac = done / self.total if self.total else 1.0
-        wall = time.monotonic() - self.start
+    def update(self, done: int) -> None:  # type: ignore[override]
+        wall = self.elapsed
         rate = done / wall if wall > 0 else 0.0
         eta = (self.total - done) / rate if rate > 0 else float('nan')
         eta_text = f'{int(eta // 60)}m{int(eta % 60):02d}s' if math.isfinite(eta) else '?'
-        line = (f"{self.label}: {done}/{self.total} runs [{'#' * int(frac * 30):<30}] "
-                f"{rate:.2f} runs/s, ETA {eta_text}")
-        if self.tty:
-            self.stream.write('\r' + line)
-            self.stream.flush()
-        elif int(frac * 10) > self._decile:
-            self._decile = int(frac * 10)
-            print(line, file=self.stream, flush=True)
-
-    def finish(self) -> None:
-        if self.tty:
-            self.stream.write('\n')
-            self.stream.flush()
+        super().update(done / self.total if self.total else 1.0,
+                       f'{self.label}: {done}/{self.total} runs', f'{rate:.2f} runs/s, ETA {eta_text}')
 
 
 _WORKER_CONFIG: Optional[CampaignConfig] = None

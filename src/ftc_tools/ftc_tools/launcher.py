@@ -19,6 +19,8 @@ from pathlib import Path
 
 import yaml
 
+from ftc_tools.progress import ProgressLine
+
 from ftc_tools.configurations import RECORDER, SIMULATOR, Configuration, NodeSpec
 
 
@@ -32,31 +34,18 @@ class RunResult:
     published: dict | None = None   # in-process only: per-node publish counts
 
 
-class Progress:
-    """One status line on stderr: redrawn in place on a terminal, every 10 % otherwise."""
+class Progress(ProgressLine):
+    """``label: t = 1.20 / 12.00 s [###   ] 10.3x real time`` (ftc_tools.progress.ProgressLine)."""
 
     def __init__(self, total_s: float, label: str) -> None:
+        super().__init__()
         self.total_s, self.label = total_s, label
-        self.tty = sys.stderr.isatty()
-        self._last_decile = -1
-        self._wall0 = time.monotonic()
 
-    def update(self, t: float) -> None:
-        frac = min(max(t / self.total_s, 0.0), 1.0) if self.total_s > 0 else 1.0
-        wall = time.monotonic() - self._wall0
-        line = f"{self.label}: t = {t:6.2f} / {self.total_s:.2f} s  [{'#' * int(frac * 30):<30}]  " \
-               f"{t / wall if wall > 0 else 0.0:5.1f}x real time"
-        if self.tty:
-            sys.stderr.write("\r" + line)
-            sys.stderr.flush()
-        elif int(frac * 10) > self._last_decile:
-            self._last_decile = int(frac * 10)
-            print(line, file=sys.stderr, flush=True)
-
-    def finish(self) -> None:
-        if self.tty:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+    def update(self, t: float) -> None:  # type: ignore[override]
+        frac = t / self.total_s if self.total_s > 0 else 1.0
+        wall = self.elapsed
+        super().update(frac, f"{self.label}: t = {t:6.2f} / {self.total_s:.2f} s ",
+                       f" {t / wall if wall > 0 else 0.0:5.1f}x real time")
 
 
 def write_params(out_dir: Path, scenario, config: Configuration,
