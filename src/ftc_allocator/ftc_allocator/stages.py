@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from ftc_common.node_config import dataclass_from_params
 from ftc_common.validation import finite
-from ftc_common.vehicle import load_vehicle_params
+from ftc_common.vehicle import vehicle_params
 from ftc_allocator.allocation import AllocatorParams, TorqueAllocator
 
 
@@ -26,5 +26,5 @@ def allocator_step(allocator, cmd, state, fault, path, imu, actuators) -> dict:
 
 def allocator_from_params(p: dict) -> TorqueAllocator:
     """The pure allocator a parameter set describes (also used by offline reprocessing)."""
-    return TorqueAllocator(load_vehicle_params(p["vehicle"]), dataclass_from_params(AllocatorParams, p),
+    return TorqueAllocator(vehicle_params(p["vehicle"]), dataclass_from_params(AllocatorParams, p),
                            period=p["period"])

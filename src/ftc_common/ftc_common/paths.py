@@ -283,8 +283,15 @@ class Path:
         px, py, th, k = self._eval(s)
         c, sn = math.cos(th), math.sin(th)
         e = -(x - px) * sn + (y - py) * c
-        psi = math.nan if heading is None else wrap_angle(float(heading) - th)
-        return Projection(s, px, py, wrap_angle(th), k, e, psi)
+        two_pi = 2.0 * math.pi
+        # wrap_angle inlined (same expression)
+        psi = math.nan if heading is None else math.pi - (math.pi - (float(heading) - th)) % two_pi
+        # Projection(s, px, py, wrap_angle(th), k, e, psi) without the frozen __init__'s
+        # per-field object.__setattr__ (built twice per control period)
+        out = _new_projection(Projection)
+        _set_dict(out, {'s': s, 'x_ref': px, 'y_ref': py, 'heading': math.pi - (math.pi - th) % two_pi,
+                        'curvature': k, 'lateral_offset': e, 'heading_error': psi})
+        return out
 
     def _nearest_knot(self, x: float, y: float) -> float:
         d2 = (self._x - x) ** 2 + (self._y - y) ** 2
@@ -293,9 +300,36 @@ class Path:
     def _newton(self, x: float, y: float, s: float,
                 converge_or_keep: bool = False) -> float | None:
         """Foot-point Newton iteration from s; None if it does not converge (or the last s)."""
-        evaluate, cos, sin = self._eval, math.cos, math.sin
+        cos, sin = math.cos, math.sin
+        sl, xl, yl, thl, kl, cl, snl = (self._sl, self._xl, self._yl, self._thl, self._kl,
+                                        self._cl, self._snl)
+        s_end, i_max = sl[-1], self._n - 2
         for _ in range(_NEWTON_MAX_ITER):
-            px, py, th, k = evaluate(s)
+            # self._eval(s) inlined (same expressions)
+            if s < 0.0 or s > s_end:
+                j = 0 if s < 0.0 else i_max + 1
+                d = s - sl[j]
+                px, py, th, k = xl[j] + d * cl[j], yl[j] + d * snl[j], thl[j], 0.0
+            else:
+                i = min(max(bisect_right(sl, s) - 1, 0), i_max)
+                j = i + 1
+                s_i = sl[i]
+                h = sl[j] - s_i
+                if h <= 0.0:
+                    px, py, th, k = xl[j], yl[j], thl[j], kl[j]
+                else:
+                    t = (s - s_i) / h
+                    t2 = t * t
+                    t3 = t2 * t
+                    h00 = 2 * t3 - 3 * t2 + 1
+                    h10 = (t3 - 2 * t2 + t) * h
+                    h01 = -2 * t3 + 3 * t2
+                    h11 = (t3 - t2) * h
+                    k_i = kl[i]
+                    px = h00 * xl[i] + h10 * cl[i] + h01 * xl[j] + h11 * cl[j]
+                    py = h00 * yl[i] + h10 * snl[i] + h01 * yl[j] + h11 * snl[j]
+                    th = h00 * thl[i] + h10 * k_i + h01 * thl[j] + h11 * kl[j]
+                    k = k_i + t * (kl[j] - k_i)
             c, sn = cos(th), sin(th)
             dx, dy = x - px, y - py
             along = dx * c + dy * sn
@@ -312,6 +346,15 @@ class Path:
     def lanes_at(self, x: float) -> tuple[Lane, ...]:
         """The :attr:`lanes` that cover map abscissa x (empty for paths without lanes)."""
         return tuple(lane for lane in self.lanes if lane.x_start <= x <= lane.x_end)
+
+
+_new_projection = object.__new__
+
+
+def _set_dict(obj: Any, values: dict) -> None:
+    """Fill a frozen dataclass instance made by object.__new__: ``values`` (exactly its
+    fields) becomes its __dict__ (checked by the tests against the dataclass __init__)."""
+    object.__setattr__(obj, '__dict__', values)
 
 
 def _hermite_basis(t: Any) -> tuple[Any, Any, Any, Any]:

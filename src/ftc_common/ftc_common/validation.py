@@ -10,6 +10,9 @@ class InvalidInput(ValueError):
 
 def finite(*values: float) -> None:
     """Raise InvalidInput unless every value is a finite number."""
+    if all(map(math.isfinite, values)):
+        return
     for v in values:
         if not math.isfinite(v):
             raise InvalidInput(f"non-finite value {v!r}")
+

@@ -304,3 +304,35 @@ def _checked(data: dict[Any, Any], where: str, require_all: bool) -> dict[str, f
     if problem:
         raise ValueError(f"{where}: {problem}")
     return {key: float(value) for key, value in values.items()}
+
+
+_VEHICLE_CACHE: dict = {}
+_VEHICLE_CACHE_SIZE = 32
+_RESOLVED: dict = {}   # vehicle set name -> its file
+
+
+def vehicle_params(name_or_path: str, overrides=None):
+    """``load_vehicle_params(name_or_path, overrides)``, cached by the
+    file's path and content and the overrides: the stages of one run (and every run of a
+    campaign) share one parse of the same file. Errors are load_vehicle_params' own; a file
+    that changes is read again (the key holds its bytes); a set name's file is resolved once
+    per process. The result is a frozen dataclass (shared)."""
+    try:
+        # a set name's file is looked up once per process (config_dirs asks the ament index)
+        path = _RESOLVED.get(name_or_path)
+        if path is None or not path.is_file():
+            path = resolve_vehicle_file(name_or_path)
+            if not name_or_path.endswith(('.yaml', '.yml')):
+                _RESOLVED[name_or_path] = path
+        key = (str(path), path.read_bytes(),
+               None if not overrides else tuple(sorted(dict(overrides).items())))
+        hash(key)
+    except (OSError, TypeError, ValueError, AttributeError):
+        return load_vehicle_params(name_or_path, overrides)   # raises its own message
+    params = _VEHICLE_CACHE.get(key)
+    if params is None:
+        params = load_vehicle_params(name_or_path, overrides)
+        if len(_VEHICLE_CACHE) >= _VEHICLE_CACHE_SIZE:
+            _VEHICLE_CACHE.clear()
+        _VEHICLE_CACHE[key] = params
+    return params

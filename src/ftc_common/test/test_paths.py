@@ -375,3 +375,47 @@ def test_integers_are_accepted_for_floats() -> None:
 def test_module_does_not_import_rclpy() -> None:
     code = "import sys, ftc_common.paths; assert 'rclpy' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def _reference_project(path, x: float, y: float, heading: float, s_hint: float):
+    """The projection as written before _newton inlined _eval and Projection skipped its
+    __init__: Newton steps through _eval, then Projection(...) with wrap_angle."""
+    from ftc_common import paths as P
+
+    s = s_hint
+    for _ in range(P._NEWTON_MAX_ITER):
+        px, py, th, k = path._eval(s)
+        c, sn = math.cos(th), math.sin(th)
+        dx, dy = x - px, y - py
+        step = (dx * c + dy * sn) / max(1.0 - k * (-dx * sn + dy * c), P._MIN_FRENET_DENOM)
+        step = min(max(step, -P._NEWTON_MAX_STEP), P._NEWTON_MAX_STEP)
+        s += step
+        if abs(step) < P._NEWTON_TOL:
+            break
+    else:
+        return None
+    px, py, th, k = path._eval(s)
+    e = -(x - px) * math.sin(th) + (y - py) * math.cos(th)
+    return P.Projection(s, px, py, wrap_angle(th), k, e, wrap_angle(heading - th))
+
+
+@pytest.mark.parametrize("path_type", ALL_TYPES)
+def test_project_is_bit_identical_to_the_eval_form(path_type: str) -> None:
+    # the inlined evaluation and the __init__-free Projection give the same floats, also on the
+    # straight extensions beyond both ends, and a Projection equal to a normally built one
+    import dataclasses
+
+    path = make_path(path_type)
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        s = float(rng.uniform(-20.0, path.length + 20.0))
+        x, y = offset_point(path, s, float(rng.uniform(-3.0, 3.0)))
+        hint = s + float(rng.uniform(-0.5, 0.5))
+        heading = float(rng.uniform(-4.0, 4.0))
+        ref = _reference_project(path, x, y, heading, hint)
+        if ref is None:
+            continue
+        got = path.project(x, y, heading, s_hint=hint)
+        assert dataclasses.astuple(got) == dataclasses.astuple(ref)
+        assert got == ref and dataclasses.replace(got) == got
+        assert set(vars(got)) == {f.name for f in dataclasses.fields(got)}

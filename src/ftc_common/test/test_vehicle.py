@@ -142,3 +142,23 @@ def test_static_loads_scale_with_geometry():
     loads = static_wheel_loads(p)
     np.testing.assert_allclose(loads[:2], 1200.0 * G_ACC * 1.5 / 2.5 / 2.0, rtol=1e-12)
     np.testing.assert_allclose(loads[2:], 1200.0 * G_ACC * 1.0 / 2.5 / 2.0, rtol=1e-12)
+
+
+def test_cached_vehicle_params_equal_a_fresh_load(tmp_path) -> None:
+    from ftc_common.vehicle import load_vehicle_params, resolve_vehicle_file, vehicle_params
+
+    first = vehicle_params("chen2019")
+    assert first == load_vehicle_params("chen2019") and vehicle_params("chen2019") is first
+    over = vehicle_params("chen2019", {"m": first.m + 100.0})
+    assert over == load_vehicle_params("chen2019", {"m": first.m + 100.0}) and over != first
+    # a file path: re-read when its content changes
+    path = tmp_path / "vehicle.yaml"
+    text = resolve_vehicle_file("chen2019").read_text()
+    path.write_text(text)
+    assert vehicle_params(str(path)) == first
+    lines = [f"m: {first.m + 1.0}" if line.startswith("m:") else line
+             for line in text.splitlines()]
+    path.write_text("\n".join(lines) + "\n")
+    assert vehicle_params(str(path)).m == first.m + 1.0
+    with pytest.raises(FileNotFoundError):
+        vehicle_params(str(tmp_path / "missing.yaml"))

@@ -9,7 +9,7 @@ import numpy as np
 from ftc_common.design_model import DesignParams
 from ftc_common.node_config import dataclass_from_params
 from ftc_common.validation import finite
-from ftc_common.vehicle import load_vehicle_params
+from ftc_common.vehicle import vehicle_params
 from ftc_controller.smc import SlidingModeController, SmcParams
 
 
@@ -23,12 +23,16 @@ def smc_step(controller, use_fault_estimate: bool, state, fault, path, imu,
     x_c = np.array((state.sideslip, imu.angular_velocity.z, path.heading_error, path.lateral_offset))
     g_hat = np.asarray(fault.g_hat, dtype=float) if use_fault_estimate else np.zeros(4)
     d_r = 0.0 if actuators is None else float(actuators.rear_steer_angle)
-    finite(*x_c, *g_hat, path.longitudinal_speed, path.curvature, d_r)
+    finite(*x_c.tolist(), *g_hat.tolist(), path.longitudinal_speed, path.curvature, d_r)
     out = controller.step(x_c, path.longitudinal_speed, path.curvature, g_hat, rear_steer=d_r)
-    upper = {"front_steer": float(out.front_steer), "yaw_moment": float(out.yaw_moment),
-             "sliding_surface": [float(v) for v in out.surface], "switching_gain": float(out.tau),
+    front_steer = float(out.front_steer)
+    surface = out.surface
+    surface = surface.tolist() if isinstance(surface, np.ndarray) and surface.dtype == np.float64 \
+        else [float(v) for v in surface]
+    upper = {"front_steer": front_steer, "yaw_moment": float(out.yaw_moment),
+             "sliding_surface": surface, "switching_gain": float(out.tau),
              "reference_yaw_rate": float(out.reference_yaw_rate), "saturated": bool(out.saturated)}
-    return upper, {"angle": float(out.front_steer)}
+    return upper, {"angle": front_steer}
 
 
 def baseline_from_params(p: dict):
@@ -36,7 +40,7 @@ def baseline_from_params(p: dict):
     from ftc_controller.baseline import BaselineController, BaselineParams
 
     q = dict(p)
-    vehicle = load_vehicle_params(q.pop("vehicle"))
+    vehicle = vehicle_params(q.pop("vehicle"))
     return BaselineController(BaselineParams.from_vehicle(vehicle, **q))
 
 
@@ -48,7 +52,7 @@ def baseline_step(controller, path, imu):
 
 def smc_from_params(p: dict) -> SlidingModeController:
     """The pure controller a parameter set describes (also used by offline reprocessing)."""
-    design = DesignParams.from_vehicle(load_vehicle_params(p["vehicle"]))
+    design = DesignParams.from_vehicle(vehicle_params(p["vehicle"]))
     return SlidingModeController(design, dataclass_from_params(SmcParams, p), period=p["period"])
 
 
@@ -75,7 +79,7 @@ def front_nominal_from_params(p: dict):
     from ftc_controller.baseline import BaselineParams
     from ftc_controller.front_nominal import FrontNominalController, FrontNominalParams
 
-    vehicle = load_vehicle_params(p["vehicle"])
+    vehicle = vehicle_params(p["vehicle"])
     params = FrontNominalParams.from_vehicle(vehicle, k0=p["k0"], k1=p["k1"],
                                              yaw_rate_gain=p["yaw_rate_gain"],
                                              heading_form=p["heading_form"], steer_limit=p["steer_limit"])
@@ -113,7 +117,7 @@ def rear_steer_from_params(p: dict):
         raise ValueError("parameter scenario (the reference path to follow) is required")
     path = load_scenario(p["scenario"]).make_path()
     params = dataclass_from_params(RearSteerParams, {k: p[k] for k in REAR_FIELDS})
-    return RearSteerController(params, load_vehicle_params(p["vehicle"]), period=p["period"]), path
+    return RearSteerController(params, vehicle_params(p["vehicle"]), period=p["period"]), path
 
 
 def rear_steer_step(controller, path_ref, status, imu, odom, actuators) -> dict:

@@ -399,3 +399,16 @@ def print_figures() -> None:
 
 if __name__ == '__main__':
     print_figures()
+
+
+def test_fault_estimate_fields_norms_equal_numpy():
+    from ftc_observer.stages import fault_estimate_fields
+
+    rng = np.random.default_rng(2)
+    for _ in range(200):
+        g = rng.normal(size=4) * 10.0 ** rng.uniform(-6, 3)
+        f = fault_estimate_fields(g)
+        assert f['g_hat'] == [float(v) for v in g]
+        assert f['g_hat_norm'] == float(np.linalg.norm(g))
+        assert f['g1_hat_norm'] == float(np.linalg.norm(g[:2]))
+        assert type(f['g_hat_norm']) is float

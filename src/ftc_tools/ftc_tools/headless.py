@@ -91,8 +91,10 @@ DEFAULT_SCENARIOS = ('chen2019_case1_lane_change', 'chen2019_case1_lane_change_n
 
 # --- message stand-ins (the simulator node's and the stage nodes' messages) -----------------
 
-def _ns(**fields: Any) -> SimpleNamespace:
-    return SimpleNamespace(**fields)
+_ns = SimpleNamespace     # a message stand-in: SimpleNamespace(**fields)
+
+if tuple(WHEELS) != ('front_left', 'front_right', 'rear_left', 'rear_right'):
+    raise ImportError('ftc_tools.headless: _wheel_values assumes the WHEELS order')
 
 
 def time_stamp(t: float) -> SimpleNamespace:
@@ -106,20 +108,42 @@ def seconds(stamp: Any) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+#: (stamp, frame_id -> header) of the last stamp: the messages of one period share their
+#: headers (equal content; nothing mutates a stand-in's header, _restamped replaces it).
+_header_cache: tuple[Any, dict[str, SimpleNamespace]] = (None, {})
+
+
 def _header(stamp: Any, frame_id: str) -> SimpleNamespace:
-    return _ns(stamp=stamp, frame_id=frame_id)
+    global _header_cache
+    last, headers = _header_cache
+    if stamp is not last:
+        headers = {}
+        _header_cache = (stamp, headers)
+    header = headers.get(frame_id)
+    if header is None:
+        header = headers[frame_id] = _ns(stamp=stamp, frame_id=frame_id)
+    return header
 
 
 def _wheel_values(values: Any) -> SimpleNamespace:
     """ftc_msgs/WheelValues from four values in WHEELS order (ros_io.wheel_values)."""
     if len(values) != len(WHEELS):
         raise ValueError(f'expected {len(WHEELS)} wheel values, got {len(values)}')
-    return _ns(**{name: float(v) for name, v in zip(WHEELS, values)})
+    if isinstance(values, np.ndarray):
+        values = values.tolist()
+    fl, fr, rl, rr = values
+    return _ns(front_left=float(fl), front_right=float(fr), rear_left=float(rl),
+               rear_right=float(rr))
+
+
+def _wheel_tuple(msg: Any) -> tuple[float, float, float, float]:
+    """Four values in WHEELS order from a WheelValues."""
+    return msg.front_left, msg.front_right, msg.rear_left, msg.rear_right
 
 
 def _wheel_array(msg: Any) -> FloatArray:
     """Four values in WHEELS order from a WheelValues (ros_io.wheel_array)."""
-    return np.array([getattr(msg, name) for name in WHEELS], dtype=float)
+    return np.array(_wheel_tuple(msg), dtype=float)
 
 
 def _quaternion(heading: float) -> SimpleNamespace:
@@ -139,39 +163,56 @@ def _path_measurement(stamp: Any, proj: Any, speed: float, reference_speed: floa
 
 
 def _odometry(stamp: Any, x: float, y: float, heading: float, vx: float, vy: float,
-              yaw_rate: float) -> SimpleNamespace:
-    pose = _ns(position=_vector(x, y), orientation=_quaternion(heading))
-    twist = _ns(linear=_vector(vx, vy), angular=_vector(0.0, 0.0, yaw_rate))
+              yaw_rate: float, orientation: Optional[SimpleNamespace] = None) -> SimpleNamespace:
+    pose = _ns(position=_ns(x=x, y=y, z=0.0),
+               orientation=_quaternion(heading) if orientation is None else orientation)
+    twist = _ns(linear=_ns(x=vx, y=vy, z=0.0), angular=_ns(x=0.0, y=0.0, z=yaw_rate))
     return _ns(header=_header(stamp, 'map'), child_frame_id='base_link', pose=_ns(pose=pose),
                twist=_ns(twist=twist))
 
 
-def sensor_messages(out: StepOutputs) -> dict[str, SimpleNamespace]:
-    """The simulator node's messages of one sample (SimulatorNode._publish_outputs), by topic."""
+def sensor_messages(out: StepOutputs, ground_truth: bool = True,
+                    odometry: bool = True) -> dict[str, SimpleNamespace]:
+    """The simulator node's messages of one sample (SimulatorNode._publish_outputs), by topic.
+
+    ``ground_truth=False`` leaves out what no stage reads (clock, ground-truth projection and
+    odometry), ``odometry=False`` the sensed odometry too (read by the front nominal and rear
+    steering stages only): a run that does not record them (record=False) skips building them.
+    """
     stamp = time_stamp(out.t)
     meas, truth = out.measurement, out.truth
-    imu = _ns(header=_header(stamp, 'base_link'), orientation=_quaternion(meas.heading),
-              angular_velocity=_vector(0.0, 0.0, meas.yaw_rate),
-              linear_acceleration=_vector(meas.ax, meas.ay, 9.81))
-    slip = meas.course - meas.heading       # velocity direction in the body frame
-    sensed = _odometry(stamp, meas.x, meas.y, meas.heading, meas.speed * math.cos(slip),
-                       meas.speed * math.sin(slip), meas.yaw_rate)
-    act = _ns(header=_header(stamp, 'base_link'), front_steer_angle=meas.front_steer_angle,
+    base = _header(stamp, 'base_link')
+    heading = meas.heading
+    q = _quaternion(heading)
+    # the IMU's orientation and the odometry's are equal (same heading): one stand-in, like
+    # the shared headers (read only)
+    imu = _ns(header=base, orientation=q,
+              angular_velocity=_ns(x=0.0, y=0.0, z=meas.yaw_rate),
+              linear_acceleration=_ns(x=meas.ax, y=meas.ay, z=9.81))
+    speed = meas.speed
+    act = _ns(header=base, front_steer_angle=meas.front_steer_angle,
               front_steer_rate=meas.front_steer_rate, rear_steer_angle=meas.rear_steer_angle,
               rear_steer_rate=meas.rear_steer_rate, wheel_speed=_wheel_values(meas.wheel_speed),
               applied_torque=_wheel_values(truth.applied_torque))
-    return {
-        topics.PATH_MEASUREMENT: _path_measurement(stamp, out.sensed, meas.speed,
+    msgs = {
+        topics.PATH_MEASUREMENT: _path_measurement(stamp, out.sensed, speed,
                                                    out.reference_speed),
         topics.IMU: imu,
-        topics.SENSED_ODOM: sensed,
-        topics.CLOCK: _ns(clock=stamp),
-        topics.ACTUATOR_STATE: act,
-        topics.GROUND_TRUTH_PATH_MEASUREMENT: _path_measurement(stamp, out.true, truth.vx,
-                                                                out.reference_speed),
-        topics.GROUND_TRUTH_ODOM: _odometry(stamp, truth.x, truth.y, truth.heading, truth.vx,
-                                            truth.vy, truth.yaw_rate),
     }
+    if odometry:
+        slip = meas.course - heading       # velocity direction in the body frame
+        msgs[topics.SENSED_ODOM] = _odometry(stamp, meas.x, meas.y, heading,
+                                             speed * math.cos(slip), speed * math.sin(slip),
+                                             meas.yaw_rate, q)
+    if ground_truth:
+        msgs[topics.CLOCK] = _ns(clock=stamp)
+    msgs[topics.ACTUATOR_STATE] = act
+    if ground_truth:
+        msgs[topics.GROUND_TRUTH_PATH_MEASUREMENT] = _path_measurement(
+            stamp, out.true, truth.vx, out.reference_speed)
+        msgs[topics.GROUND_TRUTH_ODOM] = _odometry(stamp, truth.x, truth.y, truth.heading,
+                                                   truth.vx, truth.vy, truth.yaw_rate)
+    return msgs
 
 
 def _fault_event(spec: Any, active: bool, t: float) -> SimpleNamespace:
@@ -213,10 +254,15 @@ class _Stage:
         """What ``hold`` republishes before the first valid period (None: nothing)."""
         return None
 
+    def record(self, recording: bool) -> None:
+        """Whether the run keeps the messages (False: fields nothing reads may be skipped)."""
+
     def run(self, stamp: Any, bus: dict, previous: dict) -> dict[str, Any]:
-        missing = [t for t in self.current if t not in bus]
-        if missing:
-            raise RuntimeError(f'{type(self).__name__}: inputs {missing} not published before it')
+        for topic in self.current:
+            if topic not in bus:
+                missing = [t for t in self.current if t not in bus]
+                raise RuntimeError(f'{type(self).__name__}: inputs {missing} not published '
+                                   'before it')
         try:
             out = self.compute(stamp, bus, previous)
             self.counters['steps'] += 1
@@ -250,9 +296,13 @@ class _ObserverStage(_Stage):
         self.with_actuators = _takes(observer_step, 'actuators')
 
     def compute(self, stamp, bus, previous):
-        kw = {'actuators': bus[topics.ACTUATOR_STATE]} if self.with_actuators else {}
-        fields = self.step(self.observer, bus[topics.PATH_MEASUREMENT], bus[topics.IMU],
-                           previous.get(topics.UPPER_COMMAND), **kw)
+        if self.with_actuators:
+            fields = self.step(self.observer, bus[topics.PATH_MEASUREMENT], bus[topics.IMU],
+                               previous.get(topics.UPPER_COMMAND),
+                               actuators=bus[topics.ACTUATOR_STATE])
+        else:
+            fields = self.step(self.observer, bus[topics.PATH_MEASUREMENT], bus[topics.IMU],
+                               previous.get(topics.UPPER_COMMAND))
         return {topics.STATE_ESTIMATE: _stamped(stamp, estimator=self.estimator, **fields)}
 
 
@@ -275,9 +325,13 @@ class _FaultEstimatorStage(_Stage):
         return {topics.FAULT_ESTIMATE: _stamped(time_stamp(0.0), **self._zero)}
 
     def compute(self, stamp, bus, previous):
-        kw = {'actuators': bus[topics.ACTUATOR_STATE]} if self.with_actuators else {}
-        fields = self.step(self.estimator, bus[topics.STATE_ESTIMATE],
-                           bus[topics.PATH_MEASUREMENT], previous.get(topics.UPPER_COMMAND), **kw)
+        if self.with_actuators:
+            fields = self.step(self.estimator, bus[topics.STATE_ESTIMATE],
+                               bus[topics.PATH_MEASUREMENT], previous.get(topics.UPPER_COMMAND),
+                               actuators=bus[topics.ACTUATOR_STATE])
+        else:
+            fields = self.step(self.estimator, bus[topics.STATE_ESTIMATE],
+                               bus[topics.PATH_MEASUREMENT], previous.get(topics.UPPER_COMMAND))
         return {topics.FAULT_ESTIMATE: _stamped(stamp, **fields)}
 
 
@@ -303,10 +357,15 @@ class _SmcStage(_Stage):
                 topics.FRONT_STEER_CMD: _stamped(stamp, angle=0.0)}
 
     def compute(self, stamp, bus, previous):
-        kw = {'actuators': bus[topics.ACTUATOR_STATE]} if self.with_actuators else {}
-        upper, steer = self.step(self.controller, self.use_fault_estimate,
-                                 bus[topics.STATE_ESTIMATE], bus[topics.FAULT_ESTIMATE],
-                                 bus[topics.PATH_MEASUREMENT], bus[topics.IMU], **kw)
+        if self.with_actuators:
+            upper, steer = self.step(self.controller, self.use_fault_estimate,
+                                     bus[topics.STATE_ESTIMATE], bus[topics.FAULT_ESTIMATE],
+                                     bus[topics.PATH_MEASUREMENT], bus[topics.IMU],
+                                     actuators=bus[topics.ACTUATOR_STATE])
+        else:
+            upper, steer = self.step(self.controller, self.use_fault_estimate,
+                                     bus[topics.STATE_ESTIMATE], bus[topics.FAULT_ESTIMATE],
+                                     bus[topics.PATH_MEASUREMENT], bus[topics.IMU])
         return {topics.UPPER_COMMAND: _stamped(stamp, **upper),
                 topics.FRONT_STEER_CMD: _stamped(stamp, **steer)}
 
@@ -323,6 +382,11 @@ class _AllocatorStage(_Stage):
         super().__init__(p)
         self.allocator = allocator_from_params(p)
         self.step = allocator_step
+        self.wheel_fields = ('torque', 'longitudinal_force', 'vertical_load')
+
+    def record(self, recording: bool) -> None:
+        self.wheel_fields = ('torque', 'longitudinal_force', 'vertical_load') if recording \
+            else ('torque',)
 
     def initial(self):
         zeros = _wheel_values(np.zeros(4))
@@ -335,7 +399,9 @@ class _AllocatorStage(_Stage):
         fields = self.step(self.allocator, bus[topics.UPPER_COMMAND], bus[topics.STATE_ESTIMATE],
                            bus[topics.FAULT_ESTIMATE], bus[topics.PATH_MEASUREMENT],
                            bus[topics.IMU], bus[topics.ACTUATOR_STATE])
-        for key in ('torque', 'longitudinal_force', 'vertical_load'):
+        # without a recording only the torques are read (by the simulator): the per-wheel
+        # forces and loads then stay the allocator's arrays
+        for key in self.wheel_fields:
             fields[key] = _wheel_values(fields[key])
         return {topics.WHEEL_TORQUE_CMD: _stamped(stamp, **fields)}
 
@@ -467,9 +533,9 @@ def _apply_commands(inputs: PlantInputs, bus: dict) -> None:
         inputs.rear_steer_torque = float(rear.actuator_torque) if torque_mode else 0.0
     torques = bus.get(topics.WHEEL_TORQUE_CMD)
     if torques is not None:
-        torque = _wheel_array(torques.torque)
-        if np.all(np.isfinite(torque)):
-            inputs.wheel_torque = torque
+        torque = _wheel_tuple(torques.torque)
+        if all(map(math.isfinite, torque)):
+            inputs.wheel_torque = np.array(torque, dtype=float)
 
 
 # --- parameters -----------------------------------------------------------------------------
@@ -664,7 +730,9 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
         samples 0..round(duration_s/period) are computed, as for the scenario cut there
     :param record: keep every published message (``recorded``) and compute the graph's
         ``metrics``; False (campaigns) keeps the per-sample series only: ``recorded`` is None,
-        ``metrics`` empty, and the loop runs faster
+        ``metrics`` empty, and the loop runs faster (it skips the messages
+        only a recording keeps: clock, ground truth, the sensed odometry when no stage reads
+        it, the allocator's per-wheel forces and loads as WheelValues)
     :param params: node name -> parameters, as :func:`node_params` returns them for this
         scenario's vehicle, road and configuration (campaigns reuse one set for many fault
         variants of a scenario); default: computed here. ``overrides`` must then be None
@@ -691,39 +759,35 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
 
     rows: dict[str, dict[float, Any]] = defaultdict(dict)
     events = [_fault_event(spec, False, sim.t) for spec in scenario.faults]
-    series = {name: np.full(n + 1, np.nan) for name in (
-        't', 'lateral_offset', 'heading_error', 'sideslip', 'yaw_rate', 'vx', 'curvature',
-        'front_steer_cmd', 'yaw_moment_cmd', 'yaw_moment_achieved', 'kf', 'rear_steer_active',
-        'rear_steer_ref', 'rear_steer_torque', 'alarm', 'front_steer_angle', 'rear_steer_angle',
-        'fault_yaw_moment', 'fault_steer_error', 'sensed_lateral_offset',
-        'sensed_heading_error', 'sensed_yaw_rate', 'sensed_speed', 'sensed_curvature')}
-    for name in ('x_hat', 'g_hat', 'wheel_torque_cmd', 'applied_torque'):
-        series[name] = np.full((n + 1, 4), np.nan)
-    series['sensed_position'] = np.full((n + 1, 2), np.nan)
-    series['sensed_front_steer'] = np.full(n + 1, np.nan)
-    series['reported_torque'] = np.full((n + 1, 4), np.nan)
-    series['output_error'] = np.full((n + 1, 3), np.nan)
+    samples: list[float] = []              # _sample() of k = 0..n, flat
+    for stage in stages:
+        stage.record(record)
+    # the sensed odometry is read by the stages that list it (front nominal, rear steering)
+    odometry = record or any(topics.SENSED_ODOM in stage.current for stage in stages)
 
     inputs = PlantInputs()
     previous: dict[str, Any] = {}          # the outputs of period k-1 ("previous" inputs)
     last_steer = 0.0                       # front command the plant held over [t_k-1, t_k]
+    path_topic = topics.PATH_MEASUREMENT
     start = time.perf_counter()
     for k in range(n + 1):
         out = sim.outputs()
-        bus = sensor_messages(out)
-        stamp = bus[topics.PATH_MEASUREMENT].header.stamp
+        # without a recording, the messages nothing reads (clock, ground truth) are not built
+        bus = sensor_messages(out, ground_truth=record, odometry=odometry)
+        stamp = bus[path_topic].header.stamp
         for stage in stages:
             bus.update(stage.run(stamp, bus, previous))
         if record:
             for topic, msg in bus.items():
                 rows[topic][seconds(msg.header.stamp) if topic != topics.CLOCK else out.t] = msg
-        _record(series, k, out, bus, last_steer)
+        _sample(samples, k, out, bus, last_steer)
         previous = bus
         if k < n:
             _apply_commands(inputs, bus)
             last_steer = inputs.front_steer
             for transition in sim.step(inputs):
                 events.append(_fault_event(transition.spec, transition.active, sim.t))
+    series = _series(samples, n + 1)
     wall = time.perf_counter() - start
     rows.pop(topics.CLOCK, None)
     recorded = MemoryRun(rows, events) if record else None
@@ -744,52 +808,88 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
         wall_time_s=wall, notes=notes, **series)
 
 
-def _record(series: dict, k: int, out: StepOutputs, bus: dict, last_steer: float) -> None:
+#: The per-sample series of HeadlessRun (name, columns), in the order _sample() fills them.
+SERIES_COLUMNS: tuple[tuple[str, int], ...] = (
+    ('t', 1), ('lateral_offset', 1), ('heading_error', 1), ('sideslip', 1), ('yaw_rate', 1),
+    ('vx', 1), ('curvature', 1), ('front_steer_angle', 1), ('rear_steer_angle', 1),
+    ('applied_torque', 4), ('fault_yaw_moment', 1), ('fault_steer_error', 1),
+    ('sensed_lateral_offset', 1), ('sensed_heading_error', 1), ('sensed_speed', 1),
+    ('sensed_curvature', 1), ('sensed_yaw_rate', 1), ('sensed_position', 2),
+    ('sensed_front_steer', 1), ('reported_torque', 4), ('x_hat', 4), ('output_error', 3),
+    ('g_hat', 4), ('yaw_moment_cmd', 1), ('front_steer_cmd', 1), ('wheel_torque_cmd', 4),
+    ('kf', 1), ('yaw_moment_achieved', 1), ('rear_steer_active', 1), ('rear_steer_ref', 1),
+    ('rear_steer_torque', 1), ('alarm', 1))
+_SAMPLE_WIDTH = sum(width for _, width in SERIES_COLUMNS)
+_NAN = math.nan
+_NAN3 = (_NAN,) * 3
+_NAN4 = (_NAN,) * 4
+_NAN7 = (_NAN,) * 7
+
+
+def _sample(samples: list, k: int, out: StepOutputs, bus: dict, last_steer: float) -> None:
+    """Append sample k's values (SERIES_COLUMNS order; NaN where the configuration has no
+    such output) to ``samples``."""
     truth, true = out.truth, out.true
-    series['t'][k] = out.t
-    series['lateral_offset'][k] = true.lateral_offset
-    series['heading_error'][k] = true.heading_error
-    series['sideslip'][k] = truth.sideslip
-    series['yaw_rate'][k] = truth.yaw_rate
-    series['vx'][k] = truth.vx
-    series['curvature'][k] = true.curvature
-    series['front_steer_angle'][k] = truth.front_steer_angle
-    series['rear_steer_angle'][k] = truth.rear_steer_angle
-    series['applied_torque'][k] = truth.applied_torque
-    series['fault_yaw_moment'][k] = truth.yaw_moment_disturbance
+    path, act = bus[topics.PATH_MEASUREMENT], bus[topics.ACTUATOR_STATE]
+    meas = out.measurement      # the sensed odometry's position (also when it is not built)
+    add = samples.append
+    extend = samples.extend
+    extend((out.t, true.lateral_offset, true.heading_error, truth.sideslip, truth.yaw_rate,
+            truth.vx, true.curvature, truth.front_steer_angle, truth.rear_steer_angle))
+    extend(truth.applied_torque.tolist())
     # servo target after the fault vs the command held over the last period (k = 0: none)
-    series['fault_steer_error'][k] = (truth.front_steer_applied - last_steer) if k else 0.0
-    path, odom = bus[topics.PATH_MEASUREMENT], bus[topics.SENSED_ODOM]
-    series['sensed_lateral_offset'][k] = path.lateral_offset
-    series['sensed_heading_error'][k] = path.heading_error
-    series['sensed_speed'][k] = path.longitudinal_speed
-    series['sensed_curvature'][k] = path.curvature
-    series['sensed_yaw_rate'][k] = bus[topics.IMU].angular_velocity.z
-    series['sensed_position'][k] = (odom.pose.pose.position.x, odom.pose.pose.position.y)
-    act = bus[topics.ACTUATOR_STATE]
-    series['sensed_front_steer'][k] = act.front_steer_angle
-    series['reported_torque'][k] = _wheel_array(act.applied_torque)
-    if topics.STATE_ESTIMATE in bus:
-        s = bus[topics.STATE_ESTIMATE]
-        series['x_hat'][k] = (s.sideslip, s.yaw_rate, s.heading_error, s.lateral_offset)
-        series['output_error'][k] = s.output_error
-    if topics.FAULT_ESTIMATE in bus:
-        series['g_hat'][k] = bus[topics.FAULT_ESTIMATE].g_hat
-    if topics.UPPER_COMMAND in bus:
-        series['yaw_moment_cmd'][k] = bus[topics.UPPER_COMMAND].yaw_moment
-    series['front_steer_cmd'][k] = bus[topics.FRONT_STEER_CMD].angle
+    extend((truth.yaw_moment_disturbance,
+            (truth.front_steer_applied - last_steer) if k else 0.0,
+            path.lateral_offset, path.heading_error, path.longitudinal_speed, path.curvature,
+            bus[topics.IMU].angular_velocity.z, meas.x, meas.y, act.front_steer_angle))
+    extend(_wheel_tuple(act.applied_torque))
+    s = bus.get(topics.STATE_ESTIMATE)
+    if s is not None:
+        extend((s.sideslip, s.yaw_rate, s.heading_error, s.lateral_offset))
+        output_error = s.output_error
+        if len(output_error) != 3:
+            raise ValueError(f'output_error needs 3 entries, got {len(output_error)}')
+        extend(output_error)
+    else:
+        extend(_NAN7)
+    fault = bus.get(topics.FAULT_ESTIMATE)
+    if fault is not None:
+        g_hat = fault.g_hat
+        if len(g_hat) != 4:
+            raise ValueError(f'g_hat needs 4 entries, got {len(g_hat)}')
+        extend(g_hat)
+    else:
+        extend(_NAN4)
+    upper = bus.get(topics.UPPER_COMMAND)
+    add(upper.yaw_moment if upper is not None else _NAN)
+    add(bus[topics.FRONT_STEER_CMD].angle)
     torques = bus[topics.WHEEL_TORQUE_CMD]
-    series['wheel_torque_cmd'][k] = _wheel_array(torques.torque)
+    extend(_wheel_tuple(torques.torque))
     if hasattr(torques, 'kf'):
-        series['kf'][k] = torques.kf
-        series['yaw_moment_achieved'][k] = torques.yaw_moment_achieved
-    if topics.REAR_STEER_CMD in bus:
-        r = bus[topics.REAR_STEER_CMD]
-        series['rear_steer_active'][k] = float(r.active)
-        series['rear_steer_ref'][k] = r.reference_angle
-        series['rear_steer_torque'][k] = r.actuator_torque
-    if topics.MONITOR_STATUS in bus:
-        series['alarm'][k] = float(bus[topics.MONITOR_STATUS].alarm)
+        extend((torques.kf, torques.yaw_moment_achieved))
+    else:
+        extend((_NAN, _NAN))
+    r = bus.get(topics.REAR_STEER_CMD)
+    if r is not None:
+        extend((float(r.active), r.reference_angle, r.actuator_torque))
+    else:
+        extend(_NAN3)
+    status = bus.get(topics.MONITOR_STATUS)
+    add(float(status.alarm) if status is not None else _NAN)
+
+
+def _series(samples: list, n_samples: int) -> dict[str, FloatArray]:
+    """HeadlessRun's series (name -> (n,) or (n, columns) array) of the flat samples."""
+    if len(samples) != n_samples * _SAMPLE_WIDTH:
+        raise RuntimeError(f'{len(samples)} sample values, expected {n_samples} x {_SAMPLE_WIDTH}')
+    table = np.array(samples, dtype=float).reshape(n_samples, _SAMPLE_WIDTH)
+    series = {}
+    col = 0
+    for name, width in SERIES_COLUMNS:
+        block = table[:, col] if width == 1 else table[:, col:col + width]
+        series[name] = np.ascontiguousarray(block)
+        col += width
+    return series
 
 
 # --- acceptance metrics ------------------------------------------------------------------

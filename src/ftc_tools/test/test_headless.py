@@ -416,3 +416,34 @@ def test_combined_ftc_double_lane_change(dlc):
 def test_configurations_cover_the_graphs():
     assert set(CONFIGURATIONS) == {'nominal', 'passive_ftc', 'no_ftc', 'active_ftc',
                                    'combined_ftc'}
+
+
+def test_series_columns_cover_every_array_field_and_record_false_matches():
+    # SERIES_COLUMNS (the flat per-sample layout) names every per-sample array of HeadlessRun
+    # but the derived reference_yaw_rate; record=False (no clock, ground-truth or sensed-odometry
+    # messages, allocator forces left as arrays) gives the same series bit for bit
+    import dataclasses
+
+    from ftc_tools.headless import HeadlessRun, SERIES_COLUMNS
+
+    arrays = {f.name for f in dataclasses.fields(HeadlessRun)} - {
+        'scenario', 'configuration', 'params', 'recorded', 'metrics', 'alarm_time_s',
+        'alarm_source', 'wall_time_s', 'notes', 'reference_yaw_rate'}
+    assert {name for name, _ in SERIES_COLUMNS} == arrays
+    full = run_headless(CASE1, 'passive_ftc', duration_s=0.5)
+    fast = run_headless(CASE1, 'passive_ftc', duration_s=0.5, record=False)
+    for name, width in SERIES_COLUMNS:
+        a, b = getattr(full, name), getattr(fast, name)
+        assert a.shape == ((51,) if width == 1 else (51, width)) and a.flags.c_contiguous
+        assert a.tobytes() == b.tobytes(), name
+    assert full.recorded is not None and fast.recorded is None
+
+
+def test_sensor_messages_without_ground_truth_or_odometry():
+    sim = Simulation(load_scenario(CASE1))
+    out = sim.outputs()
+    full = sensor_messages(out)
+    lean = sensor_messages(out, ground_truth=False, odometry=False)
+    assert set(lean) == {'/sensors/path_measurement', '/sensors/imu', '/sensors/actuator_state'}
+    for topic, msg in lean.items():
+        assert repr(msg) == repr(full[topic])

@@ -2,6 +2,10 @@
 from __future__ import annotations
 
 import dataclasses
+import math
+
+import numpy as np
+import pytest
 
 from vehicle_sim.plant import PlantInputs
 from vehicle_sim.scenario import FrozenDict, load_scenario
@@ -25,3 +29,30 @@ def test_projections_start_at_s0_on_a_closed_circle():
             assert abs(out.sensed.s - out.true.s) < 0.2, (seed, out.sensed.s, out.true.s)
             assert abs(out.true.s) < 20.0
             sim.step(inputs)
+
+
+def test_per_period_values_are_complete_dataclass_instances():
+    # Plant.truth, Sensors.measure and Simulation.outputs build their frozen dataclasses
+    # without __init__ (plant.frozen_instance): every field set, equal to a normal build
+    sc = dataclasses.replace(load_scenario('chen2019_case1_lane_change'),
+                             sensor_overrides=FrozenDict({'position_noise_std': 0.02,
+                                                          'heading_noise_std': 0.002}), seed=1)
+    sim = Simulation(sc)
+    for _ in range(20):
+        sim.step(PlantInputs(front_steer=0.02, wheel_torque=np.full(4, 20.0)))
+    out = sim.outputs()
+    for value in (out, out.truth, out.measurement, out.sensed, out.true):
+        names = {f.name for f in dataclasses.fields(value)}
+        assert set(vars(value)) == names
+        copy = dataclasses.replace(value)       # through __init__: raises if a field is missing
+        assert all(getattr(copy, n) is getattr(value, n) for n in names)
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            value.t = 0.0
+    truth, meas = out.truth, out.measurement
+    assert out.t == sim.k * sc.control_period_s and truth.t == out.t
+    assert isinstance(truth.x, float) and isinstance(meas.x, float)
+    assert truth.sideslip == math.atan2(truth.vy, truth.vx)
+    # the truth's arrays are independent of the plant's state
+    ws = truth.wheel_speed.copy()
+    sim.step(PlantInputs(wheel_torque=np.full(4, 50.0)))
+    assert np.array_equal(truth.wheel_speed, ws)

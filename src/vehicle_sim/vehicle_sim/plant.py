@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -202,6 +203,17 @@ def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def frozen_instance(cls: type, values: dict) -> Any:
+    """An instance of the frozen dataclass ``cls`` with ``values`` (every field, by name),
+    built without the generated ``__init__`` (which sets each field through
+    ``object.__setattr__``): for the value types built every control period (PlantTruth,
+    Measurement, StepOutputs). ``values`` becomes the instance's ``__dict__``, so it must hold
+    exactly the fields (checked by the tests with ``dataclasses.replace``)."""
+    obj = object.__new__(cls)
+    object.__setattr__(obj, '__dict__', values)
+    return obj
+
+
 class Plant:
     """The simulated vehicle: state, fault list, fixed-step RK4 integration.
 
@@ -327,34 +339,38 @@ class Plant:
         aux = np.empty(K.N_AUX)
         K.outputs(self._x, self._k, self.dt, self._p, self._u, self._table, aux)
         x = self._x
-        vx, vy = float(x[K.S_VX]), float(x[K.S_VY])
-        return PlantTruth(
-            t=self.t,
-            x=float(x[K.S_X]),
-            y=float(x[K.S_Y]),
-            heading=_wrap(float(x[K.S_PSI])),
-            vx=vx,
-            vy=vy,
-            yaw_rate=float(x[K.S_R]),
-            sideslip=math.atan2(vy, vx),
-            speed=math.hypot(vx, vy),
-            ax=float(aux[K.A_AX]),
-            ay=float(aux[K.A_AY]),
-            wheel_speed=x[K.S_OMEGA:K.S_OMEGA + 4].copy(),
-            front_steer_angle=float(x[K.S_DF]),
-            front_steer_rate=float(aux[K.A_DF_RATE]),
-            rear_steer_angle=float(aux[K.A_DR_WHEEL]),
-            rear_steer_rate=float(aux[K.A_DR_RATE]),
-            applied_torque=aux[K.A_TDEL:K.A_TDEL + 4].copy(),
-            Fx=aux[K.A_FX:K.A_FX + 4].copy(),
-            Fy=aux[K.A_FY:K.A_FY + 4].copy(),
-            Fz=aux[K.A_FZ:K.A_FZ + 4].copy(),
-            slip_angle=aux[K.A_ALPHA:K.A_ALPHA + 4].copy(),
-            slip_ratio=aux[K.A_KAPPA:K.A_KAPPA + 4].copy(),
-            front_steer_applied=float(aux[K.A_DF_CMD]),
-            rear_steer_applied=float(aux[K.A_DR_CMD]),
-            rear_steer_torque_applied=float(aux[K.A_UR]),
-            rear_torque_mode=bool(self._u[K.U_MODE] > 0.5),
-            yaw_moment_disturbance=float(aux[K.A_MDIST]),
-            lateral_force_disturbance=float(aux[K.A_FDIST]),
-        )
+        # python floats of the same float64 values, read once (scalar indexing is slower)
+        xl = x.tolist()
+        a = aux.tolist()
+        vx, vy = xl[K.S_VX], xl[K.S_VY]
+        return frozen_instance(PlantTruth, {
+            't': self._k * self.dt,
+            'x': xl[K.S_X],
+            'y': xl[K.S_Y],
+            'heading': _wrap(xl[K.S_PSI]),
+            'vx': vx,
+            'vy': vy,
+            'yaw_rate': xl[K.S_R],
+            'sideslip': math.atan2(vy, vx),
+            'speed': math.hypot(vx, vy),
+            'ax': a[K.A_AX],
+            'ay': a[K.A_AY],
+            'wheel_speed': x[K.S_OMEGA:K.S_OMEGA + 4].copy(),
+            'front_steer_angle': xl[K.S_DF],
+            'front_steer_rate': a[K.A_DF_RATE],
+            'rear_steer_angle': a[K.A_DR_WHEEL],
+            'rear_steer_rate': a[K.A_DR_RATE],
+            # disjoint slices of this call's own buffer (nothing else holds or writes it)
+            'applied_torque': aux[K.A_TDEL:K.A_TDEL + 4],
+            'Fx': aux[K.A_FX:K.A_FX + 4],
+            'Fy': aux[K.A_FY:K.A_FY + 4],
+            'Fz': aux[K.A_FZ:K.A_FZ + 4],
+            'slip_angle': aux[K.A_ALPHA:K.A_ALPHA + 4],
+            'slip_ratio': aux[K.A_KAPPA:K.A_KAPPA + 4],
+            'front_steer_applied': a[K.A_DF_CMD],
+            'rear_steer_applied': a[K.A_DR_CMD],
+            'rear_steer_torque_applied': a[K.A_UR],
+            'rear_torque_mode': bool(self._u[K.U_MODE] > 0.5),
+            'yaw_moment_disturbance': a[K.A_MDIST],
+            'lateral_force_disturbance': a[K.A_FDIST],
+        })

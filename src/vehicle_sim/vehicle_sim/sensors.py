@@ -19,7 +19,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import NDArray
 
-from vehicle_sim.plant import PlantTruth
+from vehicle_sim.plant import PlantTruth, frozen_instance
 
 FloatArray = NDArray[np.float64]
 
@@ -108,21 +108,25 @@ class Sensors:
 
     def measure(self, truth: PlantTruth) -> Measurement:
         """One sample of every channel: truth + bias + std * N(0, 1)."""
-        e = self._bias + self._std * self._rng.standard_normal(_N_DRAWS)
+        noise = self._bias + self._std * self._rng.standard_normal(_N_DRAWS)
+        # python floats of the same values (float + float64 rounds as float + float; float()
+        # keeps a truth given as numpy scalars a float)
+        e = noise.tolist()
         # A zero-noise channel adds exactly 0.0 (or -0.0), so it reports the truth unchanged.
-        return Measurement(
-            t=truth.t,
-            yaw_rate=float(truth.yaw_rate + e[0]),
-            ax=float(truth.ax + e[1]),
-            ay=float(truth.ay + e[2]),
-            wheel_speed=truth.wheel_speed + e[3:7],
-            front_steer_angle=float(truth.front_steer_angle + e[7]),
-            rear_steer_angle=float(truth.rear_steer_angle + e[8]),
-            front_steer_rate=float(truth.front_steer_rate + e[9]),
-            rear_steer_rate=float(truth.rear_steer_rate + e[10]),
-            x=float(truth.x + e[11]),
-            y=float(truth.y + e[12]),
-            heading=_wrap(truth.heading + e[13]) if e[13] != 0.0 else truth.heading,
-            speed=float(truth.speed + e[14]),
-            course=_wrap(truth.heading + truth.sideslip + e[15]),
-        )
+        heading = truth.heading
+        return frozen_instance(Measurement, {
+            't': truth.t,
+            'yaw_rate': float(truth.yaw_rate + e[0]),
+            'ax': float(truth.ax + e[1]),
+            'ay': float(truth.ay + e[2]),
+            'wheel_speed': truth.wheel_speed + noise[3:7],
+            'front_steer_angle': float(truth.front_steer_angle + e[7]),
+            'front_steer_rate': float(truth.front_steer_rate + e[9]),
+            'rear_steer_angle': float(truth.rear_steer_angle + e[8]),
+            'rear_steer_rate': float(truth.rear_steer_rate + e[10]),
+            'x': float(truth.x + e[11]),
+            'y': float(truth.y + e[12]),
+            'heading': _wrap(heading + e[13]) if e[13] != 0.0 else heading,
+            'speed': float(truth.speed + e[14]),
+            'course': _wrap(heading + truth.sideslip + e[15]),
+        })

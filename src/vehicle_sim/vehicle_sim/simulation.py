@@ -14,10 +14,11 @@ import math
 from dataclasses import dataclass, field
 
 from ftc_common.paths import Path, Projection
-from ftc_common.vehicle import VehicleParams, load_vehicle_params
+from ftc_common.vehicle import vehicle_params
+from ftc_common.vehicle import VehicleParams
 
 from vehicle_sim.faults import FaultSpec
-from vehicle_sim.plant import Plant, PlantInputs, PlantTruth
+from vehicle_sim.plant import Plant, PlantInputs, PlantTruth, frozen_instance
 from vehicle_sim.scenario import Scenario
 from vehicle_sim.sensors import Measurement, Sensors
 
@@ -57,7 +58,7 @@ class Simulation:
 
     def __post_init__(self) -> None:
         sc = self.scenario
-        self.vehicle = load_vehicle_params(sc.vehicle, sc.vehicle_overrides)
+        self.vehicle = vehicle_params(sc.vehicle, sc.vehicle_overrides)   # cached parse
         self.path = sc.make_path()
         self.substeps = int(round(sc.control_period_s / sc.plant_dt_s))
         x0, y0, heading0 = self.path.pose_at(0.0)
@@ -96,10 +97,14 @@ class Simulation:
         """Truth, sensor values and path projections at the current sample (draws sensor noise once)."""
         truth = self.plant.truth()
         meas = self.sensors.measure(truth)
-        sensed = self.path.project(meas.x, meas.y, meas.heading, s_hint=self._s_sensed)
-        true = self.path.project(truth.x, truth.y, truth.heading, s_hint=self._s_true)
+        project = self.path.project
+        sensed = project(meas.x, meas.y, meas.heading, s_hint=self._s_sensed)
+        true = project(truth.x, truth.y, truth.heading, s_hint=self._s_true)
         self._s_sensed, self._s_true = sensed.s, true.s
-        return StepOutputs(self.k, self.t, truth, meas, sensed, true, self.scenario.speed)
+        sc = self.scenario
+        return frozen_instance(StepOutputs, {
+            'k': self.k, 't': self.k * sc.control_period_s, 'truth': truth, 'measurement': meas,
+            'sensed': sensed, 'true': true, 'reference_speed': sc.speed})
 
     def step(self, inputs: PlantInputs) -> list[FaultTransition]:
         """Hold ``inputs`` over one control period; return the fault transitions it crossed."""
