@@ -300,36 +300,9 @@ class Path:
     def _newton(self, x: float, y: float, s: float,
                 converge_or_keep: bool = False) -> float | None:
         """Foot-point Newton iteration from s; None if it does not converge (or the last s)."""
-        cos, sin = math.cos, math.sin
-        sl, xl, yl, thl, kl, cl, snl = (self._sl, self._xl, self._yl, self._thl, self._kl,
-                                        self._cl, self._snl)
-        s_end, i_max = sl[-1], self._n - 2
+        evaluate, cos, sin = self._eval, math.cos, math.sin
         for _ in range(_NEWTON_MAX_ITER):
-            # self._eval(s) inlined (same expressions)
-            if s < 0.0 or s > s_end:
-                j = 0 if s < 0.0 else i_max + 1
-                d = s - sl[j]
-                px, py, th, k = xl[j] + d * cl[j], yl[j] + d * snl[j], thl[j], 0.0
-            else:
-                i = min(max(bisect_right(sl, s) - 1, 0), i_max)
-                j = i + 1
-                s_i = sl[i]
-                h = sl[j] - s_i
-                if h <= 0.0:
-                    px, py, th, k = xl[j], yl[j], thl[j], kl[j]
-                else:
-                    t = (s - s_i) / h
-                    t2 = t * t
-                    t3 = t2 * t
-                    h00 = 2 * t3 - 3 * t2 + 1
-                    h10 = (t3 - 2 * t2 + t) * h
-                    h01 = -2 * t3 + 3 * t2
-                    h11 = (t3 - t2) * h
-                    k_i = kl[i]
-                    px = h00 * xl[i] + h10 * cl[i] + h01 * xl[j] + h11 * cl[j]
-                    py = h00 * yl[i] + h10 * snl[i] + h01 * yl[j] + h11 * snl[j]
-                    th = h00 * thl[i] + h10 * k_i + h01 * thl[j] + h11 * kl[j]
-                    k = k_i + t * (kl[j] - k_i)
+            px, py, th, k = evaluate(s)
             c, sn = cos(th), sin(th)
             dx, dy = x - px, y - py
             along = dx * c + dy * sn

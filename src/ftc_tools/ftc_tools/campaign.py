@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import json
 import math
 import multiprocessing
@@ -333,9 +334,23 @@ def draw_runs(config: CampaignConfig, runs: int, seed: int,
 _PARAMS_CACHE: dict[tuple[str, str], dict] = {}
 
 
-def _vehicle(scenario):
-    from ftc_common.vehicle import load_vehicle_params
-    return load_vehicle_params(scenario.vehicle, scenario.vehicle_overrides)
+_SCENARIO_CACHE: dict[str, Any] = {}
+
+
+def _base_scenario(name: str):
+    """A base scenario, parsed once per process (every run of a campaign starts from one)."""
+    from vehicle_sim.scenario import load_scenario
+
+    if name not in _SCENARIO_CACHE:
+        _SCENARIO_CACHE[name] = load_scenario(name)
+    return _SCENARIO_CACHE[name]
+
+
+@functools.lru_cache(maxsize=1)
+def _vehicle_width_m() -> float:
+    """W_veh of the monitor's road-exit margin (fault_monitor config defaults)."""
+    from ftc_common.node_config import config_defaults
+    return float(config_defaults('fault_monitor', 'fault_monitor.yaml', 'fault_monitor')['vehicle_width_m'])
 
 
 def run_spec(spec: RunSpec, config: CampaignConfig) -> dict[str, Any]:
@@ -347,11 +362,11 @@ def run_spec(spec: RunSpec, config: CampaignConfig) -> dict[str, Any]:
     (true lateral offset), ``left_lane`` (|e| beyond (lane - vehicle width)/2 of the
     monitor's road-exit margin), ``period``, ``wall_s``.
     """
-    from ftc_common.node_config import config_defaults
+    from ftc_common.vehicle import vehicle_params
     from ftc_tools.headless import node_params, run_headless
-    from vehicle_sim.scenario import FrozenDict, load_scenario
+    from vehicle_sim.scenario import FrozenDict
 
-    base = load_scenario(spec.scenario)
+    base = _base_scenario(spec.scenario)
     key = (spec.scenario, config.configuration)
     if key not in _PARAMS_CACHE:    # node parameters do not depend on faults, noise or seed
         _PARAMS_CACHE[key] = node_params(base, config.configuration)
@@ -365,7 +380,7 @@ def run_spec(spec: RunSpec, config: CampaignConfig) -> dict[str, Any]:
     period = scenario.control_period_s
     stride = frame_stride(period)
     g_norm = np.linalg.norm(run.g_hat, axis=1)
-    vehicle = _vehicle(scenario)
+    vehicle = vehicle_params(scenario.vehicle, scenario.vehicle_overrides)
     feats = frame_features({
         'lateral_offset': run.sensed_lateral_offset, 'heading_error': run.sensed_heading_error,
         'g_hat': run.g_hat, 'yaw_rate': run.sensed_yaw_rate, 'speed': run.sensed_speed,
@@ -374,8 +389,7 @@ def run_spec(spec: RunSpec, config: CampaignConfig) -> dict[str, Any]:
         'front_steer_command': run.front_steer_cmd, 'wheel_torque_applied': run.reported_torque,
         'wheel_torque_command': run.wheel_torque_cmd}, period, stride,
         vehicle.front_steer_tau, vehicle.motor_tau, vehicle.front_steer_rate_max)
-    vehicle_width = config_defaults('fault_monitor', 'fault_monitor.yaml', 'fault_monitor')['vehicle_width_m']
-    margin = 0.5 * (scenario.lane_width_m - vehicle_width)
+    margin = 0.5 * (scenario.lane_width_m - _vehicle_width_m())
     max_e = float(np.max(np.abs(run.lateral_offset)))
     return {'index': spec.index, 'abs_residual': np.abs(run.sensed_lateral_offset),
             'g_hat_norm': g_norm, 'features': feats, 'frame_t': run.t[::stride],
@@ -443,6 +457,15 @@ class Scored:
     tree: Optional[TreeDetector]
     thresholds: dict[str, float]
     notes: list[str]
+
+    def only(self, specs: Sequence[RunSpec], split: str) -> 'Scored':
+        """The same scores restricted to the runs of one split (same tree and thresholds)."""
+        keep = {s.index for s in specs if s.split == split}
+        pos = [j for j, index in enumerate(self.runs) if index in keep]
+        return Scored([self.runs[j] for j in pos],
+                      {n: [o[j] for j in pos] for n, o in self.outcomes.items()},
+                      {n: [c[j] for j in pos] for n, c in self.counts.items()},
+                      self.tree, self.thresholds, self.notes)
 
 
 def _armed(values: np.ndarray, times: np.ndarray, arm_s: float) -> np.ndarray:
@@ -740,7 +763,7 @@ def write_campaign(out: Path, data: CampaignData, config: CampaignConfig, wall_s
     out.mkdir(parents=True, exist_ok=True)
     series = {r['index']: r for r in data.results}
     scored_all = score(data.specs, series, config, data.seed)
-    held_out = score(data.specs, series, config, data.seed, tree=scored_all.tree, splits=('test',))
+    held_out = scored_all.only(data.specs, 'test')
     rows = run_rows(data, scored_all)
     columns = list(RUN_COLUMNS) + [f'{d}_{k}' for d in DETECTORS for k in (
         'alarm_s', 'delay_s', 'false_alarm', 'faulty_frames', 'detected_frames')]

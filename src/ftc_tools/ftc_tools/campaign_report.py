@@ -191,7 +191,7 @@ def write_report(campaign_dir: Path, out: Path) -> list[Path]:
     config, specs, series, summary = load_campaign_dir(campaign_dir)
     seed = int(summary['seed'])
     scored = score(specs, series, config, seed)       # trains the tree on the 'train' runs
-    held_out = score(specs, series, config, seed, tree=scored.tree, splits=('test',))
+    held_out = scored.only(specs, 'test')
     if not held_out.runs:
         raise CampaignError(f'{campaign_dir}: no held-out run to score; run a larger campaign')
     sums = summaries(held_out)
