@@ -1,13 +1,19 @@
-"""One period of the fault-monitor stage, from input messages to output fields (pure, no rclpy).
+"""The fault-monitor stage, declared once (:mod:`ftc_common.stage_spec`).
 
-Called by the node with rclpy messages, by the headless runner with stand-ins of the same
-shape. The lateral residual is r = -e of the path measurement (EQUATIONS.md 2.2).
+Pure (no rclpy): the node, the headless runner and offline reprocessing run :data:`MONITOR`.
+Per period k: the lateral residual r = -e of the path measurement (EQUATIONS.md 2.2) and,
+when ``fault_estimate_threshold`` > 0, ||g_hat_k|| of the fault estimator -> MonitorStatus
+(NOMINAL / REAR_STEER_ACTIVE, latched) stamped t_k. The alarm is also an ERROR on
+/diagnostics; a NaN/inf or stale residual never trips or clears it and is reported there.
 """
 from __future__ import annotations
 
 import math
 
 from fault_monitor.monitor import MonitorOutput, MonitorParams, ResidualMonitor
+from ftc_common import topics
+from ftc_common.params import ParamSpec
+from ftc_common.stage_spec import In, Out, Report, StageSpec, stamp_seconds, time_fields
 
 
 def monitor_from_params(p: dict) -> ResidualMonitor:
@@ -29,3 +35,62 @@ def monitor_step(monitor: ResidualMonitor, t: float, path, fault=None) -> tuple[
               "fault_estimate_threshold": float(out.fault_estimate_threshold or 0.0),
               "alarm": bool(out.alarm)}
     return out, fields
+
+
+# --- the declaration -----------------------------------------------------------------------
+
+MONITOR_PARAMS = {
+    "period": ParamSpec("control period [s]", 1e-4, 1.0),
+    "threshold_m": ParamSpec("lateral residual threshold r_th [m]", 0.01, 10.0),
+    "debounce_samples": ParamSpec("consecutive samples over r_th to trip", 1, 1000),
+    "fault_estimate_threshold": ParamSpec("||g_hat|| threshold of the second residual; 0 = off", 0.0, 1e4),
+    "fault_estimate_debounce": ParamSpec("consecutive samples over the ||g_hat|| threshold", 1, 1000),
+    "lane_width_m": ParamSpec("lane width for the road-exit report [m]", 0.5, 20.0),
+    "vehicle_width_m": ParamSpec("vehicle width [m]", 0.5, 5.0),
+}
+
+
+class MonitorStage:
+    """The monitor with its last output (the alarm time and source the runners report)."""
+
+    def __init__(self, p) -> None:
+        self.monitor = monitor_from_params(p)
+        self.output: MonitorOutput | None = None
+
+
+def _monitor_stage_step(stage: MonitorStage, p, i) -> dict:
+    out, fields = monitor_step(stage.monitor, stamp_seconds(i["path"].header.stamp), i["path"],
+                               i.get("fault"))
+    stage.output = out
+    fields["alarm_time"] = time_fields(out.alarm_time if out.alarm_time is not None else 0.0)
+    return {"status": fields}
+
+
+def _monitor_report(stage: MonitorStage) -> Report:
+    out = stage.output
+    if out is None:
+        return Report()
+    event = latched = ""
+    values: tuple = (("alarm", out.alarm),)
+    if out.alarm:
+        event = (f"fault alarm at t={out.alarm_time:.3f} s ({out.alarm_source}); "
+                 "rear steering switched in")
+        latched = "fault alarm latched; rear steering active"
+    return Report(problem=out.problem, event=event,
+                  event_values=(("alarm_time", f"{out.alarm_time:.3f}"), ("source", out.alarm_source))
+                  if out.alarm else (), latched=latched, values=values)
+
+
+MONITOR = StageSpec(
+    name="fault_monitor", package="fault_monitor", config_file="fault_monitor.yaml",
+    params=MONITOR_PARAMS,
+    inputs=(In("path", topics.PATH_MEASUREMENT),
+            In("fault", topics.FAULT_ESTIMATE, when=lambda p: p["fault_estimate_threshold"] > 0.0)),
+    outputs=(Out("status", topics.MONITOR_STATUS, frame_id="map"),),
+    build=MonitorStage, step=_monitor_stage_step,
+    initial=lambda p: {"status": {"threshold": float(p["threshold_m"])}},
+    report=_monitor_report,
+    summary="residual-threshold monitor of seed 001 (lateral residual, optional ||g_hat||)",
+    aliases=("monitor",))
+
+STAGES = (MONITOR,)

@@ -1,11 +1,15 @@
-"""One period of the allocator stage, from input messages to output fields (pure, no rclpy).
+"""The torque-allocator stage, declared once (:mod:`ftc_common.stage_spec`).
 
-Called by the node with rclpy messages and by offline reprocessing with a bag's messages.
-Wheel arrays are in ``ftc_common.wheels.WHEELS`` order; the node names them.
+Pure (no rclpy): the node, the headless runner and offline reprocessing run :data:`ALLOCATOR`.
+Wheel arrays are in ``ftc_common.wheels.WHEELS`` order; the outputs name them.
 """
 from __future__ import annotations
 
+from ftc_common import topics
 from ftc_common.node_config import dataclass_from_params
+from ftc_common.params import ParamSpec
+from ftc_common.stage_spec import In, Out, StageSpec
+from ftc_common.wheels import wheel_fields
 from ftc_common.validation import finite
 from ftc_common.vehicle import vehicle_params
 from ftc_allocator.allocation import AllocatorParams, TorqueAllocator
@@ -28,3 +32,61 @@ def allocator_from_params(p: dict) -> TorqueAllocator:
     """The pure allocator a parameter set describes (also used by offline reprocessing)."""
     return TorqueAllocator(vehicle_params(p["vehicle"]), dataclass_from_params(AllocatorParams, p),
                            period=p["period"])
+
+
+# --- the declaration -----------------------------------------------------------------------
+
+ALLOCATOR_PARAMS = {
+    "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
+    "period": ParamSpec("control period [s]", 1e-4, 1.0),
+    "mu_road": ParamSpec("road friction for the tyre-force limit [-]", 0.05, 2.0),
+    "kf_mode": ParamSpec("kf law", choices=("adaptive", "fixed")),
+    "kf0": ParamSpec("eq 32' numerator", 1e-9, 10.0),
+    "kf_min": ParamSpec("eq 32' lower clamp", 1e-4, 0.9999),
+    "kf_max": ParamSpec("eq 32' upper clamp", 1e-4, 0.9999),
+    "kf_fixed": ParamSpec("kf of kf_mode fixed", 1e-4, 0.9999),
+    "bx_convention": ParamSpec("yaw-moment row", choices=("physical", "paper_literal")),
+    "speed_keeping": ParamSpec("longitudinal force", choices=("augmented", "none", "load_proportional")),
+    "k_v": ParamSpec("speed P gain [1/s]", 0.0, 20.0),
+    "k_i": ParamSpec("speed I gain [1/s^2]", 0.0, 20.0),
+    "integral_force_max": ParamSpec("clamp of the speed integral force [N]", 0.0, 1e5),
+    "f_r": ParamSpec("rolling-resistance feed-forward [-]", 0.0, 0.2),
+    "force_row_weight": ParamSpec("weight of the total-force row [-]", 1e-6, 1e6),
+    "moment_row_weight": ParamSpec("weight q_M of the demand term [1/m^2]; 1 = eq 23 as printed", 1e-6, 1e6),
+    "torque_limit": ParamSpec("motor torque limit [N m]", 1.0, 5000.0),
+    "fz_min_fraction": ParamSpec("wheel-lift clamp of the vertical loads [-]", 0.0, 1.0),
+    "passes": ParamSpec("saturate / re-solve passes", 1, 10),
+}
+
+
+def _allocator_stage_step(allocator, p, i) -> dict:
+    fields = allocator_step(allocator, i["cmd"], i["state"], i["fault"], i["path"], i["imu"],
+                            i["actuators"])
+    for key in ("torque", "longitudinal_force", "vertical_load"):
+        fields[key] = wheel_fields(fields[key])
+    return {"torques": fields}
+
+
+def _allocator_initial(p) -> dict:
+    zeros = wheel_fields((0.0, 0.0, 0.0, 0.0))
+    return {"torques": {"torque": zeros, "longitudinal_force": zeros, "vertical_load": zeros,
+                        "kf": 0.0, "yaw_moment_demand": 0.0, "yaw_moment_achieved": 0.0,
+                        "total_force_demand": 0.0, "saturated": False}}
+
+
+#: Per period k: DeltaMz_k of the upper-layer command, the measured front and rear road-wheel
+#: angles, ax and ay (IMU), vx and the reference speed (path measurement), beta_hat_k and
+#: ||g1_hat_k|| (adaptive kf of eq 32') -> one torque per named wheel, stamped t_k.
+ALLOCATOR = StageSpec(
+    name="torque_allocator", package="ftc_allocator", config_file="torque_allocator.yaml",
+    params=ALLOCATOR_PARAMS,
+    inputs=(In("cmd", topics.UPPER_COMMAND), In("state", topics.STATE_ESTIMATE),
+            In("fault", topics.FAULT_ESTIMATE), In("path", topics.PATH_MEASUREMENT),
+            In("imu", topics.IMU), In("actuators", topics.ACTUATOR_STATE)),
+    outputs=(Out("torques", topics.WHEEL_TORQUE_CMD),),
+    build=lambda p: allocator_from_params(p), step=_allocator_stage_step,
+    initial=_allocator_initial,
+    summary="orientated tyre-force allocation to four in-wheel motors (seed 000 eqs 23-32)",
+    aliases=("allocator",))
+
+STAGES = (ALLOCATOR,)

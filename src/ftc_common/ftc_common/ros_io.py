@@ -48,6 +48,34 @@ def message_class(type_name: str) -> type:
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
+_NESTED: dict[type, dict[str, type]] = {}
+
+
+def _nested_classes(cls: type) -> dict[str, type]:
+    """Field name -> message class of ``cls``'s nested (non-sequence) message fields."""
+    nested = _NESTED.get(cls)
+    if nested is None:
+        nested = {}
+        for name, type_name in cls.get_fields_and_field_types().items():
+            if "/" in type_name and not type_name.startswith("sequence<") and "[" not in type_name:
+                pkg, _, short = type_name.partition("/")
+                nested[name] = message_class(f"{pkg}/msg/{short}")
+        _NESTED[cls] = nested
+    return nested
+
+
+def build_message(cls: type, fields: dict):
+    """A ``cls`` message of a stage's output fields (:mod:`ftc_common.stage_spec`): a nested
+    message (WheelValues, Time) given as a dict of its fields is built as one."""
+    nested = _nested_classes(cls)
+    values = {}
+    for name, value in fields.items():
+        if type(value) is dict:
+            value = build_message(nested[name], value)
+        values[name] = value
+    return cls(**values)
+
+
 def time_from_seconds(t: float) -> Time:
     """builtin_interfaces/Time of ``t`` seconds (rounded to the nanosecond)."""
     ns = int(round(t * 1e9))
@@ -109,14 +137,7 @@ class StampSync:
 
 # ---- parameters: defaults from the package's config YAML, descriptors from the node --------
 
-class ParamSpec:
-    """Description and inclusive range of one node parameter (the default lives in config YAML)."""
-
-    def __init__(self, description: str, lo: float | None = None, hi: float | None = None,
-                 choices: Sequence[str] | None = None) -> None:
-        self.description, self.lo, self.hi, self.choices = description, lo, hi, choices
-
-
+from ftc_common.params import ParamSpec  # noqa: E402,F401 (re-exported: the nodes import it here)
 from ftc_common.node_config import config_defaults, config_path  # noqa: E402 (used below)
 
 

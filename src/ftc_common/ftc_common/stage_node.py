@@ -1,4 +1,8 @@
-"""A base for the thin nodes around the pure per-period algorithms (observer, SMC, ...).
+"""The ROS executor of a :class:`ftc_common.stage_spec.StageSpec`: one generic node per stage.
+
+``stage_node_class(SPEC)`` is the node class of a stage (a node module is then two lines);
+``StageNode`` creates the subscriptions and publishers the spec declares, declares its
+parameters from the package's config YAML with the spec's descriptors, and runs ``step``.
 
 A stage computes one output per lockstep period from inputs that all carry the stamp t_k of
 that period's measurement (``current`` inputs) plus, optionally, inputs stamped t_k-1 that
@@ -12,6 +16,9 @@ The base class does what every such node must do the same way:
   /diagnostics until valid input returns (then OK again);
 * declare the node's parameters from its package's config YAML with descriptors and ranges;
 * count what it publishes (the tests compare the counts with the recorded bag).
+
+Before its first valid period a holding stage republishes the spec's ``initial`` outputs
+(None: it publishes nothing until its inputs are valid).
 """
 from __future__ import annotations
 
@@ -21,7 +28,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from ftc_common import topics
-from ftc_common.ros_io import ParamSpec, declare_from_config, nanoseconds_from_time, qos_for
+from ftc_common.ros_io import (build_message, declare_from_config, message_class,
+                               nanoseconds_from_time, qos_for)
+from ftc_common.stage_spec import Report, StageSpec
 from ftc_common.validation import InvalidInput
 
 STALE_PERIODS = 3
@@ -30,14 +39,14 @@ STALE_PERIODS = 3
 class StageNode(Node):
     """Lockstep input collection, hold-last-output on bad input, diagnostics (see module doc)."""
 
-    #: subclasses set these
-    package: str = ""
-    config_file: str = ""
-    params: dict[str, ParamSpec] = {}
+    #: the stage this node runs (set by stage_node_class)
+    spec: StageSpec
 
-    def __init__(self, name: str, **kwargs) -> None:
-        super().__init__(name, **kwargs)
-        self.p = declare_from_config(self, self.package, self.config_file, self.params)
+    def __init__(self, **kwargs) -> None:
+        spec = self.spec
+        super().__init__(spec.name, **kwargs)
+        self.package = spec.package
+        self.p = declare_from_config(self, spec.package, spec.config_file, dict(spec.params))
         self.published: dict[str, int] = {}
         self._pubs = {}
         self._diag_pub = self._publisher(DiagnosticArray, topics.DIAGNOSTICS)
@@ -52,6 +61,19 @@ class StageNode(Node):
         self.problem = ""
         self._period_problem = False
         self.counters = {"steps": 0, "held": 0, "stale": 0, "invalid": 0}
+        self.algorithm = spec.build(self.p)
+        self._out_classes = {}
+        for out in spec.outputs:
+            self._out_classes[out.key] = message_class(out.type_name)
+            self._publisher(self._out_classes[out.key], out.topic)
+        for inp in spec.current(self.p) + spec.previous(self.p):
+            self.add_input(inp.key, message_class(inp.type_name), inp.topic, inp.previous)
+        #: the messages a hold republishes (output key -> message); None before the first
+        #: valid period, when the spec's initial outputs (if any) stand in
+        self._last: dict[str, object] | None = None
+        self._events_said: set[str] = set()
+        self._latched = ""
+        self._report_values: tuple = ()
 
     # ---- wiring ------------------------------------------------------------------------
     def _publisher(self, cls, topic: str):
@@ -74,15 +96,48 @@ class StageNode(Node):
             self._prev_msgs[key] = {}
         self.create_subscription(cls, topic, lambda msg, k=key: self._on_input(k, msg), qos_for(topic))
 
-    # ---- to implement ------------------------------------------------------------------
+    # ---- the stage ---------------------------------------------------------------------
     def compute(self, stamp, current: dict, previous: dict) -> None:
-        """Compute and publish this period's outputs. ``previous[key]`` is None at the first
-        period. Raise InvalidInput to hold the last output instead."""
-        raise NotImplementedError
+        """Run the spec's step on this period's inputs and publish its outputs stamped t_k
+        (InvalidInput from the step: hold instead)."""
+        spec = self.spec
+        fields = spec.step(self.algorithm, self.p, {**current, **previous})
+        msgs = {}
+        for out in spec.outputs:
+            msg = build_message(self._out_classes[out.key], fields[out.key])
+            msg.header.stamp, msg.header.frame_id = stamp, out.frame_id
+            msgs[out.key] = msg
+        self._last = msgs
+        for out in spec.outputs:
+            self.publish(out.topic, msgs[out.key])
+        if spec.report is not None:
+            self._say(spec.report(self.algorithm), stamp)
 
     def hold(self, stamp) -> None:
-        """Republish the last valid output with ``stamp`` (called when the inputs are bad)."""
-        raise NotImplementedError
+        """Republish the last valid outputs with ``stamp`` (the initial ones before the first
+        valid period; nothing if the spec has none)."""
+        if self._last is None:
+            if self.spec.initial is None:
+                return
+            initial = self.spec.initial(self.p)
+            self._last = {}
+            for out in self.spec.outputs:
+                msg = build_message(self._out_classes[out.key], initial[out.key])
+                msg.header.frame_id = out.frame_id
+                self._last[out.key] = msg
+        for out in self.spec.outputs:
+            msg = self._last[out.key]
+            msg.header.stamp = stamp
+            self.publish(out.topic, msg)
+
+    def _say(self, report: Report, stamp) -> None:
+        from diagnostic_msgs.msg import DiagnosticStatus as Status
+        self._latched, self._report_values = report.latched, report.values
+        if report.problem:
+            self._report_error(f"input not used: {report.problem}", stamp)
+        if report.event and report.event not in self._events_said:
+            self._events_said.add(report.event)
+            self._diagnose(Status.ERROR, report.event, stamp, report.event_values)
 
     # ---- machinery ---------------------------------------------------------------------
     def _on_input(self, key: str, msg) -> None:
@@ -162,7 +217,10 @@ class StageNode(Node):
             self._diagnose(*self.periodic_status(), stamp)
 
     def periodic_status(self) -> tuple[bytes, str]:
-        """Level and message of the once-a-second status (override, e.g. ERROR while alarmed)."""
+        """Level and message of the once-a-second status (ERROR while the spec's report
+        latches a message, e.g. the monitor's alarm)."""
+        if self._latched:
+            return DiagnosticStatus.ERROR, self._latched
         return DiagnosticStatus.OK, "running"
 
     def _report_error(self, message: str, stamp) -> None:
@@ -181,8 +239,14 @@ class StageNode(Node):
         self.publish(topics.DIAGNOSTICS, array)
 
     def diagnostic_values(self) -> Iterable[tuple[str, object]]:
-        """Extra key/values for the node's diagnostics (override)."""
-        return ()
+        """Extra key/values for the node's diagnostics (the spec's report values)."""
+        return self._report_values
+
+
+def stage_node_class(spec: StageSpec, class_name: str) -> type[StageNode]:
+    """The node class that runs ``spec`` (named for the launcher and the tests)."""
+    return type(class_name, (StageNode,), {"spec": spec, "__doc__": f"The {spec.name} stage "
+                                           f"on ROS ({spec.summary})."})
 
 
 def run_stage(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> int:

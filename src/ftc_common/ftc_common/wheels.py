@@ -30,3 +30,19 @@ def index(name: str) -> int:
         return INDEX[name]
     except KeyError:
         raise ValueError(f"unknown wheel {name!r}; expected one of {', '.join(WHEELS)}") from None
+
+
+def wheel_fields(values) -> dict[str, float]:
+    """ftc_msgs/WheelValues fields (name -> value) of four values in WHEELS order."""
+    if len(values) != len(WHEELS):
+        raise ValueError(f"expected {len(WHEELS)} wheel values ({', '.join(WHEELS)}), got {len(values)}")
+    if hasattr(values, "tolist"):
+        values = values.tolist()
+    fl, fr, rl, rr = values
+    return {"front_left": float(fl), "front_right": float(fr), "rear_left": float(rl),
+            "rear_right": float(rr)}
+
+
+def wheel_tuple(msg) -> tuple[float, float, float, float]:
+    """Four values in WHEELS order from an ftc_msgs/WheelValues (or a stand-in of it)."""
+    return msg.front_left, msg.front_right, msg.rear_left, msg.rear_right

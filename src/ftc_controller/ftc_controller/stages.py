@@ -1,13 +1,19 @@
-"""One period of the controller stages, from input messages to output fields (pure, no rclpy).
+"""The controller stages, declared once (:mod:`ftc_common.stage_spec`): the seed-000 SMC, the
+baseline follower, seed 001's nominal front steering and its rear-steer controller.
 
-Called by the nodes with rclpy messages and by offline reprocessing with a bag's messages.
+Pure (no rclpy): the nodes, the headless runner and offline reprocessing run these specs with
+rclpy messages, stand-ins and a bag's messages (same field names).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ftc_common.design_model import DesignParams
+from ftc_common import topics
 from ftc_common.node_config import dataclass_from_params
+from ftc_common.params import ParamSpec
+from ftc_common.stage_spec import In, Out, StageSpec
+from ftc_common.wheels import wheel_fields
 from ftc_common.validation import finite
 from ftc_common.vehicle import vehicle_params
 from ftc_controller.smc import SlidingModeController, SmcParams
@@ -134,3 +140,172 @@ def rear_steer_step(controller, path_ref, status, imu, odom, actuators) -> dict:
     return {"control_mode": 1 if out.mode == "torque" else 0, "active": bool(out.active),
             "reference_angle": float(out.reference_angle), "reference_rate": float(out.reference_rate),
             "actuator_torque": float(out.actuator_torque)}
+
+
+# --- the declarations ----------------------------------------------------------------------
+
+#: RearSteerCommand.ANGLE / TORQUE, MonitorStatus.REAR_STEER_ACTIVE (ftc_msgs constants)
+ANGLE, TORQUE, REAR_STEER_ACTIVE = 0, 1, 1
+
+SMC_PARAMS = {
+    "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
+    "period": ParamSpec("control period [s]", 1e-4, 1.0),
+    "use_fault_estimate": ParamSpec("false: g_hat forced to 0 (tau = epsilon, 'without FTC')"),
+    "mu_road": ParamSpec("road friction for the reference yaw-rate clamp [-]", 0.05, 2.0),
+    "wn": ParamSpec("path-error natural frequency on the surface [rad/s]", 0.1, 20.0),
+    "zeta": ParamSpec("path-error damping on the surface [-]", 0.1, 5.0),
+    "switching": ParamSpec("switching term form", choices=("vector_norm", "componentwise")),
+    "epsilon": ParamSpec("tau = ||g1_hat|| + epsilon [mixed units]", 1e-6, 100.0),
+    "xi2": ParamSpec("boundary-layer thickness on ||s|| [mixed units]", 1e-6, 10.0),
+    "epsilon_componentwise": ParamSpec("componentwise epsilon [rad/s, rad/s^2]"),
+    "xi2_componentwise": ParamSpec("componentwise layer [rad, rad/s]"),
+    "layer_gain_max": ParamSpec("largest layer gain tau/xi2 before the layer widens [1/s]", 0.1, 1000.0),
+    "feedforward": ParamSpec("equivalent control", choices=("fixed", "literal")),
+    "explicit_compensation": ParamSpec("u1 also cancels g1_hat (EQUATIONS.md 1.7 option)"),
+    "tde_error_bound": ParamSpec("tau = epsilon + this with explicit compensation", 0.0, 100.0),
+    "rho_filter_tau": ParamSpec("low pass of the curvature for gamma_d_dot [s]", 1e-3, 10.0),
+    "friction_margin": ParamSpec("|gamma_d| <= margin*mu_road*g/vx [-]", 0.1, 1.5),
+    "steer_limit": ParamSpec("|delta_f| limit [rad]", 0.01, 1.0),
+    "yaw_moment_limit": ParamSpec("|DeltaMz| limit [N m]", 1.0, 1e5),
+}
+
+BASELINE_PARAMS = {
+    "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
+    "q_e": ParamSpec("LQR weight on the lateral offset [1/m^2]", 1e-6, 1e6),
+    "q_psi": ParamSpec("LQR weight on the heading error [1/rad^2]", 0.0, 1e6),
+    "q_psi_dot": ParamSpec("LQR weight on the heading-error rate [s^2/rad^2]", 0.0, 1e6),
+    "r_delta": ParamSpec("LQR weight on the steering angle at 20 m/s [1/rad^2]", 1e-6, 1e6),
+    "steer_limit": ParamSpec("front steer command limit [rad]", 0.01, 1.0),
+    "k_v": ParamSpec("speed-keeping gain [1/s]", 0.0, 20.0),
+}
+
+FRONT_NOMINAL_PARAMS = {
+    "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
+    "period": ParamSpec("control period [s]", 1e-4, 1.0),
+    "k0": ParamSpec("K0 of eq 24 [1/s^2]", 0.01, 1000.0),
+    "k1": ParamSpec("K1 of eq 24 [1/s]", 0.01, 1000.0),
+    "yaw_rate_gain": ParamSpec("model-matching yaw-rate loop gain [s]; 0 = bare 2.7 law", 0.0, 10.0),
+    "heading_form": ParamSpec("course angle form", choices=("atan2", "arctan")),
+    "steer_limit": ParamSpec("|front steer command| limit [rad]", 0.01, 1.0),
+    "k_v": ParamSpec("speed-keeping gain [1/s]", 0.0, 20.0),
+}
+
+REAR_STEER_PARAMS = {
+    "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
+    "scenario": ParamSpec("scenario whose reference path the car follows (name or YAML path)"),
+    "period": ParamSpec("control period [s]", 1e-4, 1.0),
+    "K0": ParamSpec("outer-loop gain K0 [1/s^2]", 0.01, 1000.0),
+    "K1": ParamSpec("outer-loop gain K1 [1/s]", 0.01, 1000.0),
+    "rear_law": ParamSpec("inner backstepping law", choices=("corrected", "paper")),
+    "c1": ParamSpec("corrected law z1 gain [1/s]", 0.01, 1000.0),
+    "K2": ParamSpec("corrected law weight of z1", 1e-3, 1e7),
+    "K3": ParamSpec("z2 gain [1/s]", 0.01, 1000.0),
+    "K4": ParamSpec("corrected law weight of z2", 1e-3, 1e7),
+    "filter_wn": ParamSpec("command filter natural frequency [rad/s]", 0.1, 1000.0),
+    "reference_rate_limit": ParamSpec("rate limit of the reference at activation [rad/s]", 0.01, 100.0),
+    "actuation": ParamSpec("active output", choices=("torque", "angle")),
+    "reference_acceleration": ParamSpec("reference acceleration", choices=("exact", "approx")),
+    "frame_swap": ParamSpec("swap X and Y near +-90 deg course (EQUATIONS.md 2.5)"),
+    "yaw_rate_gain": ParamSpec("yaw-rate model-matching term [s]; 0 = eq 27 as printed", 0.0, 10.0),
+}
+
+
+def _smc_stage_step(controller, p, i) -> dict:
+    upper, steer = smc_step(controller, bool(p["use_fault_estimate"]), i["state"], i["fault"],
+                            i["path"], i["imu"], i["actuators"])
+    return {"upper": upper, "steer": steer}
+
+
+def _smc_initial(p) -> dict:
+    return {"upper": {"front_steer": 0.0, "yaw_moment": 0.0, "sliding_surface": [],
+                      "switching_gain": 0.0, "reference_yaw_rate": 0.0, "saturated": False},
+            "steer": {"angle": 0.0}}
+
+
+def _zero_drive(p) -> dict:
+    """Front steer and wheel torques of zero (what a drive stage holds before its first valid
+    period)."""
+    return {"steer": {"angle": 0.0},
+            "torques": {"torque": wheel_fields((0.0, 0.0, 0.0, 0.0)), "total_force_demand": 0.0,
+                        "saturated": False}}
+
+
+def _baseline_stage_step(controller, p, i) -> dict:
+    from ftc_common.validation import InvalidInput
+    out = baseline_step(controller, i["path"], i["imu"])
+    if out.held:   # the controller saw a non-finite input and repeated its last output
+        raise InvalidInput("non-finite path measurement or yaw rate")
+    return {"steer": {"angle": out.front_steer},
+            "torques": {"torque": wheel_fields(out.wheel_torque),
+                        "total_force_demand": out.total_force, "saturated": out.saturated}}
+
+
+def _front_nominal_stage_step(built, p, i) -> dict:
+    controller, speed = built
+    steer, torques = front_nominal_step(controller, speed, i["path"], i["imu"], i["odom"])
+    torques["torque"] = wheel_fields(torques["torque"])
+    return {"steer": steer, "torques": torques}
+
+
+def _rear_steer_stage_step(built, p, i) -> dict:
+    controller, path = built
+    return {"rear": rear_steer_step(controller, path, i["status"], i["imu"], i["odom"],
+                                    i["actuators"])}
+
+
+#: Per period k: x_c = [beta_hat_k (observer), yaw rate (IMU), heading error, lateral offset
+#: (path measurement)], vx_k, rho_k, g_hat_k (zeros when use_fault_estimate is false: the
+#: paper's "without FTC") and the measured rear angle -> the upper-layer command [delta_f,
+#: DeltaMz] for the allocator and the front-steer command, both stamped t_k.
+SMC = StageSpec(
+    name="smc_controller", package="ftc_controller", config_file="smc_controller.yaml",
+    params=SMC_PARAMS,
+    inputs=(In("state", topics.STATE_ESTIMATE), In("fault", topics.FAULT_ESTIMATE),
+            In("path", topics.PATH_MEASUREMENT), In("imu", topics.IMU),
+            In("actuators", topics.ACTUATOR_STATE)),
+    outputs=(Out("upper", topics.UPPER_COMMAND), Out("steer", topics.FRONT_STEER_CMD)),
+    build=lambda p: smc_from_params(p), step=_smc_stage_step, initial=_smc_initial,
+    summary="upper-layer sliding-mode controller (seed 000 eqs 17-22)", aliases=("smc", "controller"))
+
+#: Per period k: the path measurement and the IMU sample of one stamp -> front-steer and
+#: wheel-torque commands with that stamp.
+BASELINE = StageSpec(
+    name="baseline_controller", package="ftc_controller", config_file="baseline_controller.yaml",
+    params=BASELINE_PARAMS,
+    inputs=(In("path", topics.PATH_MEASUREMENT), In("imu", topics.IMU)),
+    outputs=(Out("steer", topics.FRONT_STEER_CMD), Out("torques", topics.WHEEL_TORQUE_CMD)),
+    build=lambda p: baseline_from_params(p), step=_baseline_stage_step, initial=_zero_drive,
+    summary="LQR path follower on the lateral error model + speed keeping (no fault tolerance)",
+    aliases=("baseline",))
+
+#: Per period k: the GNSS pose and velocity (/sensors/odom), the gyro yaw rate and the path
+#: measurement (its projection is the reference) -> the front road-wheel angle command and
+#: load-proportional speed-keeping torques, stamped t_k (seed 001's "previously designed"
+#: front controller, EQUATIONS.md 2.7).
+FRONT_NOMINAL = StageSpec(
+    name="front_nominal_controller", package="ftc_controller",
+    config_file="front_nominal_controller.yaml", params=FRONT_NOMINAL_PARAMS,
+    inputs=(In("path", topics.PATH_MEASUREMENT), In("imu", topics.IMU),
+            In("odom", topics.SENSED_ODOM)),
+    outputs=(Out("steer", topics.FRONT_STEER_CMD), Out("torques", topics.WHEEL_TORQUE_CMD)),
+    build=lambda p: front_nominal_from_params(p), step=_front_nominal_stage_step,
+    initial=_zero_drive, summary="nominal front steering of seed 001 (EQUATIONS.md 2.7) + speed keeping",
+    aliases=("front_nominal",))
+
+#: Per period k: the monitor status, the GNSS pose and velocity, the gyro yaw rate and the
+#: measured road-wheel angles -> RearSteerCommand stamped t_k: idle (angle 0) until the status
+#: says REAR_STEER_ACTIVE, then the flatness reference (EQUATIONS.md 2.4, 2.5) from the
+#: measured rear angle and the backstepping torque U_r (2.6).
+REAR_STEER = StageSpec(
+    name="rear_steer_controller", package="ftc_controller",
+    config_file="rear_steer_controller.yaml", params=REAR_STEER_PARAMS,
+    inputs=(In("status", topics.MONITOR_STATUS), In("imu", topics.IMU),
+            In("odom", topics.SENSED_ODOM), In("actuators", topics.ACTUATOR_STATE)),
+    outputs=(Out("rear", topics.REAR_STEER_CMD),),
+    build=lambda p: rear_steer_from_params(p), step=_rear_steer_stage_step,
+    initial=lambda p: {"rear": {"control_mode": ANGLE, "active": False, "reference_angle": 0.0,
+                                "reference_rate": 0.0, "actuator_torque": 0.0}},
+    summary="seed 001 rear steering: flatness reference + backstepping torque",
+    aliases=("rear_steer",))
+
+STAGES = (SMC, BASELINE, FRONT_NOMINAL, REAR_STEER)

@@ -1,8 +1,9 @@
-"""One period of the observer and fault-estimator stages, from input messages to output fields.
+"""The observer and fault-estimator stages, declared once (:mod:`ftc_common.stage_spec`).
 
-Pure (no rclpy): the nodes call these with rclpy messages, offline reprocessing with the
-rosbags messages of a recorded bag (same field names), so both run the same code.
-``cmd`` is the upper-layer command of the previous period (None at the first period).
+Pure (no rclpy): the nodes (``StageNode``), the headless runner and offline reprocessing run
+:data:`OBSERVER` and :data:`FAULT_ESTIMATOR` with rclpy messages, stand-ins and rosbags
+messages (same field names), so all three run the same code. ``cmd`` is the upper-layer
+command of the previous period (None at the first period).
 """
 from __future__ import annotations
 
@@ -11,7 +12,10 @@ import math
 import numpy as np
 
 from ftc_common.design_model import DesignParams
+from ftc_common import topics
 from ftc_common.node_config import dataclass_from_params
+from ftc_common.params import ParamSpec
+from ftc_common.stage_spec import In, Out, StageSpec
 from ftc_common.validation import finite
 from ftc_common.vehicle import vehicle_params
 from ftc_observer.fault_estimator import TdeParams, TimeDelayEstimator
@@ -96,3 +100,72 @@ def estimator_from_params(p: dict) -> TimeDelayEstimator:
     design = DesignParams.from_vehicle(vehicle_params(p["vehicle"]))
     return TimeDelayEstimator(design, TdeParams(form=p["form"], lowpass_tau=p["lowpass_tau"]),
                               period=p["period"])
+
+
+# --- the declarations ----------------------------------------------------------------------
+
+#: StateEstimate.SMO / LUENBERGER (ftc_msgs/StateEstimate constants)
+SMO, LUENBERGER = 0, 1
+
+OBSERVER_PARAMS = {
+    "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
+    "period": ParamSpec("control period [s]", 1e-4, 1.0),
+    "estimator": ParamSpec("which observer", choices=("smo", "luenberger")),
+    "poles": ParamSpec("observer poles [rad/s], 4 distinct negative values"),
+    "xi1": ParamSpec("boundary layer per channel [rad/s, rad, m]"),
+    "xi0": ParamSpec("adaptation threshold per channel, 0 < xi0 <= xi1"),
+    "mu0": ParamSpec("initial switching gains [rad/s^2, rad/s, m/s]"),
+    "mu_min": ParamSpec("switching-gain lower clamp"),
+    "k_bar": ParamSpec("adaptation gains [1/s^2]"),
+    "max_substep": ParamSpec("longest Euler substep [s]", 1e-5, 0.1),
+    "switching": ParamSpec("switching term form", choices=("componentwise", "vector_norm")),
+    "injection_map": ParamSpec("switching injection map Gamma", choices=("output", "steering_matched")),
+    "mu_law": ParamSpec("switching-gain law", choices=("plestan", "product_crossing")),
+    "measurement_hold": ParamSpec("measurement between samples", choices=("foh", "zoh")),
+    "luenberger_form": ParamSpec("Luenberger form", choices=("current", "predictor")),
+}
+
+FAULT_ESTIMATOR_PARAMS = {
+    "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
+    "period": ParamSpec("control period [s]", 1e-4, 1.0),
+    "form": ParamSpec("estimate form", choices=("paper", "injection")),
+    "lowpass_tau": ParamSpec("low-pass time constant on g_hat [s], 0 = off", 0.0, 10.0),
+}
+
+
+def _observer_stage_step(observer, p, i) -> dict:
+    fields = observer_step(observer, i["path"], i["imu"], i["cmd"], i["actuators"])
+    fields["estimator"] = LUENBERGER if p["estimator"] == "luenberger" else SMO
+    return {"state": fields}
+
+
+def _fault_estimator_stage_step(estimator, p, i) -> dict:
+    return {"fault": fault_estimator_step(estimator, i["state"], i["path"], i["cmd"], i["actuators"])}
+
+
+#: Per period k: y_k = [yaw rate (IMU), heading error, lateral offset (path measurement)],
+#: vx_k, rho_k, the measured rear angle and u_k-1 = [delta_f, DeltaMz] of the SMC's previous
+#: period (zero at k = 0) -> x_hat_k (sideslip estimated, not measured), stamped t_k.
+OBSERVER = StageSpec(
+    name="observer", package="ftc_observer", config_file="observer.yaml", params=OBSERVER_PARAMS,
+    inputs=(In("path", topics.PATH_MEASUREMENT), In("imu", topics.IMU),
+            In("actuators", topics.ACTUATOR_STATE),
+            In("cmd", topics.UPPER_COMMAND, previous=True)),
+    outputs=(Out("state", topics.STATE_ESTIMATE),),
+    build=lambda p: observer_from_params(p), step=_observer_stage_step,
+    summary="sliding-mode observer (seed 000 eqs 12-15) or the Luenberger baseline (seed 002)")
+
+#: Per period k: x_hat_k, rho_k and u_k-1 -> g_hat_k (eq 16), stamped t_k; zeros are held
+#: before the first valid period.
+FAULT_ESTIMATOR = StageSpec(
+    name="fault_estimator", package="ftc_observer", config_file="fault_estimator.yaml",
+    params=FAULT_ESTIMATOR_PARAMS,
+    inputs=(In("state", topics.STATE_ESTIMATE), In("path", topics.PATH_MEASUREMENT),
+            In("actuators", topics.ACTUATOR_STATE),
+            In("cmd", topics.UPPER_COMMAND, previous=True)),
+    outputs=(Out("fault", topics.FAULT_ESTIMATE),),
+    build=lambda p: estimator_from_params(p), step=_fault_estimator_stage_step,
+    initial=lambda p: {"fault": fault_estimate_fields(np.zeros(4))},
+    summary="time-delay estimate g_hat of the lumped fault (seed 000 eq 16)", aliases=("tde",))
+
+STAGES = (OBSERVER, FAULT_ESTIMATOR)

@@ -112,6 +112,28 @@ PLANNED: dict[str, str] = {
 }
 
 
+def stage_specs() -> dict:
+    """Every stage of every package, by node name (:class:`ftc_common.stage_spec.StageSpec`)."""
+    from fault_monitor.stages import STAGES as MONITOR_STAGES
+    from ftc_allocator.stages import STAGES as ALLOCATOR_STAGES
+    from ftc_controller.stages import STAGES as CONTROLLER_STAGES
+    from ftc_observer.stages import STAGES as OBSERVER_STAGES
+
+    return {spec.name: spec for spec in (*OBSERVER_STAGES, *CONTROLLER_STAGES, *ALLOCATOR_STAGES,
+                                         *MONITOR_STAGES)}
+
+
+def stage_spec(name: str):
+    """The stage spec of node ``name`` (or of one of its aliases, e.g. 'smc')."""
+    specs = stage_specs()
+    if name in specs:
+        return specs[name]
+    for spec in specs.values():
+        if name in spec.aliases:
+            return spec
+    raise ValueError(f"unknown stage {name!r}; stages: {', '.join(sorted(specs))}")
+
+
 def configuration(name: str) -> Configuration:
     """The configuration called ``name``; ValueError naming the available ones otherwise."""
     if name in CONFIGURATIONS:

@@ -1,27 +1,25 @@
 """
 Headless closed loop: a configuration's node graph without ROS, stage for stage.
 
-:func:`run_headless` steps :class:`vehicle_sim.simulation.Simulation` and calls the SAME
-per-period stage functions as the nodes (``ftc_observer.stages``, ``ftc_controller.stages``,
-``ftc_allocator.stages``, and the monitor node's compute, mirrored here in
-:class:`_MonitorStage`), built with the same factories (``*_from_params``) from the same
-parameters: each node's config-YAML defaults, then what the launcher sets from the scenario
-(:func:`ftc_tools.launcher.write_params`: vehicle, period, mu_road, scenario, lane width and
-the configuration's own settings, then the scenario's ``controller.params``), then
-``overrides``. The stages get message stand-ins (``types.SimpleNamespace`` with the message
-field names) filled exactly as ``vehicle_sim.simulator_node`` fills its messages (heading
-as the quaternion z = sin(psi/2), w = cos(psi/2), header stamps rounded to the nanosecond,
-wheel arrays as named WheelValues), and their outputs are turned into message stand-ins
-as each node does. One lockstep period k of the graph, in the same order:
+The stages are the nodes' own declarations (:class:`ftc_common.stage_spec.StageSpec` in each
+package's ``stages.py``, looked up by :func:`ftc_tools.configurations.stage_spec`), run by
+:class:`HeadlessStage` as ``StageNode`` runs them (inputs of one stamp, previous-period
+inputs, hold-last-output on InvalidInput, the spec's initial outputs before the first valid
+period), built from the same parameters: each node's config-YAML defaults, then what the
+launcher sets from the scenario (:func:`ftc_tools.launcher.write_params`: vehicle, period,
+mu_road, scenario, lane width and the configuration's own settings, then the scenario's
+``controller.params``), then ``overrides``. The simulator's side is
+:mod:`vehicle_sim.sim_io`, shared with the simulator node: it fills the message stand-ins
+(``types.SimpleNamespace`` trees with the message field names) and applies the commands.
+One lockstep period k of the graph, in the same order:
 
 1. the simulator publishes sample k (t_k = k*period): sensed path projection, IMU, GNSS
    odometry, actuator state, ground truth (path projection and odometry);
-2. every node of the configuration runs in the graph's dependency order
-   (:data:`ftc_tools.configurations.CONFIGURATIONS`: observer -> fault estimator -> SMC ->
-   allocator, or baseline, or nominal front steering; then monitor -> rear steering). Inputs
-   stamped t_k, plus for the observer and the fault estimator the upper-layer command of
-   t_k-1 (None at k = 0), as ``StageNode``'s "previous" inputs. A stage that raises
-   ``InvalidInput`` republishes its last output (restamped), as ``StageNode.hold`` does;
+2. every stage of the configuration runs in the order of the topics it reads and writes
+   (:func:`ftc_common.stage_spec.order_stages`: observer -> fault estimator -> SMC ->
+   allocator, or baseline, or nominal front steering; then monitor -> rear steering), with
+   its inputs stamped t_k and its previous-period inputs (the upper-layer command of t_k-1
+   for the observer and the fault estimator; None at k = 0);
 3. the simulator applies the commands stamped t_k as its callbacks do (a non-finite command
    is ignored, the last valid one held; the rear command sets angle or torque mode) and
    integrates [t_k, t_k+1].
@@ -30,8 +28,8 @@ The run ends like the graph's: the last sample k = n (t_n = duration) is publish
 answered by the stages (the recorder keeps those answers) but not integrated. Everything
 published is kept as in a bag (:class:`MemoryRun`, topic -> stamp -> message), so the
 graph's metrics (:func:`ftc_tools.run_metrics.metrics_from_bag`) are computed by the same
-functions (:func:`graph_metrics`, ``HeadlessRun.metrics``): they equal a graph run's to
-rounding (issue 6; ``test_headless.py`` checks it against an in-process graph run).
+functions (:func:`graph_metrics`, ``HeadlessRun.metrics``): they equal a graph run's
+(``test_headless.py`` checks it against an in-process graph run).
 wall_time_s and real_time_factor differ by nature.
 
 Configurations: all of :data:`ftc_tools.configurations.CONFIGURATIONS` (nominal,
@@ -50,7 +48,6 @@ from __future__ import annotations
 import argparse
 import copy
 from dataclasses import dataclass, field
-import inspect
 import math
 from pathlib import Path
 import sys
@@ -65,11 +62,15 @@ from numpy.typing import NDArray
 
 from ftc_common import topics
 from ftc_common.node_config import config_defaults, read_ros_parameters
+from ftc_common.stage_spec import StageSpec, order_stages
 from ftc_common.validation import InvalidInput
 from ftc_common.vehicle import load_vehicle_params
-from ftc_common.wheels import WHEELS
+from ftc_common.wheels import wheel_tuple
+from fault_monitor.stages import MonitorStage
 from ftc_tools import configurations as graph_configurations
+from ftc_tools.configurations import stage_spec
 from ftc_tools.run_metrics import RecordedRun
+from vehicle_sim import sim_io
 from vehicle_sim.plant import PlantInputs
 from vehicle_sim.scenario import Scenario, load_scenario
 from vehicle_sim.simulation import Simulation, StepOutputs
@@ -92,9 +93,6 @@ DEFAULT_SCENARIOS = ('chen2019_case1_lane_change', 'chen2019_case1_lane_change_n
 # --- message stand-ins (the simulator node's and the stage nodes' messages) -----------------
 
 _ns = SimpleNamespace     # a message stand-in: SimpleNamespace(**fields)
-
-if tuple(WHEELS) != ('front_left', 'front_right', 'rear_left', 'rear_right'):
-    raise ImportError('ftc_tools.headless: _wheel_values assumes the WHEELS order')
 
 
 def time_stamp(t: float) -> SimpleNamespace:
@@ -125,94 +123,45 @@ def _header(stamp: Any, frame_id: str) -> SimpleNamespace:
     return header
 
 
-def _wheel_values(values: Any) -> SimpleNamespace:
-    """ftc_msgs/WheelValues from four values in WHEELS order (ros_io.wheel_values)."""
-    if len(values) != len(WHEELS):
-        raise ValueError(f'expected {len(WHEELS)} wheel values, got {len(values)}')
-    if isinstance(values, np.ndarray):
-        values = values.tolist()
-    fl, fr, rl, rr = values
-    return _ns(front_left=float(fl), front_right=float(fr), rear_left=float(rl),
-               rear_right=float(rr))
+def _wheels() -> SimpleNamespace:
+    return _ns(front_left=0.0, front_right=0.0, rear_left=0.0, rear_right=0.0)
 
 
-def _wheel_tuple(msg: Any) -> tuple[float, float, float, float]:
-    """Four values in WHEELS order from a WheelValues."""
-    return msg.front_left, msg.front_right, msg.rear_left, msg.rear_right
-
-
-def _wheel_array(msg: Any) -> FloatArray:
-    """Four values in WHEELS order from a WheelValues (ros_io.wheel_array)."""
-    return np.array(_wheel_tuple(msg), dtype=float)
-
-
-def _quaternion(heading: float) -> SimpleNamespace:
-    return _ns(x=0.0, y=0.0, z=math.sin(heading / 2), w=math.cos(heading / 2))
-
-
-def _vector(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> SimpleNamespace:
-    return _ns(x=x, y=y, z=z)
-
-
-def _path_measurement(stamp: Any, proj: Any, speed: float, reference_speed: float) -> SimpleNamespace:
-    """SimulatorNode._fill_path_measurement."""
-    return _ns(header=_header(stamp, 'map'), lateral_offset=proj.lateral_offset,
-               heading_error=proj.heading_error, curvature=proj.curvature, arc_length=proj.s,
-               longitudinal_speed=float(speed), reference_speed=float(reference_speed),
-               reference_x=proj.x_ref, reference_y=proj.y_ref, reference_heading=proj.heading)
-
-
-def _odometry(stamp: Any, x: float, y: float, heading: float, vx: float, vy: float,
-              yaw_rate: float, orientation: Optional[SimpleNamespace] = None) -> SimpleNamespace:
-    pose = _ns(position=_ns(x=x, y=y, z=0.0),
-               orientation=_quaternion(heading) if orientation is None else orientation)
-    twist = _ns(linear=_ns(x=vx, y=vy, z=0.0), angular=_ns(x=0.0, y=0.0, z=yaw_rate))
-    return _ns(header=_header(stamp, 'map'), child_frame_id='base_link', pose=_ns(pose=pose),
-               twist=_ns(twist=twist))
+def _skeleton(topic: str, stamp: Any, frame_id: str) -> SimpleNamespace:
+    """A fresh stand-in of the simulator's message on ``topic`` with the fields sim_io fills."""
+    if topic == topics.CLOCK:
+        return _ns(clock=stamp)
+    header = _header(stamp, frame_id)
+    if topic in (topics.PATH_MEASUREMENT, topics.GROUND_TRUTH_PATH_MEASUREMENT):
+        return _ns(header=header)
+    if topic == topics.IMU:
+        return _ns(header=header, orientation=_ns(x=0.0, y=0.0, z=0.0, w=1.0),
+                   angular_velocity=_ns(x=0.0, y=0.0, z=0.0),
+                   linear_acceleration=_ns(x=0.0, y=0.0, z=0.0))
+    if topic in (topics.SENSED_ODOM, topics.GROUND_TRUTH_ODOM):
+        pose = _ns(position=_ns(x=0.0, y=0.0, z=0.0), orientation=_ns(x=0.0, y=0.0, z=0.0, w=1.0))
+        twist = _ns(linear=_ns(x=0.0, y=0.0, z=0.0), angular=_ns(x=0.0, y=0.0, z=0.0))
+        return _ns(header=header, child_frame_id='base_link', pose=_ns(pose=pose),
+                   twist=_ns(twist=twist))
+    if topic == topics.ACTUATOR_STATE:
+        return _ns(header=header, wheel_speed=_wheels(), applied_torque=_wheels())
+    raise ValueError(f'no stand-in for {topic}')
 
 
 def sensor_messages(out: StepOutputs, ground_truth: bool = True,
                     odometry: bool = True) -> dict[str, SimpleNamespace]:
-    """The simulator node's messages of one sample (SimulatorNode._publish_outputs), by topic.
+    """The simulator node's messages of one sample, by topic: stand-ins filled by the same
+    code as the node's messages (:func:`vehicle_sim.sim_io.fill_sample`).
 
     ``ground_truth=False`` leaves out what no stage reads (clock, ground-truth projection and
     odometry), ``odometry=False`` the sensed odometry too (read by the front nominal and rear
     steering stages only): a run that does not record them (record=False) skips building them.
     """
     stamp = time_stamp(out.t)
-    meas, truth = out.measurement, out.truth
-    base = _header(stamp, 'base_link')
-    heading = meas.heading
-    q = _quaternion(heading)
-    # the IMU's orientation and the odometry's are equal (same heading): one stand-in, like
-    # the shared headers (read only)
-    imu = _ns(header=base, orientation=q,
-              angular_velocity=_ns(x=0.0, y=0.0, z=meas.yaw_rate),
-              linear_acceleration=_ns(x=meas.ax, y=meas.ay, z=9.81))
-    speed = meas.speed
-    act = _ns(header=base, front_steer_angle=meas.front_steer_angle,
-              front_steer_rate=meas.front_steer_rate, rear_steer_angle=meas.rear_steer_angle,
-              rear_steer_rate=meas.rear_steer_rate, wheel_speed=_wheel_values(meas.wheel_speed),
-              applied_torque=_wheel_values(truth.applied_torque))
-    msgs = {
-        topics.PATH_MEASUREMENT: _path_measurement(stamp, out.sensed, speed,
-                                                   out.reference_speed),
-        topics.IMU: imu,
-    }
-    if odometry:
-        slip = meas.course - heading       # velocity direction in the body frame
-        msgs[topics.SENSED_ODOM] = _odometry(stamp, meas.x, meas.y, heading,
-                                             speed * math.cos(slip), speed * math.sin(slip),
-                                             meas.yaw_rate, q)
-    if ground_truth:
-        msgs[topics.CLOCK] = _ns(clock=stamp)
-    msgs[topics.ACTUATOR_STATE] = act
-    if ground_truth:
-        msgs[topics.GROUND_TRUTH_PATH_MEASUREMENT] = _path_measurement(
-            stamp, out.true, truth.vx, out.reference_speed)
-        msgs[topics.GROUND_TRUTH_ODOM] = _odometry(stamp, truth.x, truth.y, truth.heading,
-                                                   truth.vx, truth.vy, truth.yaw_rate)
-    return msgs
+    msgs = {topic: _skeleton(topic, stamp, frame) for topic, frame in sim_io.SAMPLE_TOPICS
+            if (ground_truth or topic in sim_io.SENSOR_TOPICS)
+            and (odometry or topic != topics.SENSED_ODOM)}
+    return sim_io.fill_sample(msgs, out, stamp)
 
 
 def _fault_event(spec: Any, active: bool, t: float) -> SimpleNamespace:
@@ -223,11 +172,13 @@ def _fault_event(spec: Any, active: bool, t: float) -> SimpleNamespace:
                end=time_stamp(spec.end_s) if spec.end_s is not None else time_stamp(0.0))
 
 
-# --- the stage nodes, mirrored (each: its __init__ and compute/hold) ---------------------------
+# --- the stages: the nodes' own specs, executed without ROS ---------------------------------
 
-def _takes(function: Any, name: str) -> bool:
-    """True if ``function`` has a parameter ``name`` (stage signatures grow, e.g. actuators)."""
-    return name in inspect.signature(function).parameters
+def _stand_in(stamp: Any, frame_id: str, fields: Mapping[str, Any]) -> SimpleNamespace:
+    """A message stand-in of a stage's output fields (nested dicts become stand-ins too), with
+    the header the node sets."""
+    return _ns(header=_header(stamp, frame_id),
+               **{k: _ns(**v) if type(v) is dict else v for k, v in fields.items()})
 
 
 def _restamped(msg: Any, stamp: Any) -> Any:
@@ -236,306 +187,55 @@ def _restamped(msg: Any, stamp: Any) -> Any:
     return out
 
 
-class _Stage:
-    """One node: ``run(stamp, bus, previous)`` adds its outputs (topic -> message) to ``bus``."""
+class HeadlessStage:
+    """One stage spec run as its node runs it: ``run(stamp, bus, previous)`` returns its
+    outputs (topic -> stand-in) for period k; ``bus`` holds the messages of t_k published so
+    far, ``previous`` those of t_k-1. InvalidInput holds the last outputs (restamped; the
+    spec's initial ones before the first valid period), as ``StageNode.hold`` does."""
 
-    outputs: tuple[str, ...] = ()
-    current: tuple[str, ...] = ()
-
-    def __init__(self, p: dict) -> None:
-        self.p = p
+    def __init__(self, spec: StageSpec, p: dict) -> None:
+        self.spec, self.p = spec, p
+        self.name = spec.name
+        self.algorithm = spec.build(p)
+        self.current = spec.current(p)
+        self.previous = spec.previous(p)
         self.last: Optional[dict[str, Any]] = None
         self.counters = {'steps': 0, 'held': 0}
 
-    def compute(self, stamp: Any, bus: dict, previous: dict) -> dict[str, Any]:
-        raise NotImplementedError
-
-    def initial(self) -> Optional[dict[str, Any]]:
-        """What ``hold`` republishes before the first valid period (None: nothing)."""
-        return None
-
-    def record(self, recording: bool) -> None:
-        """Whether the run keeps the messages (False: fields nothing reads may be skipped)."""
-
     def run(self, stamp: Any, bus: dict, previous: dict) -> dict[str, Any]:
-        for topic in self.current:
-            if topic not in bus:
-                missing = [t for t in self.current if t not in bus]
-                raise RuntimeError(f'{type(self).__name__}: inputs {missing} not published '
-                                   'before it')
+        spec = self.spec
         try:
-            out = self.compute(stamp, bus, previous)
+            inputs = {i.key: bus[i.topic] for i in self.current}
+        except KeyError:
+            missing = [i.topic for i in self.current if i.topic not in bus]
+            raise RuntimeError(f'{self.name}: inputs {missing} not published before it') from None
+        for i in self.previous:
+            inputs[i.key] = previous.get(i.topic)
+        try:
+            fields = spec.step(self.algorithm, self.p, inputs)
+            out = {o.topic: _stand_in(stamp, o.frame_id, fields[o.key]) for o in spec.outputs}
             self.counters['steps'] += 1
         except InvalidInput:
             self.counters['held'] += 1
-            last = self.last if self.last is not None else self.initial()
-            if last is None:
-                raise RuntimeError(f'{type(self).__name__}: invalid first input, nothing to hold '
+            if self.last is not None:
+                out = {topic: _restamped(msg, stamp) for topic, msg in self.last.items()}
+            elif spec.initial is not None:
+                initial = spec.initial(self.p)
+                out = {o.topic: _stand_in(stamp, o.frame_id, initial[o.key]) for o in spec.outputs}
+            else:
+                raise RuntimeError(f'{self.name}: invalid first input, nothing to hold '
                                    '(the graph would stall here)') from None
-            out = {topic: _restamped(msg, stamp) for topic, msg in last.items()}
         self.last = out
         return out
 
 
-def _stamped(stamp: Any, frame_id: str = 'base_link', **fields: Any) -> SimpleNamespace:
-    return _ns(header=_header(stamp, frame_id), **fields)
-
-
-class _ObserverStage(_Stage):
-    """ftc_observer.observer_node.ObserverNode."""
-
-    outputs = (topics.STATE_ESTIMATE,)
-    current = (topics.PATH_MEASUREMENT, topics.IMU)
-
-    def __init__(self, p: dict) -> None:
-        from ftc_observer.stages import observer_from_params, observer_step
-        super().__init__(p)
-        self.observer = observer_from_params(p)
-        self.estimator = 1 if p['estimator'] == 'luenberger' else 0   # StateEstimate.LUENBERGER / SMO
-        self.step = observer_step
-        self.with_actuators = _takes(observer_step, 'actuators')
-
-    def compute(self, stamp, bus, previous):
-        if self.with_actuators:
-            fields = self.step(self.observer, bus[topics.PATH_MEASUREMENT], bus[topics.IMU],
-                               previous.get(topics.UPPER_COMMAND),
-                               actuators=bus[topics.ACTUATOR_STATE])
-        else:
-            fields = self.step(self.observer, bus[topics.PATH_MEASUREMENT], bus[topics.IMU],
-                               previous.get(topics.UPPER_COMMAND))
-        return {topics.STATE_ESTIMATE: _stamped(stamp, estimator=self.estimator, **fields)}
-
-
-class _FaultEstimatorStage(_Stage):
-    """ftc_observer.fault_estimator_node.FaultEstimatorNode."""
-
-    outputs = (topics.FAULT_ESTIMATE,)
-    current = (topics.STATE_ESTIMATE, topics.PATH_MEASUREMENT)
-
-    def __init__(self, p: dict) -> None:
-        from ftc_observer.stages import (estimator_from_params, fault_estimate_fields,
-                                         fault_estimator_step)
-        super().__init__(p)
-        self.estimator = estimator_from_params(p)
-        self.step = fault_estimator_step
-        self.with_actuators = _takes(fault_estimator_step, 'actuators')
-        self._zero = fault_estimate_fields(np.zeros(4))
-
-    def initial(self):
-        return {topics.FAULT_ESTIMATE: _stamped(time_stamp(0.0), **self._zero)}
-
-    def compute(self, stamp, bus, previous):
-        if self.with_actuators:
-            fields = self.step(self.estimator, bus[topics.STATE_ESTIMATE],
-                               bus[topics.PATH_MEASUREMENT], previous.get(topics.UPPER_COMMAND),
-                               actuators=bus[topics.ACTUATOR_STATE])
-        else:
-            fields = self.step(self.estimator, bus[topics.STATE_ESTIMATE],
-                               bus[topics.PATH_MEASUREMENT], previous.get(topics.UPPER_COMMAND))
-        return {topics.FAULT_ESTIMATE: _stamped(stamp, **fields)}
-
-
-class _SmcStage(_Stage):
-    """ftc_controller.smc_node.SmcNode."""
-
-    outputs = (topics.UPPER_COMMAND, topics.FRONT_STEER_CMD)
-    current = (topics.STATE_ESTIMATE, topics.FAULT_ESTIMATE, topics.PATH_MEASUREMENT, topics.IMU)
-
-    def __init__(self, p: dict) -> None:
-        from ftc_controller.stages import smc_from_params, smc_step
-        super().__init__(p)
-        self.controller = smc_from_params(p)
-        self.use_fault_estimate = bool(p['use_fault_estimate'])
-        self.step = smc_step
-        self.with_actuators = _takes(smc_step, 'actuators')
-
-    def initial(self):
-        stamp = time_stamp(0.0)
-        return {topics.UPPER_COMMAND: _stamped(stamp, front_steer=0.0, yaw_moment=0.0,
-                                               sliding_surface=[], switching_gain=0.0,
-                                               reference_yaw_rate=0.0, saturated=False),
-                topics.FRONT_STEER_CMD: _stamped(stamp, angle=0.0)}
-
-    def compute(self, stamp, bus, previous):
-        if self.with_actuators:
-            upper, steer = self.step(self.controller, self.use_fault_estimate,
-                                     bus[topics.STATE_ESTIMATE], bus[topics.FAULT_ESTIMATE],
-                                     bus[topics.PATH_MEASUREMENT], bus[topics.IMU],
-                                     actuators=bus[topics.ACTUATOR_STATE])
-        else:
-            upper, steer = self.step(self.controller, self.use_fault_estimate,
-                                     bus[topics.STATE_ESTIMATE], bus[topics.FAULT_ESTIMATE],
-                                     bus[topics.PATH_MEASUREMENT], bus[topics.IMU])
-        return {topics.UPPER_COMMAND: _stamped(stamp, **upper),
-                topics.FRONT_STEER_CMD: _stamped(stamp, **steer)}
-
-
-class _AllocatorStage(_Stage):
-    """ftc_allocator.allocator_node.AllocatorNode."""
-
-    outputs = (topics.WHEEL_TORQUE_CMD,)
-    current = (topics.UPPER_COMMAND, topics.STATE_ESTIMATE, topics.FAULT_ESTIMATE,
-               topics.PATH_MEASUREMENT, topics.IMU, topics.ACTUATOR_STATE)
-
-    def __init__(self, p: dict) -> None:
-        from ftc_allocator.stages import allocator_from_params, allocator_step
-        super().__init__(p)
-        self.allocator = allocator_from_params(p)
-        self.step = allocator_step
-        self.wheel_fields = ('torque', 'longitudinal_force', 'vertical_load')
-
-    def record(self, recording: bool) -> None:
-        self.wheel_fields = ('torque', 'longitudinal_force', 'vertical_load') if recording \
-            else ('torque',)
-
-    def initial(self):
-        zeros = _wheel_values(np.zeros(4))
-        return {topics.WHEEL_TORQUE_CMD: _stamped(
-            time_stamp(0.0), torque=zeros, longitudinal_force=zeros, vertical_load=zeros, kf=0.0,
-            yaw_moment_demand=0.0, yaw_moment_achieved=0.0, total_force_demand=0.0,
-            saturated=False)}
-
-    def compute(self, stamp, bus, previous):
-        fields = self.step(self.allocator, bus[topics.UPPER_COMMAND], bus[topics.STATE_ESTIMATE],
-                           bus[topics.FAULT_ESTIMATE], bus[topics.PATH_MEASUREMENT],
-                           bus[topics.IMU], bus[topics.ACTUATOR_STATE])
-        # without a recording only the torques are read (by the simulator): the per-wheel
-        # forces and loads then stay the allocator's arrays
-        for key in self.wheel_fields:
-            fields[key] = _wheel_values(fields[key])
-        return {topics.WHEEL_TORQUE_CMD: _stamped(stamp, **fields)}
-
-
-class _BaselineStage(_Stage):
-    """ftc_controller.baseline_node.BaselineControllerNode."""
-
-    outputs = (topics.FRONT_STEER_CMD, topics.WHEEL_TORQUE_CMD)
-    current = (topics.PATH_MEASUREMENT, topics.IMU)
-
-    def __init__(self, p: dict) -> None:
-        from ftc_controller.stages import baseline_from_params, baseline_step
-        super().__init__(p)
-        self.controller = baseline_from_params(p)
-        self.step = baseline_step
-
-    def initial(self):
-        return _zero_drive_commands()
-
-    def compute(self, stamp, bus, previous):
-        out = self.step(self.controller, bus[topics.PATH_MEASUREMENT], bus[topics.IMU])
-        if out.held:   # the controller saw a non-finite input and repeated its last output
-            raise InvalidInput('non-finite path measurement or yaw rate')
-        return {topics.FRONT_STEER_CMD: _stamped(stamp, angle=out.front_steer),
-                topics.WHEEL_TORQUE_CMD: _stamped(
-                    stamp, torque=_wheel_values(out.wheel_torque),
-                    total_force_demand=out.total_force, saturated=out.saturated)}
-
-
-def _zero_drive_commands() -> dict:
-    """Front steer and wheel torques of zero, stamped 0 (what a drive stage holds before its
-    first valid period)."""
-    stamp = time_stamp(0.0)
-    return {topics.FRONT_STEER_CMD: _stamped(stamp, angle=0.0),
-            topics.WHEEL_TORQUE_CMD: _stamped(stamp, torque=_wheel_values(np.zeros(4)),
-                                              total_force_demand=0.0, saturated=False)}
-
-
-class _FrontNominalStage(_Stage):
-    """ftc_controller.front_nominal_node.FrontNominalNode."""
-
-    outputs = (topics.FRONT_STEER_CMD, topics.WHEEL_TORQUE_CMD)
-    current = (topics.PATH_MEASUREMENT, topics.IMU, topics.SENSED_ODOM)
-
-    def __init__(self, p: dict) -> None:
-        from ftc_controller.stages import front_nominal_from_params, front_nominal_step
-        super().__init__(p)
-        self.controller, self.speed = front_nominal_from_params(p)
-        self.step = front_nominal_step
-
-    def initial(self):
-        return _zero_drive_commands()
-
-    def compute(self, stamp, bus, previous):
-        steer, torques = self.step(self.controller, self.speed, bus[topics.PATH_MEASUREMENT],
-                                   bus[topics.IMU], bus[topics.SENSED_ODOM])
-        torques['torque'] = _wheel_values(torques['torque'])
-        return {topics.FRONT_STEER_CMD: _stamped(stamp, **steer),
-                topics.WHEEL_TORQUE_CMD: _stamped(stamp, **torques)}
-
-
-class _MonitorStage(_Stage):
-    """fault_monitor.monitor_node.MonitorNode (its compute; diagnostics left out)."""
-
-    outputs = (topics.MONITOR_STATUS,)
-
-    def __init__(self, p: dict) -> None:
-        super().__init__(p)
-        from fault_monitor.stages import monitor_from_params
-        self.monitor = monitor_from_params(p)
-        self.use_fault_estimate = p['fault_estimate_threshold'] > 0.0
-        self.current = (topics.PATH_MEASUREMENT,) + (
-            (topics.FAULT_ESTIMATE,) if self.use_fault_estimate else ())
-        self.output: Any = None     # the last MonitorOutput (alarm time, source, road exit)
-
-    def compute(self, stamp, bus, previous):
-        from fault_monitor.stages import monitor_step
-        out, fields = monitor_step(self.monitor, seconds(stamp), bus[topics.PATH_MEASUREMENT],
-                                   bus[topics.FAULT_ESTIMATE] if self.use_fault_estimate else None)
-        self.output = out
-        msg = _stamped(
-            stamp, 'map', **fields,
-            alarm_time=time_stamp(out.alarm_time) if out.alarm_time is not None else time_stamp(0.0))
-        return {topics.MONITOR_STATUS: msg}
-
-
-class _RearSteerStage(_Stage):
-    """ftc_controller.rear_steer_node.RearSteerNode."""
-
-    outputs = (topics.REAR_STEER_CMD,)
-    current = (topics.MONITOR_STATUS, topics.IMU, topics.SENSED_ODOM, topics.ACTUATOR_STATE)
-
-    def __init__(self, p: dict) -> None:
-        from ftc_controller.stages import rear_steer_from_params, rear_steer_step
-        super().__init__(p)
-        self.controller, self.path = rear_steer_from_params(p)
-        self.step = rear_steer_step
-
-    def initial(self):
-        return {topics.REAR_STEER_CMD: _stamped(time_stamp(0.0), control_mode=0, active=False,
-                                                reference_angle=0.0, reference_rate=0.0,
-                                                actuator_torque=0.0)}
-
-    def compute(self, stamp, bus, previous):
-        fields = self.step(self.controller, self.path, bus[topics.MONITOR_STATUS], bus[topics.IMU],
-                           bus[topics.SENSED_ODOM], bus[topics.ACTUATOR_STATE])
-        return {topics.REAR_STEER_CMD: _stamped(stamp, **fields)}
-
-
-#: node name -> its mirror
-STAGE_CLASSES: dict[str, type[_Stage]] = {
-    'observer': _ObserverStage, 'fault_estimator': _FaultEstimatorStage,
-    'smc_controller': _SmcStage, 'torque_allocator': _AllocatorStage,
-    'baseline_controller': _BaselineStage, 'front_nominal_controller': _FrontNominalStage,
-    'fault_monitor': _MonitorStage, 'rear_steer_controller': _RearSteerStage,
-}
-
-
 def _apply_commands(inputs: PlantInputs, bus: dict) -> None:
-    """The simulator node's command callbacks: finite commands replace the held ones."""
-    steer = bus.get(topics.FRONT_STEER_CMD)
-    if steer is not None and math.isfinite(steer.angle):
-        inputs.front_steer = float(steer.angle)
-    rear = bus.get(topics.REAR_STEER_CMD)
-    if rear is not None and all(map(math.isfinite, (rear.reference_angle, rear.actuator_torque))):
-        torque_mode = rear.active and rear.control_mode == 1     # RearSteerCommand.TORQUE
-        inputs.rear_torque_mode = bool(torque_mode)
-        inputs.rear_steer = float(rear.reference_angle) if rear.active else 0.0
-        inputs.rear_steer_torque = float(rear.actuator_torque) if torque_mode else 0.0
-    torques = bus.get(topics.WHEEL_TORQUE_CMD)
-    if torques is not None:
-        torque = _wheel_tuple(torques.torque)
-        if all(map(math.isfinite, torque)):
-            inputs.wheel_torque = np.array(torque, dtype=float)
+    """The simulator node's command callbacks (sim_io.apply_command): finite commands
+    replace the held ones."""
+    for topic in sim_io.COMMAND_TOPICS:
+        msg = bus.get(topic)
+        if msg is not None:
+            sim_io.apply_command(inputs, topic, msg)
 
 
 # --- parameters -----------------------------------------------------------------------------
@@ -598,6 +298,18 @@ def node_params(scenario: Scenario, configuration: str,
 
 
 # --- the run --------------------------------------------------------------------------------
+
+#: What the simulator publishes each sample that a stage may read.
+SIMULATOR_TOPICS = sim_io.SENSOR_TOPICS
+
+
+def _stages(config: Any, params: Mapping[str, dict]) -> list[HeadlessStage]:
+    """The configuration's stages in the graph's dependency order (by the topics they read
+    and write, :func:`ftc_common.stage_spec.order_stages`)."""
+    specs = [stage_spec(node.name) for node in config.nodes]
+    ordered = order_stages(specs, params, set(SIMULATOR_TOPICS))
+    return [HeadlessStage(spec, params[spec.name]) for spec in ordered]
+
 
 class MemoryRun(RecordedRun):
     """What the run's bag would hold, in memory: a run_metrics.RecordedRun without the bag."""
@@ -747,12 +459,12 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
         if overrides:
             raise ValueError('run_headless: give overrides or params, not both')
         params = {name: dict(values) for name, values in params.items()}
-        stages = [STAGE_CLASSES[spec.name](params[spec.name]) for spec in config.nodes]
+        stages = _stages(config, params)
     else:
         with tempfile.TemporaryDirectory(prefix='ftc_headless_') as tmp:
             params = node_params(scenario, configuration, overrides, Path(tmp))
             # built while the parameter files (e.g. a merged vehicle YAML) exist
-            stages = [STAGE_CLASSES[spec.name](params[spec.name]) for spec in config.nodes]
+            stages = _stages(config, params)
     sim = Simulation(scenario)
     period = scenario.control_period_s
     n = sim.n_steps if duration_s is None else min(sim.n_steps, int(round(duration_s / period)))
@@ -760,10 +472,8 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
     rows: dict[str, dict[float, Any]] = defaultdict(dict)
     events = [_fault_event(spec, False, sim.t) for spec in scenario.faults]
     samples: list[float] = []              # _sample() of k = 0..n, flat
-    for stage in stages:
-        stage.record(record)
     # the sensed odometry is read by the stages that list it (front nominal, rear steering)
-    odometry = record or any(topics.SENSED_ODOM in stage.current for stage in stages)
+    odometry = record or any(i.topic == topics.SENSED_ODOM for stage in stages for i in stage.current)
 
     inputs = PlantInputs()
     previous: dict[str, Any] = {}          # the outputs of period k-1 ("previous" inputs)
@@ -791,8 +501,7 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
     wall = time.perf_counter() - start
     rows.pop(topics.CLOCK, None)
     recorded = MemoryRun(rows, events) if record else None
-    monitor = next((s for s in stages if isinstance(s, _MonitorStage)), None)
-    mon_out = monitor.output if monitor is not None else None
+    mon_out = next((s.algorithm.output for s in stages if isinstance(s.algorithm, MonitorStage)), None)
     notes = []
     metrics: dict = {}
     if recorded is not None:
@@ -842,7 +551,7 @@ def _sample(samples: list, k: int, out: StepOutputs, bus: dict, last_steer: floa
             (truth.front_steer_applied - last_steer) if k else 0.0,
             path.lateral_offset, path.heading_error, path.longitudinal_speed, path.curvature,
             bus[topics.IMU].angular_velocity.z, meas.x, meas.y, act.front_steer_angle))
-    extend(_wheel_tuple(act.applied_torque))
+    extend(wheel_tuple(act.applied_torque))
     s = bus.get(topics.STATE_ESTIMATE)
     if s is not None:
         extend((s.sideslip, s.yaw_rate, s.heading_error, s.lateral_offset))
@@ -864,7 +573,7 @@ def _sample(samples: list, k: int, out: StepOutputs, bus: dict, last_steer: floa
     add(upper.yaw_moment if upper is not None else _NAN)
     add(bus[topics.FRONT_STEER_CMD].angle)
     torques = bus[topics.WHEEL_TORQUE_CMD]
-    extend(_wheel_tuple(torques.torque))
+    extend(wheel_tuple(torques.torque))
     if hasattr(torques, 'kf'):
         extend((torques.kf, torques.yaw_moment_achieved))
     else:

@@ -11,135 +11,44 @@ tuning can be tried on yesterday's drive. Pure: no rclpy (messages are rosbags' 
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
-from ftc_common import topics
 from ftc_common.node_config import config_defaults, read_ros_parameters
+from ftc_common.stage_spec import StageSpec
 from ftc_common.validation import InvalidInput
 
 
-@dataclass(frozen=True)
-class StageSpec:
-    """How to rebuild and step one stage from a bag."""
-
-    node: str                       # node name (config section, DIR/params/<node>.yaml)
-    package: str
-    config_file: str
-    outputs: dict[str, str]         # output name -> topic
-    current: dict[str, str]         # input key -> topic, stamp t_k
-    previous: dict[str, str]        # input key -> topic, stamp t_k-1
-    build: Callable[[dict], object]
-    step: Callable[[object, dict, dict, dict], dict]   # -> output name -> fields
-    #: current inputs the node subscribes only when this parameter is > 0 (input key -> name)
-    when: dict[str, str] = dataclasses.field(default_factory=dict)
-
-    def inputs(self, params: dict) -> dict[str, str]:
-        """The current inputs (key -> topic) of a node run with ``params``."""
-        return {k: t for k, t in self.current.items() if k not in self.when or params[self.when[k]] > 0}
+#: The stages reprocess accepts: CLI name -> node name (every spec's name and aliases work too).
+STAGES: dict[str, str] = {"observer": "observer", "fault_estimator": "fault_estimator",
+                          "controller": "smc_controller", "allocator": "torque_allocator",
+                          "monitor": "fault_monitor"}
 
 
-def _observer_build(p):
-    from ftc_observer.stages import observer_from_params
-    return observer_from_params(p)
-
-
-def _observer_step(alg, p, cur, prev):
-    from ftc_observer.stages import observer_step
-    return {"state": observer_step(alg, cur["path"], cur["imu"], prev["cmd"], cur["actuators"])}
-
-
-def _tde_build(p):
-    from ftc_observer.stages import estimator_from_params
-    return estimator_from_params(p)
-
-
-def _tde_step(alg, p, cur, prev):
-    from ftc_observer.stages import fault_estimator_step
-    return {"fault": fault_estimator_step(alg, cur["state"], cur["path"], prev["cmd"], cur["actuators"])}
-
-
-def _smc_build(p):
-    from ftc_controller.stages import smc_from_params
-    return smc_from_params(p)
-
-
-def _smc_step(alg, p, cur, prev):
-    from ftc_controller.stages import smc_step
-    upper, steer = smc_step(alg, bool(p["use_fault_estimate"]), cur["state"], cur["fault"],
-                            cur["path"], cur["imu"], cur["actuators"])
-    return {"upper": upper, "steer": steer}
-
-
-def _allocator_build(p):
-    from ftc_allocator.stages import allocator_from_params
-    return allocator_from_params(p)
-
-
-def _allocator_step(alg, p, cur, prev):
-    from ftc_allocator.stages import allocator_step
-    return {"torques": allocator_step(alg, cur["cmd"], cur["state"], cur["fault"], cur["path"],
-                                      cur["imu"], cur["actuators"])}
-
-
-def _monitor_build(p):
-    from fault_monitor.stages import monitor_from_params
-    return monitor_from_params(p)
-
-
-def _monitor_step(alg, p, cur, prev):
-    from fault_monitor.stages import monitor_step
-    stamp = cur["path"].header.stamp       # seconds as the node's seconds_from_time
-    out, fields = monitor_step(alg, stamp.sec + stamp.nanosec * 1e-9, cur["path"], cur.get("fault"))
-    return {"status": {**fields, "alarm_time": 0.0 if out.alarm_time is None else out.alarm_time}}
-
-
-STAGES: dict[str, StageSpec] = {
-    "observer": StageSpec(
-        "observer", "ftc_observer", "observer.yaml", {"state": topics.STATE_ESTIMATE},
-        {"path": topics.PATH_MEASUREMENT, "imu": topics.IMU, "actuators": topics.ACTUATOR_STATE},
-        {"cmd": topics.UPPER_COMMAND}, _observer_build, _observer_step),
-    "fault_estimator": StageSpec(
-        "fault_estimator", "ftc_observer", "fault_estimator.yaml", {"fault": topics.FAULT_ESTIMATE},
-        {"state": topics.STATE_ESTIMATE, "path": topics.PATH_MEASUREMENT,
-         "actuators": topics.ACTUATOR_STATE}, {"cmd": topics.UPPER_COMMAND}, _tde_build, _tde_step),
-    "controller": StageSpec(
-        "smc_controller", "ftc_controller", "smc_controller.yaml",
-        {"upper": topics.UPPER_COMMAND, "steer": topics.FRONT_STEER_CMD},
-        {"state": topics.STATE_ESTIMATE, "fault": topics.FAULT_ESTIMATE,
-         "path": topics.PATH_MEASUREMENT, "imu": topics.IMU, "actuators": topics.ACTUATOR_STATE}, {},
-        _smc_build, _smc_step),
-    "allocator": StageSpec(
-        "torque_allocator", "ftc_allocator", "torque_allocator.yaml", {"torques": topics.WHEEL_TORQUE_CMD},
-        {"cmd": topics.UPPER_COMMAND, "state": topics.STATE_ESTIMATE, "fault": topics.FAULT_ESTIMATE,
-         "path": topics.PATH_MEASUREMENT, "imu": topics.IMU, "actuators": topics.ACTUATOR_STATE}, {},
-        _allocator_build, _allocator_step),
-    "monitor": StageSpec(
-        "fault_monitor", "fault_monitor", "fault_monitor.yaml", {"status": topics.MONITOR_STATUS},
-        {"path": topics.PATH_MEASUREMENT, "fault": topics.FAULT_ESTIMATE}, {},
-        _monitor_build, _monitor_step, when={"fault": "fault_estimate_threshold"}),
-}
+def _spec(stage_name: str) -> StageSpec:
+    from ftc_tools.configurations import stage_spec
+    if stage_name not in STAGES:
+        raise ValueError(f"unknown stage {stage_name!r}; choose one of {', '.join(STAGES)}")
+    return stage_spec(STAGES[stage_name])
 
 
 def stage_parameters(stage: StageSpec, bag: Path, params_file: Path | None) -> dict:
     """Config defaults, then the run's own ``params/<node>.yaml``, then ``params_file``."""
-    p = config_defaults(stage.package, stage.config_file, stage.node)
-    run_params = bag.parent / "params" / f"{stage.node}.yaml"
+    p = config_defaults(stage.package, stage.config_file, stage.name)
+    run_params = bag.parent / "params" / f"{stage.name}.yaml"
     if run_params.exists():
-        p.update(read_ros_parameters(run_params, stage.node, required=False))
+        p.update(read_ros_parameters(run_params, stage.name, required=False))
     if params_file is not None:
-        extra = read_ros_parameters(params_file, stage.node, required=False)
+        extra = read_ros_parameters(params_file, stage.name, required=False)
         if not extra:   # a flat mapping name -> value is accepted too
             import yaml
             extra = yaml.safe_load(Path(params_file).read_text()) or {}
         unknown = set(extra) - set(p) - {"use_sim_time"}
         if unknown:
-            raise ValueError(f"{params_file}: unknown parameters of {stage.node}: {sorted(unknown)}")
+            raise ValueError(f"{params_file}: unknown parameters of {stage.name}: {sorted(unknown)}")
         p.update(extra)
     p.pop("use_sim_time", None)
     return p
@@ -164,6 +73,13 @@ def _stamp_ns(msg) -> int:
 
 def _numbers(value) -> np.ndarray | None:
     """Numeric content of a field (scalars, arrays, WheelValues, Time in s); None if not numeric."""
+    if isinstance(value, dict):       # a nested message's fields (stage_spec)
+        if "nanosec" in value:
+            return np.array([value["sec"] + value["nanosec"] * 1e-9])
+        if "front_left" in value:
+            return np.array([value["front_left"], value["front_right"], value["rear_left"],
+                             value["rear_right"]], float)
+        return None
     if hasattr(value, "nanosec"):
         return np.array([value.sec + value.nanosec * 1e-9])
     if hasattr(value, "front_left"):
@@ -189,40 +105,40 @@ def reprocess(bag: str | Path, stage_name: str, params_file: str | Path | None =
     """
     from ftc_tools.bag_io import BadBag, read_bag
 
-    if stage_name not in STAGES:
-        raise ValueError(f"unknown stage {stage_name!r}; choose one of {', '.join(STAGES)}")
-    stage = STAGES[stage_name]
+    stage = _spec(stage_name)
     bag = Path(bag)
     params = stage_parameters(stage, bag, Path(params_file) if params_file else None)
     algorithm = stage.build(params)
-    current = stage.inputs(params)
-    wanted = {*current.values(), *stage.previous.values(), *stage.outputs.values()}
+    current = {i.key: i.topic for i in stage.current(params)}
+    previous_in = {i.key: i.topic for i in stage.previous(params)}
+    outputs = {o.key: o.topic for o in stage.outputs}
+    wanted = {*current.values(), *previous_in.values(), *outputs.values()}
     by_topic: dict[str, dict[int, object]] = {t: {} for t in wanted}
     for topic, _, msg in read_bag(bag, wanted, needs="reprocess needs the whole run"):
         by_topic[topic][_stamp_ns(msg)] = msg
-    recorded_out = {name: by_topic[t] for name, t in stage.outputs.items()}
+    recorded_out = {name: by_topic[t] for name, t in outputs.items()}
     if not any(recorded_out.values()):
-        raise ValueError(f"{bag} has no {', '.join(stage.outputs.values())} messages, so its run had no "
-                         f"{stage.node} node to compare with; only the configurations "
-                         f"{', '.join(_configurations_with(stage.node))} have one")
-    absent = sorted(t for t in {*current.values(), *stage.previous.values()} if not by_topic[t])
+        raise ValueError(f"{bag} has no {', '.join(outputs.values())} messages, so its run had no "
+                         f"{stage.name} node to compare with; only the configurations "
+                         f"{', '.join(_configurations_with(stage.name))} have one")
+    absent = sorted(t for t in {*current.values(), *previous_in.values()} if not by_topic[t])
     if absent:
         raise BadBag(f"{bag} has no {', '.join(absent)} messages, an input of stage {stage_name}")
     stamps = sorted(set.intersection(*(set(by_topic[t]) for t in current.values())))
     period = int(np.median(np.diff(stamps))) if len(stamps) > 1 else 0
     diffs: dict[str, float] = {}
-    recomputed: dict[str, dict[int, dict]] = {name: {} for name in stage.outputs}
+    recomputed: dict[str, dict[int, dict]] = {name: {} for name in outputs}
     last = None
     held = 0
     for i, ts in enumerate(stamps):
         inputs = {k: by_topic[t][ts] for k, t in current.items()}
         previous = {}
-        for k, t in stage.previous.items():
+        for k, t in previous_in.items():
             previous[k] = None if i == 0 else by_topic[t].get(ts - period)
         if i > 0 and any(v is None for v in previous.values()):
             continue   # the node waits for the previous command too
         try:
-            last = stage.step(algorithm, params, inputs, previous)
+            last = stage.step(algorithm, params, {**inputs, **previous})
         except InvalidInput:
             held += 1   # the node republishes its last output
             if last is None:
@@ -236,7 +152,7 @@ def reprocess(bag: str | Path, stage_name: str, params_file: str | Path | None =
                 new, old = _numbers(value), _numbers(getattr(rec, field))
                 if new is None or old is None or new.shape != old.shape:
                     continue
-                key = f"{stage.outputs[name]}.{field}"
+                key = f"{outputs[name]}.{field}"
                 d = float(np.max(np.abs(new - old))) if new.size else 0.0
                 if math.isnan(d):
                     d = 0.0 if np.array_equal(np.isnan(new), np.isnan(old)) else math.inf
@@ -253,8 +169,8 @@ def write_reprocessed_bag(src: str | Path, dst: str | Path, result: ReprocessRes
 
     from ftc_tools.bag_io import make_typestore, open_reader
 
-    stage = STAGES[result.stage]
-    out_topics = {t: name for name, t in stage.outputs.items()}
+    stage = _spec(result.stage)
+    out_topics = {o.topic: o.key for o in stage.outputs}
     dst = Path(dst)
     if dst.exists():
         raise ValueError(f"{dst} already exists; choose another --out")
@@ -288,11 +204,9 @@ def write_reprocessed_bag(src: str | Path, dst: str | Path, result: ReprocessRes
 def _apply(msg, fields: dict) -> None:
     for field, value in fields.items():
         current = getattr(msg, field)
-        if hasattr(current, "nanosec"):     # builtin_interfaces/Time from seconds
-            current.sec, current.nanosec = divmod(int(round(value * 1e9)), 1_000_000_000)
-        elif hasattr(current, "front_left"):
-            current.front_left, current.front_right, current.rear_left, current.rear_right = \
-                (float(v) for v in value)
+        if isinstance(value, dict):         # a nested message (WheelValues, Time): its fields
+            for name, v in value.items():
+                setattr(current, name, type(getattr(current, name))(v))
         elif isinstance(current, np.ndarray):
             setattr(msg, field, np.asarray(value, dtype=current.dtype).copy())
         else:

@@ -16,22 +16,19 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from ftc_msgs.msg import (ActuatorState, FaultEvent, PathMeasurement, RearSteerCommand,
-                          SteeringCommand, WheelTorques)
+from ftc_msgs.msg import FaultEvent
 from ftc_msgs.srv import InjectFault
 from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import Imu
 from std_msgs.msg import Header
 
 from ftc_common import topics
-from ftc_common.ros_io import (ParamSpec, declare_from_config, nanoseconds_from_time, spin_until, qos_for, seconds_from_time, time_from_seconds,
-                               wheel_array, wheel_values)
+from ftc_common.ros_io import (ParamSpec, declare_from_config, message_class, nanoseconds_from_time,
+                               qos_for, seconds_from_time, spin_until, time_from_seconds)
+from vehicle_sim import sim_io
 from vehicle_sim.faults import FaultSpec
 from vehicle_sim.plant import PlantInputs
 from vehicle_sim.scenario import ScenarioError, load_scenario
@@ -68,20 +65,14 @@ class SimulatorNode(Node):
         self.startup_subscribers = p["startup_subscribers"]
         self.startup_timeout_s = p["startup_timeout_s"]
 
-        self.pub = {name: self.create_publisher(cls, name, qos_for(name)) for name, cls in (
-            (topics.CLOCK, ClockMsg), (topics.IMU, Imu), (topics.PATH_MEASUREMENT, PathMeasurement),
-            (topics.ACTUATOR_STATE, ActuatorState), (topics.SENSED_ODOM, Odometry),
-            (topics.GROUND_TRUTH_ODOM, Odometry),
-            (topics.GROUND_TRUTH_PATH_MEASUREMENT, PathMeasurement),
-            (topics.REFERENCE_PATH, PathMsg), (topics.FAULT_EVENTS, FaultEvent),
-            (topics.DIAGNOSTICS, DiagnosticArray), (topics.SIM_DONE, Header))}
+        published = (*(t for t, _ in sim_io.SAMPLE_TOPICS), topics.REFERENCE_PATH,
+                     topics.FAULT_EVENTS, topics.DIAGNOSTICS, topics.SIM_DONE)
+        self.pub = {name: self.create_publisher(message_class(topics.TOPIC_TYPES[name]), name,
+                                                qos_for(name)) for name in published}
         self.published = {name: 0 for name in self.pub}
-        self.create_subscription(SteeringCommand, topics.FRONT_STEER_CMD, self._on_front_steer,
-                                 qos_for(topics.FRONT_STEER_CMD))
-        self.create_subscription(RearSteerCommand, topics.REAR_STEER_CMD, self._on_rear_steer,
-                                 qos_for(topics.REAR_STEER_CMD))
-        self.create_subscription(WheelTorques, topics.WHEEL_TORQUE_CMD, self._on_wheel_torques,
-                                 qos_for(topics.WHEEL_TORQUE_CMD))
+        for topic in sim_io.COMMAND_TOPICS:
+            self.create_subscription(message_class(topics.TOPIC_TYPES[topic]), topic,
+                                     lambda msg, t=topic: self._on_command(t, msg), qos_for(topic))
         self._cmd_subs = {s.topic_name: s for s in self.subscriptions}
         self.create_subscription(FaultEvent, topics.FAULT_INJECT, self._on_inject_topic,
                                  qos_for(topics.FAULT_INJECT))
@@ -177,46 +168,30 @@ class SimulatorNode(Node):
             self._publish(topics.SIM_DONE, Header(stamp=time_from_seconds(self.sim.t), frame_id="map"))
 
     # ---- commands ----------------------------------------------------------------------
-    def _accept(self, name: str, stamp, values: list[float]) -> bool:
-        """Bookkeeping shared by the command callbacks; True if ``values`` may be applied."""
+    def _on_command(self, topic: str, msg) -> None:
+        """A command callback (sim_io.apply_command sets the plant inputs it carries)."""
+        name = sim_io.COMMAND_TOPICS[topic]
+        if self._accept(name, msg.header.stamp) and not sim_io.apply_command(self.inputs, topic, msg):
+            self.counters["nan_commands"] += 1
+            self._diagnose(DiagnosticStatus.WARN,
+                           f"non-finite {name} command at t={seconds_from_time(msg.header.stamp):.3f} s "
+                           "ignored; holding the last valid one")
+        self._maybe_advance()
+
+    def _accept(self, name: str, stamp) -> bool:
+        """Bookkeeping shared by the command callbacks; True if the command may be applied."""
         if self.state != "running":
             return False
         stamp_ns = nanoseconds_from_time(stamp)
         if name in self.required and self.mode == "lockstep" and stamp_ns != self.t_ns:
             self.counters["late_commands"] += 1
             return False
-        finite = all(math.isfinite(v) for v in values)
-        if not finite:
-            self.counters["nan_commands"] += 1
-            self._diagnose(DiagnosticStatus.WARN,
-                           f"non-finite {name} command at t={seconds_from_time(stamp):.3f} s ignored; "
-                           "holding the last valid one")
         self.received.add(name)
-        return finite
+        return True
 
     def _maybe_advance(self) -> None:
         if self.mode == "lockstep" and self.state == "running" and self.received.issuperset(self.required):
             self._advance()
-
-    def _on_front_steer(self, msg: SteeringCommand) -> None:
-        if self._accept("front_steer", msg.header.stamp, [msg.angle]):
-            self.inputs.front_steer = float(msg.angle)
-        self._maybe_advance()
-
-    def _on_rear_steer(self, msg: RearSteerCommand) -> None:
-        values = [msg.reference_angle, msg.actuator_torque]
-        if self._accept("rear_steer", msg.header.stamp, values):
-            torque_mode = msg.active and msg.control_mode == RearSteerCommand.TORQUE
-            self.inputs.rear_torque_mode = bool(torque_mode)
-            self.inputs.rear_steer = float(msg.reference_angle) if msg.active else 0.0
-            self.inputs.rear_steer_torque = float(msg.actuator_torque) if torque_mode else 0.0
-        self._maybe_advance()
-
-    def _on_wheel_torques(self, msg: WheelTorques) -> None:
-        torque = wheel_array(msg.torque)
-        if self._accept("wheel_torques", msg.header.stamp, torque.tolist()):
-            self.inputs.wheel_torque = torque
-        self._maybe_advance()
 
     # ---- faults ------------------------------------------------------------------------
     def _inject(self, kind: str, target: str, magnitude: float, frequency: float,
@@ -252,73 +227,25 @@ class SimulatorNode(Node):
         self.published[topic] += 1
 
     def _publish_outputs(self, out: StepOutputs) -> None:
-        # Message objects are reused (rclpy serialises on publish), and the controllers' inputs
-        # go out first (path measurement, IMU) so they can compute while the rest is published.
-        stamp = time_from_seconds(out.t)
-        meas, truth = out.measurement, out.truth
-        self._fill_path_measurement(self._msg_path, stamp, out.sensed, meas.speed, out.reference_speed)
-        self._publish(topics.PATH_MEASUREMENT, self._msg_path)
-        imu = self._msg_imu
-        imu.header.stamp = stamp
-        imu.orientation.z, imu.orientation.w = math.sin(meas.heading / 2), math.cos(meas.heading / 2)
-        imu.angular_velocity.z = meas.yaw_rate
-        imu.linear_acceleration.x, imu.linear_acceleration.y = meas.ax, meas.ay
-        self._publish(topics.IMU, imu)
-        sensed = self._msg_sensed_odom
-        sensed.header.stamp = stamp
-        sensed.pose.pose.position.x, sensed.pose.pose.position.y = meas.x, meas.y
-        sensed.pose.pose.orientation.z = math.sin(meas.heading / 2)
-        sensed.pose.pose.orientation.w = math.cos(meas.heading / 2)
-        slip = meas.course - meas.heading       # velocity direction in the body frame
-        sensed.twist.twist.linear.x = meas.speed * math.cos(slip)
-        sensed.twist.twist.linear.y = meas.speed * math.sin(slip)
-        sensed.twist.twist.angular.z = meas.yaw_rate
-        self._publish(topics.SENSED_ODOM, sensed)
-        self._msg_clock.clock = stamp
-        self._publish(topics.CLOCK, self._msg_clock)
-        act = self._msg_act
-        act.header.stamp = stamp
-        act.front_steer_angle, act.front_steer_rate = meas.front_steer_angle, meas.front_steer_rate
-        act.rear_steer_angle, act.rear_steer_rate = meas.rear_steer_angle, meas.rear_steer_rate
-        act.wheel_speed = wheel_values(meas.wheel_speed)
-        act.applied_torque = wheel_values(truth.applied_torque)
-        self._publish(topics.ACTUATOR_STATE, act)
-        self._fill_path_measurement(self._msg_true_path, stamp, out.true, truth.vx, out.reference_speed)
-        self._publish(topics.GROUND_TRUTH_PATH_MEASUREMENT, self._msg_true_path)
-        odom = self._msg_odom
-        odom.header.stamp = stamp
-        odom.pose.pose.position.x, odom.pose.pose.position.y = truth.x, truth.y
-        odom.pose.pose.orientation.z = math.sin(truth.heading / 2)
-        odom.pose.pose.orientation.w = math.cos(truth.heading / 2)
-        odom.twist.twist.linear.x, odom.twist.twist.linear.y = truth.vx, truth.vy
-        odom.twist.twist.angular.z = truth.yaw_rate
-        self._publish(topics.GROUND_TRUTH_ODOM, odom)
+        # Message objects are reused (rclpy serialises on publish), filled by sim_io (the same
+        # code fills the headless runner's stand-ins), in sim_io.SAMPLE_TOPICS order.
+        sim_io.fill_sample(self._sample_msgs, out, time_from_seconds(out.t))
+        for topic, msg in self._sample_msgs.items():
+            self._publish(topic, msg)
         self.waiting_since = time.monotonic()
         if out.k - self._last_diag_k >= 100:  # once a simulated second at 10 ms
             self._diagnose(DiagnosticStatus.OK if not self._problem else DiagnosticStatus.WARN,
                            self._problem or f"{self.state}, {self.mode}")
 
     def _make_messages(self) -> None:
-        self._msg_clock = ClockMsg()
-        self._msg_path, self._msg_true_path = PathMeasurement(), PathMeasurement()
-        self._msg_path.header.frame_id = self._msg_true_path.header.frame_id = "map"
-        self._msg_imu = Imu()
-        self._msg_imu.header.frame_id = "base_link"
-        self._msg_imu.linear_acceleration.z = 9.81
-        self._msg_act = ActuatorState()
-        self._msg_act.header.frame_id = "base_link"
-        self._msg_sensed_odom = Odometry()
-        self._msg_sensed_odom.header.frame_id, self._msg_sensed_odom.child_frame_id = "map", "base_link"
-        self._msg_odom = Odometry()
-        self._msg_odom.header.frame_id, self._msg_odom.child_frame_id = "map", "base_link"
-
-    @staticmethod
-    def _fill_path_measurement(m: PathMeasurement, stamp, proj, speed: float, reference_speed: float) -> None:
-        m.header.stamp = stamp
-        m.lateral_offset, m.heading_error = proj.lateral_offset, proj.heading_error
-        m.curvature, m.arc_length = proj.curvature, proj.s
-        m.longitudinal_speed, m.reference_speed = float(speed), float(reference_speed)
-        m.reference_x, m.reference_y, m.reference_heading = proj.x_ref, proj.y_ref, proj.heading
+        self._sample_msgs = {}
+        for topic, frame_id in sim_io.SAMPLE_TOPICS:
+            msg = message_class(topics.TOPIC_TYPES[topic])()
+            if topic != topics.CLOCK:
+                msg.header.frame_id = frame_id
+            if hasattr(msg, "child_frame_id"):
+                msg.child_frame_id = "base_link"
+            self._sample_msgs[topic] = msg
 
     def _publish_reference_path(self) -> None:
         msg = PathMsg()

@@ -1,0 +1,147 @@
+"""The simulator's messages and commands, pure (no rclpy): one sample of the plant -> the
+fields of what the simulator publishes, and a command message -> the plant's inputs.
+
+The simulator node fills its (reused) rclpy messages with these functions and the headless
+runner fills stand-ins of the same shape, so the two publish the same values by
+construction. Every ``fill_*`` sets attributes on a message-shaped object (an rclpy message
+or a ``types.SimpleNamespace`` tree with the same field names) and returns it.
+
+Frames (REP 103/105): path measurements and odometry in ``map`` (odometry's child frame
+``base_link``), IMU and actuator state in ``base_link``. Heading as the quaternion
+z = sin(psi/2), w = cos(psi/2) (planar).
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from ftc_common import topics
+from vehicle_sim.plant import PlantInputs
+from vehicle_sim.simulation import StepOutputs
+
+G_ACC = 9.81
+#: RearSteerCommand.TORQUE (ftc_msgs constant)
+REAR_TORQUE_MODE = 1
+
+#: What the simulator publishes every sample, in publication order (the controllers' inputs
+#: first, so they can compute while the rest goes out), and the header frame of each.
+SAMPLE_TOPICS: tuple[tuple[str, str], ...] = (
+    (topics.PATH_MEASUREMENT, "map"), (topics.IMU, "base_link"), (topics.SENSED_ODOM, "map"),
+    (topics.CLOCK, ""), (topics.ACTUATOR_STATE, "base_link"),
+    (topics.GROUND_TRUTH_PATH_MEASUREMENT, "map"), (topics.GROUND_TRUTH_ODOM, "map"))
+#: The sample topics a stage may read (the rest is clock and ground truth, for metrics).
+SENSOR_TOPICS: tuple[str, ...] = (topics.PATH_MEASUREMENT, topics.IMU, topics.SENSED_ODOM,
+                                  topics.ACTUATOR_STATE)
+#: Command topic -> the simulator's name for it (``required_commands``).
+COMMAND_TOPICS: dict[str, str] = {topics.FRONT_STEER_CMD: "front_steer",
+                                  topics.REAR_STEER_CMD: "rear_steer",
+                                  topics.WHEEL_TORQUE_CMD: "wheel_torques"}
+
+
+def fill_path_measurement(m: Any, proj: Any, speed: float, reference_speed: float) -> Any:
+    """ftc_msgs/PathMeasurement of a path projection (ftc_common.paths.Projection)."""
+    m.lateral_offset, m.heading_error = proj.lateral_offset, proj.heading_error
+    m.curvature, m.arc_length = proj.curvature, proj.s
+    m.longitudinal_speed, m.reference_speed = float(speed), float(reference_speed)
+    m.reference_x, m.reference_y, m.reference_heading = proj.x_ref, proj.y_ref, proj.heading
+    return m
+
+
+def fill_imu(m: Any, meas: Any) -> Any:
+    """sensor_msgs/Imu of the sensed heading, yaw rate and planar accelerations."""
+    m.orientation.z, m.orientation.w = math.sin(meas.heading / 2), math.cos(meas.heading / 2)
+    m.angular_velocity.z = meas.yaw_rate
+    m.linear_acceleration.x, m.linear_acceleration.y = meas.ax, meas.ay
+    m.linear_acceleration.z = G_ACC
+    return m
+
+
+def fill_odometry(m: Any, x: float, y: float, heading: float, vx: float, vy: float,
+                  yaw_rate: float) -> Any:
+    """nav_msgs/Odometry of a planar pose and body-frame velocity."""
+    pose, twist = m.pose.pose, m.twist.twist
+    pose.position.x, pose.position.y = x, y
+    pose.orientation.z, pose.orientation.w = math.sin(heading / 2), math.cos(heading / 2)
+    twist.linear.x, twist.linear.y = vx, vy
+    twist.angular.z = yaw_rate
+    return m
+
+
+def fill_sensed_odometry(m: Any, meas: Any) -> Any:
+    """The GNSS odometry: sensed position and heading; velocity from speed and course."""
+    slip = meas.course - meas.heading       # velocity direction in the body frame
+    return fill_odometry(m, meas.x, meas.y, meas.heading, meas.speed * math.cos(slip),
+                         meas.speed * math.sin(slip), meas.yaw_rate)
+
+
+def _fill_wheels(w: Any, values: Any) -> None:
+    fl, fr, rl, rr = values.tolist() if hasattr(values, "tolist") else values
+    w.front_left, w.front_right, w.rear_left, w.rear_right = \
+        float(fl), float(fr), float(rl), float(rr)
+
+
+def fill_actuator_state(m: Any, meas: Any, truth: Any) -> Any:
+    """ftc_msgs/ActuatorState: sensed road-wheel angles and rates, wheel speeds; the motor
+    torques as applied (truth: no sensor channel for them yet)."""
+    m.front_steer_angle, m.front_steer_rate = meas.front_steer_angle, meas.front_steer_rate
+    m.rear_steer_angle, m.rear_steer_rate = meas.rear_steer_angle, meas.rear_steer_rate
+    _fill_wheels(m.wheel_speed, meas.wheel_speed)
+    _fill_wheels(m.applied_torque, truth.applied_torque)
+    return m
+
+
+def fill_sample(msgs: dict[str, Any], out: StepOutputs, stamp: Any) -> dict[str, Any]:
+    """Fill every message of ``msgs`` (topic -> message; any subset of SAMPLE_TOPICS) with
+    sample ``out`` stamped ``stamp`` (the clock message gets it as its time)."""
+    meas, truth = out.measurement, out.truth
+    for topic, m in msgs.items():
+        if topic == topics.CLOCK:
+            m.clock = stamp
+            continue
+        m.header.stamp = stamp
+        if topic == topics.PATH_MEASUREMENT:
+            fill_path_measurement(m, out.sensed, meas.speed, out.reference_speed)
+        elif topic == topics.IMU:
+            fill_imu(m, meas)
+        elif topic == topics.SENSED_ODOM:
+            fill_sensed_odometry(m, meas)
+        elif topic == topics.ACTUATOR_STATE:
+            fill_actuator_state(m, meas, truth)
+        elif topic == topics.GROUND_TRUTH_PATH_MEASUREMENT:
+            fill_path_measurement(m, out.true, truth.vx, out.reference_speed)
+        elif topic == topics.GROUND_TRUTH_ODOM:
+            fill_odometry(m, truth.x, truth.y, truth.heading, truth.vx, truth.vy, truth.yaw_rate)
+        else:
+            raise ValueError(f"the simulator publishes no sample on {topic}")
+    return msgs
+
+
+def command_values(topic: str, msg: Any) -> tuple[float, ...]:
+    """The numbers of a command the plant would take (checked for finiteness first)."""
+    if topic == topics.FRONT_STEER_CMD:
+        return (msg.angle,)
+    if topic == topics.REAR_STEER_CMD:
+        return (msg.reference_angle, msg.actuator_torque)
+    if topic == topics.WHEEL_TORQUE_CMD:
+        t = msg.torque
+        return (t.front_left, t.front_right, t.rear_left, t.rear_right)
+    raise ValueError(f"{topic} is not a command topic; commands: {', '.join(COMMAND_TOPICS)}")
+
+
+def apply_command(inputs: PlantInputs, topic: str, msg: Any) -> bool:
+    """Set the plant inputs a command message carries; False (nothing set: the last valid
+    command is held) when a value is NaN/inf. A rear command sets angle or torque mode."""
+    values = command_values(topic, msg)
+    if not all(map(math.isfinite, values)):
+        return False
+    if topic == topics.FRONT_STEER_CMD:
+        inputs.front_steer = float(msg.angle)
+    elif topic == topics.REAR_STEER_CMD:
+        torque_mode = bool(msg.active and msg.control_mode == REAR_TORQUE_MODE)
+        inputs.rear_torque_mode = torque_mode
+        inputs.rear_steer = float(msg.reference_angle) if msg.active else 0.0
+        inputs.rear_steer_torque = float(msg.actuator_torque) if torque_mode else 0.0
+    else:
+        import numpy as np
+        inputs.wheel_torque = np.array(values, dtype=float)
+    return True
