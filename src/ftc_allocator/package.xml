@@ -10,10 +10,10 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ftc_msgs</exec_depend>
   <exec_depend>ftc_common</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
+  <test_depend>vehicle_sim</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

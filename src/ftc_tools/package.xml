@@ -21,9 +21,17 @@
   <exec_depend>ftc_controller</exec_depend>
   <exec_depend>ftc_allocator</exec_depend>
   <exec_depend>fault_monitor</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- rosbags: no Debian package; python3-rosbags-pip makes rosdep install it with pip
+       (set PIP_BREAK_SYSTEM_PACKAGES=1 on Ubuntu 24.04); the tested version is pinned in
+       requirements/system-ros-extra.txt. -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- threadpoolctl (ftc_tools.campaign) has no rosdep key: a pip requirement, pinned in
+       requirements/system-ros-extra.txt (Debian/Ubuntu python3-sklearn, for fault_monitor,
+       pulls it in as well). -->
 
   <test_depend>python3-pytest</test_depend>
 
