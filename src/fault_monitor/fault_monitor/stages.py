@@ -90,7 +90,7 @@ MONITOR = StageSpec(
     build=MonitorStage, step=_monitor_stage_step,
     initial=lambda p: {"status": {"threshold": float(p["threshold_m"])}},
     report=_monitor_report,
-    summary="residual-threshold monitor of seed 001 (lateral residual, optional ||g_hat||)",
+    summary="residual-threshold monitor of seed 001 (lateral residual, optional norm of g_hat)",
     aliases=("monitor",))
 
 STAGES = (MONITOR,)
