@@ -20,7 +20,6 @@ from ftc_common.vehicle import G_ACC, load_vehicle_params, wheel_positions
 from ftc_common.wheels import FL, FR, INDEX, RL, RR, SEED000_NUMBER, WHEELS
 import numpy as np
 import pytest
-import scipy.optimize
 
 VEH = load_vehicle_params('chen2019')
 MG = VEH.m * G_ACC
@@ -38,11 +37,91 @@ def cost_23(fx: np.ndarray, bx: np.ndarray, w: np.ndarray, kf: float, dmz: float
     return kf * float(fx @ (w * fx)) + (1.0 - kf) * (float(bx @ fx) - dmz) ** 2
 
 
-def numeric_min(cost, n: int = 4) -> np.ndarray:
-    """Numeric minimiser of a smooth cost (BFGS, finite-difference gradient)."""
-    res = scipy.optimize.minimize(cost, np.zeros(n), method='BFGS',
-                                  options={'gtol': 1e-9, 'maxiter': 10000})
-    return res.x
+# --- optimality conditions of the quadratic costs (no iterative optimiser) -----------------
+#
+# J(f) = kf*f'Wf + (1-kf)*(Af - v)'Q(Af - v) (eq 23: A = Bx, Q = 1; the augmented cost:
+# A = [force row; Bx]) is a quadratic with Hessian 2*M, M = kf*W + (1-kf)*A'QA, and
+# lambda_min(M) >= kf*min(w) > 0 (Weyl: A'QA is positive semi-definite; eq 26). So f* is THE
+# minimiser iff grad J(f*) = 2*kf*W f* + 2*(1-kf)*A'Q(Af* - v) = 0, and exactly
+# J(f* + d) - J(f*) = grad'd + d'Md. The tests check these conditions on the computed f*
+# to a rounding budget derived from the problem's own numbers, not against an optimiser's
+# stopping point (a BFGS comparison at 1e-2 N failed on another CPU by 0.0114 N).
+#
+# Rounding budget (Higham, Accuracy and Stability of Numerical Algorithms, 2002, sec. 3.1:
+# a sum/dot product of n terms has forward error <= gamma_n*sum|terms|, gamma_n ~ n*eps):
+# (27) costs ~12 roundings per component (q = sum Bx^2/w, no cancellation in kf + (1-kf)*q),
+# so |f - f*| <= 12*eps*|f*| and the exact gradient there, 2*M*(f - f*), is <= 12*eps*scale;
+# evaluating the gradient adds <= ~8*eps*scale, scale = the sum of |terms| of its formula.
+# Likewise J itself is evaluated to <= ~10*eps*(sum of |terms|). ROUNDING_ULPS = 100 is 5x
+# the worst case (200x the measured 0.4 eps), whatever the summation order, BLAS or FMA use;
+# an allocation wrong by more than ~1e-13 of the force scale (1e-10 N per kN) fails it.
+EPS = float(np.finfo(np.float64).eps)
+ROUNDING_ULPS = 100.0
+#: J-increase asked of a minimum along each probe direction, in units of J's rounding floor.
+PROBE_MARGIN = 1e6
+
+
+def _problem(rows, w, v, q):
+    a = np.atleast_2d(np.asarray(rows, dtype=float))
+    return a, np.asarray(w, dtype=float), np.atleast_1d(np.asarray(v, dtype=float)), \
+        np.atleast_1d(np.asarray(q, dtype=float))
+
+
+def quadratic_cost(f, rows, w, kf, v, q) -> float:
+    """J = kf*f'Wf + (1-kf)*(Af - v)'Q(Af - v); one row Bx with Q = 1 is eq 23 (cost_23)."""
+    a, w, v, q = _problem(rows, w, v, q)
+    r = a @ f - v
+    return kf * float(f @ (w * f)) + (1.0 - kf) * float(r @ (q * r))
+
+
+def cost_gradient(f, rows, w, kf, v, q) -> np.ndarray:
+    """Analytic gradient of :func:`quadratic_cost`: 2*kf*W f + 2*(1-kf)*A'Q(Af - v)."""
+    a, w, v, q = _problem(rows, w, v, q)
+    return 2.0 * kf * w * f + 2.0 * (1.0 - kf) * (a.T @ (q * (a @ f - v)))
+
+
+def gradient_scale(f, rows, w, kf, v, q) -> np.ndarray:
+    """Per component, the sum of |terms| of the gradient formula (its rounding is relative
+    to this, not to the gradient, which is 0 at the optimum)."""
+    a, w, v, q = _problem(rows, w, v, q)
+    return 2.0 * kf * w * np.abs(f) \
+        + 2.0 * (1.0 - kf) * (np.abs(a).T @ (q * (np.abs(a) @ np.abs(f) + np.abs(v))))
+
+
+def cost_rounding(f, rows, w, kf, v, q, ulps: float = ROUNDING_ULPS) -> float:
+    """Bound on the rounding error of a computed J near f: ulps*eps*(sum of |terms|)."""
+    a, w, v, q = _problem(rows, w, v, q)
+    terms = kf * float(w @ (f * f)) \
+        + (1.0 - kf) * float(q @ (np.abs(a) @ np.abs(f) + np.abs(v)) ** 2)
+    return ulps * EPS * terms
+
+
+def assert_minimiser(f, rows, w, kf, v, q, ulps: float = ROUNDING_ULPS) -> None:
+    """f is the unconstrained minimiser of quadratic_cost: zero gradient, positive-definite
+    Hessian, and a larger J at f +- h*u for 32 random unit directions u (fixed seed)."""
+    a, w, v, q = _problem(rows, w, v, q)
+    f = np.asarray(f, dtype=float)
+    # first-order condition
+    g = cost_gradient(f, a, w, kf, v, q)
+    tol = ulps * EPS * gradient_scale(f, a, w, kf, v, q)
+    assert np.all(np.abs(g) <= tol), (g, tol)
+    # second-order condition: 2*M >= 2*kf*min(w) (Weyl), eigvalsh's error <= ~n*eps*||H||
+    hessian = 2.0 * (kf * np.diag(w) + (1.0 - kf) * a.T @ (q[:, None] * a))
+    lam_min = kf * float(np.min(w))
+    assert np.linalg.eigvalsh(hessian).min() >= 2.0 * lam_min \
+        - ulps * EPS * np.linalg.norm(hessian, 2) > 0.0
+    # cost values: h such that the guaranteed increase lam_min*h^2 is PROBE_MARGIN times J's
+    # rounding floor (h ~ 1e-3 of the force scale here); J(f*+hu) - J(f*-hu) = 2h*grad'u = 0
+    # up to that floor (a quadratic: no truncation error)
+    err = cost_rounding(f, a, w, kf, v, q, ulps)
+    h = math.sqrt(PROBE_MARGIN * err / lam_min)
+    j0 = quadratic_cost(f, a, w, kf, v, q)
+    for u in np.random.default_rng(23).normal(size=(32, f.size)):
+        d = h * u / np.linalg.norm(u)
+        j_plus = quadratic_cost(f + d, a, w, kf, v, q)
+        j_minus = quadratic_cost(f - d, a, w, kf, v, q)
+        assert min(j_plus, j_minus) - j0 >= 0.5 * lam_min * h * h, (j0, j_plus, j_minus)
+        assert abs(j_plus - j_minus) <= 4.0 * err, (j_plus - j_minus, err)
 
 
 def allocator(**changes) -> TorqueAllocator:
@@ -170,14 +249,18 @@ def test_closed_form_is_the_minimiser_of_j23(kf, df, ax, ay, dmz):
     w = weights(vertical_loads(VEH, ax, ay), VEH.m)
     bx = bx_row(VEH, df)
     fx = allocate_closed_form(bx, w, kf, dmz)
-    fx_num = numeric_min(lambda f: cost_23(f, bx, w, kf, dmz))
-    # BFGS with finite-difference gradients stops ~1e-5 N from the optimum of this quadratic
-    # (forces ~1e2-1e3 N); 1e-2 N is far below any physical meaning and well above that noise.
-    np.testing.assert_allclose(fx, fx_num, atol=1e-2)
-    # Direct (27) with the 4x4 inverse, to machine precision
+    # optimality conditions of J (23) at (27): zero gradient, Hessian > 0, J larger around it
+    assert_minimiser(fx, bx, w, kf, dmz, 1.0)
+    assert quadratic_cost(fx, bx, w, kf, dmz, 1.0) == pytest.approx(
+        cost_23(fx, bx, w, kf, dmz), rel=1e-12)        # the helper is eq 23 (cost_23)
+    # Direct (27) with the 4x4 matrix: LAPACK's LU solve is backward stable, forward error
+    # <~ kappa*n*eps with kappa(M) <= 30 in these cases, i.e. ~1e-14; 1e-10 on any BLAS.
     hessian = kf * np.diag(w) + (1 - kf) * np.outer(bx, bx)
     np.testing.assert_allclose(fx, np.linalg.solve(hessian, (1 - kf) * bx * dmz), rtol=1e-10)
-    assert float(bx @ fx) == pytest.approx(float(bx @ fx_num), abs=1e-2)
+    # achieved moment = the shrink formula DeltaMz*(1-kf)*q/(kf + (1-kf)*q), q = sum Bx^2/w
+    # (all Bx_i*Fx_i of one sign: no cancellation, ~10 roundings)
+    q = float(np.sum(bx * bx / w))
+    assert float(bx @ fx) == pytest.approx(dmz * (1 - kf) * q / (kf + (1 - kf) * q), rel=1e-12)
     assert abs(float(bx @ fx)) < abs(dmz)      # eq 27 under-delivers (EQUATIONS 4.1 item 10)
 
 
@@ -187,13 +270,12 @@ def test_augmented_is_the_minimiser_of_its_cost():
     rows = np.vstack((force_row(df, dr), bx_row(VEH, df, dr)))
     v = np.array([600.0, 1800.0])
     q = np.array([VEH.bf ** 2, 1.0])
-
-    def cost(f: np.ndarray) -> float:
-        r = rows @ f - v
-        return kf * float(f @ (w * f)) + (1 - kf) * float(r @ (q * r))
-
     fx = allocate_augmented(rows, w, kf, v, q)
-    np.testing.assert_allclose(fx, numeric_min(cost), atol=1e-2)   # same reason as above
+    # Optimality conditions as for (27). The k x k solve of the push-through form is backward
+    # stable (LU with pivoting), so it adds <= kappa(gram)*gamma_k*eps of the scale: budget
+    # scaled by kappa (2.1 here).
+    gram = (rows / w) @ rows.T + np.diag(kf / (1 - kf) / q)
+    assert_minimiser(fx, rows, w, kf, v, q, ulps=ROUNDING_ULPS * np.linalg.cond(gram))
     # one row with Q = 1 is exactly (27)
     np.testing.assert_allclose(allocate_augmented(rows[1], w, kf, [1800.0], [1.0]),
                                allocate_closed_form(rows[1], w, kf, 1800.0), rtol=1e-12)
@@ -334,12 +416,27 @@ def test_torque_saturation_is_reallocated():
     plain = float(bx @ np.clip(raw, -limit, limit))
     assert dmz - result.yaw_moment_achieved < dmz - plain
     np.testing.assert_allclose(result.torque, VEH.r * result.force, rtol=1e-15)
-    # Here the cascade reaches the box-constrained optimum of J (23) (L-BFGS-B, same
-    # finite-difference tolerance reasoning as above, scaled to ~1.6e3 N forces).
-    box = scipy.optimize.minimize(lambda f: cost_23(f, bx, w, kf, dmz), np.zeros(4),
-                                  method='L-BFGS-B', bounds=list(zip(-limit, limit)),
-                                  options={'ftol': 1e-15, 'gtol': 1e-10}).x
-    np.testing.assert_allclose(result.force, box, atol=0.1)
+    # Here the cascade reaches the box-constrained optimum of J (23): the KKT conditions of
+    # this convex QP (sufficient, as the Hessian is positive definite), checked on the result
+    # instead of an L-BFGS-B stopping point. Zero gradient on the free wheels; on a wheel at
+    # +limit (-limit) the gradient is <= 0 (>= 0), i.e. moving it back inside raises J. Same
+    # rounding budget as assert_minimiser; the saturated wheels' multipliers are far from 0.
+    f = result.force
+    g = cost_gradient(f, bx, w, kf, dmz, 1.0)
+    tol = ROUNDING_ULPS * EPS * gradient_scale(f, bx, w, kf, dmz, 1.0)
+    upper, lower = f >= limit * (1 - 1e-12), f <= -limit * (1 - 1e-12)
+    free = ~(upper | lower)
+    assert list(free) == [i not in (FL, FR) for i in range(4)]
+    assert np.all(np.abs(g[free]) <= tol[free]), (g, tol)
+    assert np.all(g[upper] < -1e6 * tol[upper]) and np.all(g[lower] > 1e6 * tol[lower])
+    # ... and by cost values: no feasible point near it (random directions projected on the
+    # box, step h of assert_minimiser's rule) has a lower J (23) than J's rounding floor allows.
+    err = cost_rounding(f, bx, w, kf, dmz, 1.0)
+    h = math.sqrt(PROBE_MARGIN * err / (kf * float(np.min(w))))
+    j0 = cost_23(f, bx, w, kf, dmz)
+    for u in np.random.default_rng(29).normal(size=(32, 4)):
+        trial = np.clip(f + h * u / np.linalg.norm(u), -limit, limit)
+        assert cost_23(trial, bx, w, kf, dmz) >= j0 - 2.0 * err
 
 
 def test_allocate_with_limits_passes():

@@ -4,7 +4,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -306,15 +305,37 @@ def test_far_hint_falls_back_or_converges() -> None:
     assert proj.lateral_offset == pytest.approx(-0.8, abs=1e-9)
 
 
-def test_projection_with_hint_is_fast() -> None:
-    path = make_path("circle_then_line", {})
+@pytest.mark.parametrize("path_type", ALL_TYPES)
+def test_projection_with_hint_is_fast(path_type: str) -> None:
+    # "Fast" as a count of work, not a wall-clock time (a timing bound depends on the
+    # machine and its load): with the previous s as hint, project() must stay local (never
+    # the O(n) nearest-knot search over the ~1e3-4e3 knots) and converge like Newton, so
+    # O(1) path evaluations per call (each a bisect and ~30 flops; ~10 us measured). From a
+    # hint ~0.1 m off (the point spacing), quadratic convergence reaches the 1e-10 m step
+    # tolerance in <= 3 iterations (+ 1 final evaluation): measured <= 4 per call on every
+    # path type; 6 leaves room for a step that lands near the stopping tolerance, while a
+    # global search (thousands of distances) or a linearly converging iteration (~30) fails.
+    path = make_path(path_type, {})
     points = [offset_point(path, s, 0.3) for s in np.linspace(0.0, path.length, 4000)]
-    hint = 0.0
-    start = time.perf_counter()
+    evaluations, global_searches = [0], [0]
+    evaluate, nearest = path._eval, path._nearest_knot
+
+    def counted_eval(s: float):
+        evaluations[0] += 1
+        return evaluate(s)
+
+    def counted_nearest(x: float, y: float) -> float:
+        global_searches[0] += 1
+        return nearest(x, y)
+
+    path._eval, path._nearest_knot = counted_eval, counted_nearest  # instance attributes
+    hint, per_call = 0.0, []
     for x, y in points:
+        before = evaluations[0]
         hint = path.project(x, y, 0.0, s_hint=hint).s
-    per_call = (time.perf_counter() - start) / len(points)
-    assert per_call < 2e-4  # ~10 us measured; generous for loaded CI machines
+        per_call.append(evaluations[0] - before)
+    assert global_searches[0] == 0
+    assert max(per_call) <= 6 and min(per_call) >= 2   # >= 1 Newton step + the final eval
 
 
 # --- parameters ----------------------------------------------------------------------------------
