@@ -30,6 +30,31 @@ def test_bad_scenario_is_refused_in_one_sentence_before_anything_starts(tmp_path
     assert not (tmp_path / "out").exists()      # refused before anything started
 
 
+import pytest  # noqa: E402
+
+
+@pytest.mark.parametrize("params, words", [
+    ({"obsrver": {"xi0": [0.1, 0.1, 0.1]}}, ["controller.params.obsrver", "unknown node", "observer"]),
+    ({"observer": {"vehicel": "x"}}, ["controller.params.observer.vehicel", "unknown parameter",
+                                      "vehicle"]),
+    ({"smc_controller": {"wn": 50.0}}, ["controller.params.smc_controller.wn", "[0.1, 20.0]"]),
+    ({"smc_controller": {"wn": "fast"}}, ["controller.params.smc_controller.wn", "wrong type"]),
+    ({"observer": {"estimator": "kalman"}}, ["controller.params.observer.estimator", "smo, luenberger"]),
+])
+def test_bad_controller_params_are_refused_before_the_run(tmp_path, params, words):
+    data = yaml.safe_load((SCENARIOS / "chen2019_case1_lane_change.yaml").read_text())
+    data["controller"]["params"] = params
+    bad = tmp_path / "typo.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    result = ftc("run", str(bad), "--out", str(tmp_path / "out"))
+    assert result.returncode == 2, result.stderr
+    assert "typo.yaml" in result.stderr
+    for word in words:
+        assert word in result.stderr
+    assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
 def test_unknown_configuration_is_refused(tmp_path):
     result = ftc("run", "steady_state_circle", "--config", "bogus", "--out", str(tmp_path / "o"))
     assert result.returncode == 2 and "bogus" in result.stderr and "nominal" in result.stderr

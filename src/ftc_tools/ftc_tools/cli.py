@@ -131,13 +131,14 @@ def _root() -> Path:
 def cmd_run(args) -> int:
     from vehicle_sim.scenario import ScenarioError, load_scenario
 
-    from ftc_tools.configurations import PLANNED, configuration
+    from ftc_tools.configurations import PLANNED, check_node_params, configuration
     from ftc_tools.launcher import run_in_process, run_multiprocess, write_params
     from ftc_tools.run_metrics import metrics_from_bag
 
     try:
         scenario = load_scenario(args.scenario)
-    except ScenarioError as err:
+        check_node_params(dict(scenario.controller_params or {}), str(scenario.source))
+    except (ScenarioError, ValueError) as err:
         print(f"scripts/ftc run: {err}", file=sys.stderr)
         return 2
     name = args.config or scenario.controller_config

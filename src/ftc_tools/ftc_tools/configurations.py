@@ -134,6 +134,59 @@ def stage_spec(name: str):
     raise ValueError(f"unknown stage {name!r}; stages: {', '.join(sorted(specs))}")
 
 
+def check_node_params(values: dict, where: str) -> None:
+    """Refuse, in one sentence naming ``where``, the key and the allowed names, a mapping node
+    -> parameters (a scenario's ``controller.params``) with an unknown node, an unknown
+    parameter, or a value outside its descriptor's range or choices."""
+    from ftc_common.node_config import config_defaults
+
+    specs = stage_specs()
+    for node, params in dict(values or {}).items():
+        if node not in specs:
+            raise ValueError(f"{where}: controller.params.{node}: unknown node; allowed: "
+                             f"{', '.join(sorted(specs))}")
+        spec = specs[node]
+        if not isinstance(params, dict) and not hasattr(params, "items"):
+            raise ValueError(f"{where}: controller.params.{node}: expected a mapping of parameter "
+                             f"names to values, got {params!r}")
+        defaults = config_defaults(spec.package, spec.config_file, spec.name)
+        defaults.pop("use_sim_time", None)
+        for name, value in dict(params).items():
+            key = f"controller.params.{node}.{name}"
+            if name not in defaults:
+                raise ValueError(f"{where}: {key}: unknown parameter of {node}; allowed: "
+                                 f"{', '.join(sorted(defaults))}")
+            _check_value(where, key, value, defaults[name], spec.params.get(name))
+
+
+def _check_value(where: str, key: str, value, default, desc) -> None:
+    """The checks rclpy applies at node start (type of the default, descriptor range and
+    choices), made before the run so a typo costs no run."""
+    import math
+    number = (int, float)
+    if isinstance(default, bool) or isinstance(value, bool):
+        ok = isinstance(value, bool) and isinstance(default, bool)
+    elif isinstance(default, number):
+        ok = isinstance(value, number) and (isinstance(default, float) or isinstance(value, int))
+    elif isinstance(default, (list, tuple)):
+        ok = isinstance(value, (list, tuple)) and (
+            not default or all(isinstance(v, type(default[0])) or
+                               (isinstance(default[0], float) and isinstance(v, int)) for v in value))
+    else:
+        ok = isinstance(value, type(default))
+    if not ok:
+        raise ValueError(f"{where}: {key}: {value!r} has the wrong type; expected a value like "
+                         f"the default {default!r}")
+    if desc is None:
+        return
+    if desc.choices and value not in desc.choices:
+        raise ValueError(f"{where}: {key}: {value!r} is not allowed; allowed: {', '.join(desc.choices)}")
+    if desc.lo is not None and isinstance(value, number) and not isinstance(value, bool):
+        if not (math.isfinite(value) and desc.lo <= value <= desc.hi):
+            raise ValueError(f"{where}: {key}: {value!r} is outside [{desc.lo}, {desc.hi}]"
+                             f" ({desc.description})")
+
+
 def configuration(name: str) -> Configuration:
     """The configuration called ``name``; ValueError naming the available ones otherwise."""
     if name in CONFIGURATIONS:

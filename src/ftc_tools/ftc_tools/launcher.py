@@ -56,6 +56,8 @@ def write_params(out_dir: Path, scenario, config: Configuration,
     period and road friction where they take them, then the scenario's
     ``controller.params`` overrides (a mapping node name -> parameters).
     """
+    from ftc_tools.configurations import check_node_params
+    check_node_params(dict(scenario.controller_params or {}), str(scenario.source))
     params_dir = out_dir / "params"
     params_dir.mkdir(parents=True, exist_ok=True)
     vehicle = scenario.vehicle
