@@ -1,7 +1,7 @@
 # Source this file (bash) to use the built workspace: `source scripts/env.sh`.
 # It activates .venv (if scripts/setup made one), sources /opt/ros/jazzy on a ROS machine, then
 # ros2_ws/install/setup.bash, which puts every package and message type on PYTHONPATH and the
-# generated libraries on LD_LIBRARY_PATH (PYTHONPATH alone is not enough, see ROS_ON_PIP.md).
+# generated libraries on LD_LIBRARY_PATH (PYTHONPATH alone is not enough, see docs/ros-on-pip.md).
 # Defaults keep this graph on this machine; export your own values first to override them.
 _ftc_root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 if [ ! -f "$_ftc_root/ros2_ws/install/setup.bash" ]; then

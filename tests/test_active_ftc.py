@@ -18,7 +18,7 @@ FAULT_FREE = ["haddad2014_double_lane_change_nofault", "chen2019_case1_lane_chan
 def test_active_ftc_keeps_the_double_lane_change_in_the_lane(recorded_run):
     _, m, _ = recorded_run(DLC, "active_ftc")
     assert not m["left_lane"]
-    # the lane margin of EQUATIONS.md 2.2: (3.5 - 1.7)/2 m
+    # the lane margin of docs/equations.md 2.2: (3.5 - 1.7)/2 m
     assert m["max_abs_lateral_offset_m"] < 0.9
 
 
@@ -56,7 +56,7 @@ def test_combined_ftc_at_least_as_good_as_the_better_of_passive_and_active(recor
 def test_rear_steering_after_activation_stays_in_travel_without_chatter(recorded_run):
     _, m, _ = recorded_run(DLC, "combined_ftc")
     assert m["rear_steer_active_time_s"] > 1.0
-    assert m["max_abs_rear_steer_deg"] <= 10.0 + 1e-6        # 0.1745 rad travel (EQUATIONS.md 2.4)
+    assert m["max_abs_rear_steer_deg"] <= 10.0 + 1e-6        # 0.1745 rad travel (docs/equations.md 2.4)
     # no chattering: a steady rate RMS well below the 0.5 rad/s rate scale of the actuator
     assert m["rear_steer_rate_rms_rad_s"] < 0.25
 

@@ -1,6 +1,6 @@
 """Seed 000 (Chen et al. 2019) through the node graph, in process: the acceptance figures.
 
-The figures are issue 4's (EQUATIONS.md 1.10 for the cases). They are asserted as stated;
+The figures are issue 4's (docs/equations.md 1.10 for the cases). They are asserted as stated;
 where the chain does not reach one yet, the test is an ``xfail(strict=True)`` naming the
 measured value, so it turns red (and must be promoted) once the figure is reached.
 """
@@ -66,5 +66,5 @@ def test_metrics_carry_the_command_and_estimate_figures(runs):
                 "luenberger_sideslip_rms_error_deg"):
         assert m[key] is not None and m[key] > 0.0, key
     assert -1.0 <= m["fault_estimate_correlation"] <= 1.0
-    # the allocator respects the 400 N m motor limit (EQUATIONS.md 1.8)
+    # the allocator respects the 400 N m motor limit (docs/equations.md 1.8)
     assert m["max_abs_wheel_torque_nm"] <= 400.0 + 1e-9

@@ -4,7 +4,7 @@ The ``ros-jazzy-*`` wheels are built in a manylinux container, so their ``share/
 files name that machine's Python headers and numpy include directory
 (``/opt/python/cp3XX-cp3XX/...``). CMake's ``find_package`` for message generation then points
 the compiler at directories that do not exist here. This rewrites both to this interpreter's
-real paths (see ../shared/design/ROS_ON_PIP.md, recipe step 4). Idempotent: a second run finds
+real paths (see docs/ros-on-pip.md, recipe step 4). Idempotent: a second run finds
 nothing to change. Re-run after reinstalling any ros-* wheel (scripts/setup does).
 
 Usage: python repair_wheel_cmake.py VENV

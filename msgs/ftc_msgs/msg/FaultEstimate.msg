@@ -1,4 +1,4 @@
-# Time-delay estimate of the lumped dynamic fault input g(t) of eq 11 (EQUATIONS.md 1.6, eq 16).
+# Time-delay estimate of the lumped dynamic fault input g(t) of eq 11 (docs/equations.md 1.6, eq 16).
 # It is the disturbance level in the model's state equation, not the physical fault size.
 std_msgs/Header header      # stamp: time of the state estimate it was computed from
 

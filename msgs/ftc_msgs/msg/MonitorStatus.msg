@@ -1,4 +1,4 @@
-# Residual-threshold fault monitor (EQUATIONS.md 2.2; seed 001).
+# Residual-threshold fault monitor (docs/equations.md 2.2; seed 001).
 std_msgs/Header header      # stamp: time of the residual sample evaluated
 uint8 NOMINAL=0             # no alarm: front steering only
 uint8 REAR_STEER_ACTIVE=1   # alarm latched: rear steering switched in

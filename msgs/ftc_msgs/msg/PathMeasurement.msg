@@ -1,5 +1,5 @@
 # Path-following measurement from the simulator's sensors (pose projected onto the reference
-# path; EQUATIONS.md 1.3, eqs 8-10). Path frame: tangent along travel, normal to the left.
+# path; docs/equations.md 1.3, eqs 8-10). Path frame: tangent along travel, normal to the left.
 std_msgs/Header header      # stamp: sample time; frame_id: map
 float64 lateral_offset      # e [m]: CG distance from the path, positive when the CG is left of the path
 float64 heading_error       # psi = psi_h - psi_d [rad], wrapped to (-pi, pi]; positive when pointing left of the tangent

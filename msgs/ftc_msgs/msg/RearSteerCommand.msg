@@ -1,4 +1,4 @@
-# Rear-axle steering command (EQUATIONS.md 2.4-2.6: flatness reference + backstepping torque).
+# Rear-axle steering command (docs/equations.md 2.4-2.6: flatness reference + backstepping torque).
 std_msgs/Header header      # stamp: the measurement it was computed from (lockstep key)
 uint8 ANGLE=0               # the actuator tracks reference_angle (position servo)
 uint8 TORQUE=1              # the actuator is driven by actuator_torque U_r (seed 001 eq 39)

@@ -1,4 +1,4 @@
-# Upper-layer sliding-mode control output (EQUATIONS.md 1.7, eqs 17-22): u = [delta_f, DeltaMz].
+# Upper-layer sliding-mode control output (docs/equations.md 1.7, eqs 17-22): u = [delta_f, DeltaMz].
 std_msgs/Header header      # stamp: the measurement it was computed from; frame_id: base_link
 float64 front_steer         # delta_f command [rad]: front road-wheel angle, left (CCW) positive
 float64 yaw_moment          # DeltaMz [N m]: external yaw moment demanded from the motors, CCW positive

@@ -1,4 +1,4 @@
-# Per-wheel in-wheel-motor command from the allocator (EQUATIONS.md 1.8, eqs 23-32).
+# Per-wheel in-wheel-motor command from the allocator (docs/equations.md 1.8, eqs 23-32).
 # Torque and force act along each wheel's heading; forward (driving) positive.
 std_msgs/Header header      # stamp: the measurement it was computed from (lockstep key)
 WheelValues torque          # motor torque command T_i = r * Fx_i [N m], driving positive

@@ -1,4 +1,4 @@
-# Residual-threshold fault monitor node (fault_monitor/monitor_node.py), seed 001 / EQUATIONS.md
+# Residual-threshold fault monitor node (fault_monitor/monitor_node.py), seed 001 / docs/equations.md
 # 2.2. Defaults equal MonitorParams (a test checks it).
 fault_monitor:
   ros__parameters:

@@ -1,6 +1,6 @@
 """
 Detector evaluation over recorded series: the monitor's alarm rule in batch form, and seed
-002's frame metrics (EQUATIONS.md 3.4), pure numpy.
+002's frame metrics (docs/equations.md 3.4), pure numpy.
 
 :func:`first_alarm_index` is :class:`fault_monitor.monitor.ResidualMonitor`'s decision rule
 (alarm on the N-th consecutive finite sample strictly above the threshold, non-finite samples
@@ -9,7 +9,7 @@ campaign can score a thousand runs and sweep thresholds in seconds. It is the sa
 an approximation: ``test_detection.py`` checks it sample for sample against the streaming
 monitor on random series with gaps.
 
-Seed 002 (Bose et al.) metrics, pooled over runs as EQUATIONS.md 3.4 [fix] reads eqs 15-17:
+Seed 002 (Bose et al.) metrics, pooled over runs as docs/equations.md 3.4 [fix] reads eqs 15-17:
 
 * (15) fault detection rate FD_rate = 100 * sum_i F_F,i / sum_i F_act,i [%]: faulty frames
   flagged over actually faulty frames;
@@ -32,7 +32,7 @@ from typing import Iterable, Optional, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-#: Seed 002's frame period [s]: the TME Motorway dataset is recorded at 20 Hz (EQUATIONS.md 3.3).
+#: Seed 002's frame period [s]: the TME Motorway dataset is recorded at 20 Hz (docs/equations.md 3.3).
 FRAME_PERIOD_S = 0.05
 
 
@@ -115,7 +115,7 @@ def debounced_latch(flags: ArrayLike, debounce: int = 1) -> NDArray[np.bool_]:
 @dataclass(frozen=True)
 class FrameCounts:
     """
-    Frame counts of one or more runs (seed 002's symbols, EQUATIONS.md 3.4).
+    Frame counts of one or more runs (seed 002's symbols, docs/equations.md 3.4).
 
     frames F_i: frames considered; faulty F_act: frames with the fault active; detected
     F_F: faulty frames flagged; missed F_MO = F_act - F_F; false_positive: healthy frames

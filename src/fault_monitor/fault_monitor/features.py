@@ -1,8 +1,8 @@
 """
-Per-frame detection features from a run's control-rate series (EQUATIONS.md 3.3 [proposed]),
+Per-frame detection features from a run's control-rate series (docs/equations.md 3.3 [proposed]),
 pure numpy.
 
-Seed 002 (Bose et al.) classifies 20 Hz frames of a motorway dataset; EQUATIONS.md 3.3
+Seed 002 (Bose et al.) classifies 20 Hz frames of a motorway dataset; docs/equations.md 3.3
 replaces its image features by residual features of our closed loop, one frame = one 20 Hz
 sample (every ``round(0.05 / period)``-th control period), label = fault active:
 

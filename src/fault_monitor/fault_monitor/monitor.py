@@ -1,11 +1,11 @@
 """
-Residual-threshold fault monitor of seed 001 (EQUATIONS.md 2.2), pure Python.
+Residual-threshold fault monitor of seed 001 (docs/equations.md 2.2), pure Python.
 
 Haddad et al. (2014) monitor the lateral position: the residual r_Y = Y_ref - Y is compared
 with a threshold, and when it is exceeded the rear-steer outer and inner loops (2.4, 2.6) are
 switched in; before, d_r = 0 and only the nominal front controller acts (2.7).
 
-Residual and sign (EQUATIONS.md section 0 conventions):
+Residual and sign (docs/equations.md section 0 conventions):
 
 * ``residual='y_ref'``: r = Y_ref(X) - Y, with Y_ref evaluated at the vehicle's current X
   (spatial parametrisation of 2.4 [proposed]); meaningful for Y(X) paths (the double lane
@@ -22,7 +22,7 @@ Decision logic [paper: residual vs threshold, latched; values proposed in 2.2]:
 
 * alarm when |r| > r_th (default 0.5 m) on ``debounce_samples`` (default 3) consecutive
   accepted samples; the alarm time is the stamp of the N-th sample;
-* optional second residual on the seed-000 fault estimate, ||g_hat|| (EQUATIONS.md 1.6,
+* optional second residual on the seed-000 fault estimate, ||g_hat|| (docs/equations.md 1.6,
   4.3 item 6): alarm when ||g_hat|| > ``fault_estimate_threshold`` on
   ``fault_estimate_debounce`` consecutive samples (off by default: threshold None). It reacts
   to the actuator deficiency itself, before the car has drifted;
@@ -76,7 +76,7 @@ def _check_positive(name: str, value: Any) -> None:
 @dataclass(frozen=True)
 class MonitorParams:
     """
-    Thresholds, debounce and lane geometry of the monitor (EQUATIONS.md 2.2; SI units).
+    Thresholds, debounce and lane geometry of the monitor (docs/equations.md 2.2; SI units).
 
     ``fault_estimate_threshold`` is in the units of ||g_hat|| (mixed, those of x_dot of
     seed 000 eq 11); None disables the second residual.
@@ -156,7 +156,7 @@ class MonitorOutput:
     fault_estimate_count: int
 
 
-# --- residuals (EQUATIONS.md 2.2) -------------------------------------------------------------
+# --- residuals (docs/equations.md 2.2) -------------------------------------------------------------
 
 
 def residual_from_projection(projection: Projection) -> float:

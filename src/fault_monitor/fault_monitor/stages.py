@@ -1,7 +1,7 @@
 """The fault-monitor stage, declared once (:mod:`ftc_common.stage_spec`).
 
 Pure (no rclpy): the node, the headless runner and offline reprocessing run :data:`MONITOR`.
-Per period k: the lateral residual r = -e of the path measurement (EQUATIONS.md 2.2) and,
+Per period k: the lateral residual r = -e of the path measurement (docs/equations.md 2.2) and,
 when ``fault_estimate_threshold`` > 0, ||g_hat_k|| of the fault estimator -> MonitorStatus
 (NOMINAL / REAR_STEER_ACTIVE, latched) stamped t_k. The alarm is also an ERROR on
 /diagnostics; a NaN/inf or stale residual never trips or clears it and is reported there.

@@ -1,5 +1,5 @@
 """
-Decision-tree fault detector in the spirit of seed 002's DFTL (EQUATIONS.md 3.3), pure
+Decision-tree fault detector in the spirit of seed 002's DFTL (docs/equations.md 3.3), pure
 (numpy + scikit-learn).
 
 Seed 002 grows a tree whose splits maximise the weighted information gain dIG (eq 11) with

@@ -1,6 +1,6 @@
 """
 Tests of fault_monitor.detection: the monitor's alarm rule in batch form (against the
-streaming ResidualMonitor), seed 002's frame metrics (EQUATIONS.md 3.4) against hand counts,
+streaming ResidualMonitor), seed 002's frame metrics (docs/equations.md 3.4) against hand counts,
 and the run-level outcomes.
 """
 from __future__ import annotations
@@ -77,7 +77,7 @@ def test_trip_level_and_calibration():
 
 
 def test_seed002_worked_example():
-    # EQUATIONS.md 3.4: 25 frames (5 vehicles x 5 frames), 5 actually faulty, 4 detected:
+    # docs/equations.md 3.4: 25 frames (5 vehicles x 5 frames), 5 actually faulty, 4 detected:
     # FD rate 80 %; loss rate 1 missed / 25 frames = 4 % (normalised by ALL frames).
     labels = np.zeros((5, 5), bool)
     labels[:, 4] = True                         # the last frame of each vehicle is faulty

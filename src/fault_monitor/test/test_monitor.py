@@ -1,5 +1,5 @@
 """
-Tests of the residual-threshold monitor (fault_monitor.monitor, EQUATIONS.md 2.2), no ROS.
+Tests of the residual-threshold monitor (fault_monitor.monitor, docs/equations.md 2.2), no ROS.
 
 Unit tests feed hand-made residual sequences at the 10 ms period. The plant tests run the
 seed-001 double lane change with the nominal front controller only (rear angle 0) and the

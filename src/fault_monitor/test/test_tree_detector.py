@@ -1,5 +1,5 @@
 """
-Tests of fault_monitor.tree_detector (seed 002's DFTL, EQUATIONS.md 3.3) and
+Tests of fault_monitor.tree_detector (seed 002's DFTL, docs/equations.md 3.3) and
 fault_monitor.features: the weighted Gini / information gain / diagnostic rate against hand
 computations, the sklearn tree splitting where eq 11 says it should, and the frame features.
 """

@@ -1,5 +1,5 @@
 # Torque allocator node (ftc_allocator/allocator_node.py): orientated tyre-force allocation of
-# seed 000 (eqs 23-32, EQUATIONS.md 1.8) with the speed-keeping force row. Defaults equal
+# seed 000 (eqs 23-32, docs/equations.md 1.8) with the speed-keeping force row. Defaults equal
 # AllocatorParams (a test checks it); reasons for [proposed] values are in allocation.py.
 torque_allocator:
   ros__parameters:

@@ -3,28 +3,28 @@ Orientated tyre-force allocation to four in-wheel motors (seed 000, eqs 23-32).
 
 The lower layer of Chen et al. 2019 turns the yaw-moment demand DeltaMz of the sliding-mode
 controller into four longitudinal tyre forces Fx_i and motor torques T_i = r*Fx_i by
-minimising (EQUATIONS.md 1.8)
+minimising (docs/equations.md 1.8)
 
     (23) J = kf*Fx'*W*Fx + (1 - kf)*(Bx*Fx - DeltaMz)^2,
 
 with load-dependent weights W (eqs 29, 31) and an adaptive trade-off kf (eq 32'). The default
-adds a total-force row that keeps the speed (EQUATIONS.md 1.8 "Speed keeping") and the
-actuator limits with re-allocation (EQUATIONS.md 1.8 "Actuator limits").
+adds a total-force row that keeps the speed (docs/equations.md 1.8 "Speed keeping") and the
+actuator limits with re-allocation (docs/equations.md 1.8 "Actuator limits").
 
-Implementation defaults and their options (tags as in EQUATIONS.md):
+Implementation defaults and their options (tags as in docs/equations.md):
 
 * ``bx_convention``: ``'physical'`` row (3') [fix, default] or the ``'paper_literal'`` row (3).
 * ``kf_mode``: ``'adaptive'`` (32') [fix, default] or ``'fixed'`` (kf_fixed; the "without FTC"
-  baseline of EQUATIONS.md 1.10 uses kf = 0.5).
+  baseline of docs/equations.md 1.10 uses kf = 0.5).
 * ``speed_keeping``: ``'augmented'`` [fix/proposed, default], ``'load_proportional'`` (eq 30
   split added to the moment allocation (27)) or ``'none'`` (27 only, as printed).
 * speed integral ``k_i`` [proposed]: the plant's wheel viscous loss (~266 N at 20 m/s) is not in
   the feed-forward f_r*m*g, so a pure P law leaves a steady speed error; an integral term with
   clamping and conditional-integration anti-windup removes it.
 * ``force_row_weight`` [proposed]: Q = diag(force_row_weight*b_s^2, 1); 100 by default, 1 as
-  in EQUATIONS.md 1.8 (see :class:`AllocatorParams` for the measured reason).
+  in docs/equations.md 1.8 (see :class:`AllocatorParams` for the measured reason).
 
-Conventions (EQUATIONS.md section 0): body x forward, y left; yaw moment CCW positive; steering
+Conventions (docs/equations.md section 0): body x forward, y left; yaw moment CCW positive; steering
 angles positive to the left. Every per-wheel array is in :data:`ftc_common.wheels.WHEELS` order
 (front_left, front_right, rear_left, rear_right); seed 000 numbers wheels 1 = FR, 2 = FL,
 3 = RL, 4 = RR, and :data:`ftc_common.wheels.SEED000_NUMBER` maps between the two wherever a
@@ -70,21 +70,21 @@ class AllocatorParams:
     """
     Parameters of the tyre-force allocation (SI units).
 
-    Defaults follow EQUATIONS.md 1.8 and 1.11 except:
+    Defaults follow docs/equations.md 1.8 and 1.11 except:
 
-    * ``k_i`` = 0.2 1/s^2 [proposed]: EQUATIONS.md has a pure P speed law, which leaves a
+    * ``k_i`` = 0.2 1/s^2 [proposed]: docs/equations.md has a pure P speed law, which leaves a
       steady speed error on the plant (wheel viscous loss); k_i = 0 is the printed law. With
       the speed loop lambda^2 + s_F*k_v*lambda + s_F*k_i (s_F = fraction of the total-force
       demand delivered, ~0.93-1 with the default force_row_weight) the roots are real for
       k_i <= s_F*k_v^2/4 ~ 0.23 1/s^2.
-    * ``force_row_weight`` = 100 [proposed]: EQUATIONS.md uses Q = diag(b_s^2, 1) (weight 1).
+    * ``force_row_weight`` = 100 [proposed]: docs/equations.md uses Q = diag(b_s^2, 1) (weight 1).
       The augmented cost delivers only s_F = q_F/(kf/(1-kf)/(weight*b_s^2) + q_F) of the
       total-force demand (q_F = sum cos^2/w_i = 4 at delta = 0); with the nominal kf = kf_max =
       0.95 (beta_hat ~ 0) weight 1 gives s_F = 0.11 and the speed drifts by metres per second;
       weight 100 gives s_F = 0.93 (0.996 at kf = 0.5). It leaves the moment row as (27) while
       the two rows are decoupled (delta = 0, ay = 0), but under saturation the force row now
       takes priority over the moment.
-    * ``mu_road``: EQUATIONS.md leaves it to the scenario (0.5 in case 1, 0.8 in case 2);
+    * ``mu_road``: docs/equations.md leaves it to the scenario (0.5 in case 1, 0.8 in case 2);
       set it per run.
     """
 
@@ -238,7 +238,7 @@ def bx_row(vehicle: Any, front_steer: float, rear_steer: float = 0.0,
     a wheel at (x_i, y_i) is M = x_i*Fy - y_i*Fx, so Bx_i = x_i*sin(delta_i) - y_i*cos(delta_i)
     (FR: bf*cos(df) + lf*sin(df); FL: -bf*cos(df) + lf*sin(df); RL: -br*cos(dr) - lr*sin(dr);
     RR: br*cos(dr) - lr*sin(dr)); delta_i = front_steer at the front, rear_steer at the rear
-    (EQUATIONS.md 1.2 and 4.3 item 1; rear_steer = 0 is the seed 000 car).
+    (docs/equations.md 1.2 and 4.3 item 1; rear_steer = 0 is the seed 000 car).
 
     ``'paper_literal'`` (3): Bx_n = (-1)^n*b_s*cos(delta_f) + lf*sin(delta_f) for the seed 000
     wheel number n (1 FR, 2 FL, 3 RL, 4 RR), b_s = bf at the front and br at the rear (equal in
@@ -268,7 +268,7 @@ def force_row(front_steer: float, rear_steer: float = 0.0) -> FloatArray:
     """
     Total-force row [-] of the speed-keeping augmentation: cos(delta_i), WHEELS order.
 
-    EQUATIONS.md 1.8 writes [cos(delta_f), cos(delta_f), 1, 1] (seed 000 has no rear
+    docs/equations.md 1.8 writes [cos(delta_f), cos(delta_f), 1, 1] (seed 000 has no rear
     steering); with rear steering the rear entries are cos(delta_r).
     """
     return np.array(_force_row(front_steer, rear_steer))
@@ -302,7 +302,7 @@ def allocate_closed_form(bx: ArrayLike, w: ArrayLike, kf: float,
 
     Fx* = (kf*W + (1-kf)*Bx'*Bx)^-1*(1-kf)*Bx'*DeltaMz becomes, with q = sum_i Bx_i^2/w_i,
     Fx*_i = (1-kf)*DeltaMz*(Bx_i/w_i)/(kf + (1-kf)*q); the achieved moment is
-    DeltaMz*(1-kf)*q/(kf + (1-kf)*q) < DeltaMz (EQUATIONS.md 1.8, 4.1 item 10).
+    DeltaMz*(1-kf)*q/(kf + (1-kf)*q) < DeltaMz (docs/equations.md 1.8, 4.1 item 10).
     Requires 0 < kf < 1 and w_i > 0 (eq 26: the Hessian is positive definite through kf*W).
     """
     bx = np.asarray(bx, dtype=np.float64)
@@ -314,7 +314,7 @@ def allocate_closed_form(bx: ArrayLike, w: ArrayLike, kf: float,
 def allocate_augmented(rows: ArrayLike, w: ArrayLike, kf: float, demand: ArrayLike,
                        row_weights: ArrayLike) -> FloatArray:
     """
-    Minimiser of the augmented cost of EQUATIONS.md 1.8 "Speed keeping" [N].
+    Minimiser of the augmented cost of docs/equations.md 1.8 "Speed keeping" [N].
 
     J = kf*Fx'*W*Fx + (1-kf)*(Ba*Fx - v)'*Q*(Ba*Fx - v) is minimised by
     Fx* = (kf*W + (1-kf)*Ba'*Q*Ba)^-1*(1-kf)*Ba'*Q*v, evaluated with the push-through identity
@@ -341,7 +341,7 @@ Solver = Callable[[NDArray[np.bool_], FloatArray], FloatArray]
 def allocate_with_limits(solve: Solver, rows: ArrayLike, demand: ArrayLike, limit: ArrayLike,
                          passes: int = 3) -> tuple[FloatArray, NDArray[np.bool_]]:
     """
-    Saturate, then re-solve for the unsaturated wheels (EQUATIONS.md 1.8 actuator limits).
+    Saturate, then re-solve for the unsaturated wheels (docs/equations.md 1.8 actuator limits).
 
     Each pass solves for the free wheels with the demand reduced by what the saturated wheels
     deliver (v - Ba[:, sat]*Fx[sat]), clips the wheels that exceed their limit and fixes them
@@ -445,7 +445,7 @@ def _allocate_with_limits(solve: Callable[[list[int], list[float]], list[float]]
 def speed_force_demand(m: float, k_v: float, v_ref: float, vx: float, f_r: float,
                        integral_force: float = 0.0) -> float:
     """
-    Total longitudinal force demand [N] (EQUATIONS.md 1.8 "Speed keeping").
+    Total longitudinal force demand [N] (docs/equations.md 1.8 "Speed keeping").
 
     Fx_tot_des = m*k_v*(v_ref - vx) + f_r*m*g, plus the [proposed] integral force
     m*k_i*int(v_ref - vx) dt computed by :class:`TorqueAllocator`.
@@ -460,7 +460,7 @@ class TorqueAllocator:
     """
     Per-period allocation of the yaw moment (and the speed-keeping force) to four motors.
 
-    One call of :meth:`step` is step 7 of the seed 000 per-step algorithm (EQUATIONS.md 1.9):
+    One call of :meth:`step` is step 7 of the seed 000 per-step algorithm (docs/equations.md 1.9):
     Fz (29), W (31), kf (32' or fixed), Bx (3' or 3), Fx* (27 / augmented / load-proportional),
     saturate and re-allocate, T_i = r*Fx_i. The only state is the speed integral.
     """

@@ -1,7 +1,7 @@
 """
 Tests of the orientated tyre-force allocation (ftc_allocator.allocation), no ROS.
 
-Reference data: EQUATIONS.md 1.8 (unit-test data of eqs 27, 29, 31), section 0 (signs, wheel
+Reference data: docs/equations.md 1.8 (unit-test data of eqs 27, 29, 31), section 0 (signs, wheel
 numbering 1 FR, 2 FL, 3 RL, 4 RR). Arrays of the module are in WHEELS order (FL, FR, RL, RR);
 the seed 000 data are compared through SEED000_NUMBER, never a hard-coded order.
 """
@@ -128,7 +128,7 @@ def allocator(**changes) -> TorqueAllocator:
     return TorqueAllocator(VEH, dataclasses.replace(AllocatorParams(), **changes))
 
 
-#: J (23) as printed: the demand term unscaled (q_M = 1); the EQUATIONS.md numeric data of
+#: J (23) as printed: the demand term unscaled (q_M = 1); the docs/equations.md numeric data of
 #: eq 27 assume it. The default is AllocatorParams.moment_row_weight = 100 1/m^2.
 PRINTED = {'moment_row_weight': 1.0}
 
@@ -143,7 +143,7 @@ def test_seed_order_mapping_is_the_documented_one():
 
 def test_static_loads_and_weights_match_equations_data():
     fz = vertical_loads(VEH, 0.0, 0.0)
-    # EQUATIONS.md 1.8 prints 1 decimal (loads) and 4 decimals (weights): half an ulp of that.
+    # docs/equations.md 1.8 prints 1 decimal (loads) and 4 decimals (weights): half an ulp of that.
     np.testing.assert_allclose(seed(fz), [2161.5, 2161.5, 1762.5, 1762.5], atol=0.05)
     np.testing.assert_allclose(seed(weights(fz, VEH.m)), [0.9077, 0.9077, 1.1132, 1.1132],
                                atol=5e-5)
@@ -216,7 +216,7 @@ def test_paper_literal_row_reproduces_eq3():
 
 
 def test_positive_moment_pushes_the_right_wheels_forward():
-    # EQUATIONS.md section 0: a forward force on a right-hand wheel gives a CCW (+) moment.
+    # docs/equations.md section 0: a forward force on a right-hand wheel gives a CCW (+) moment.
     for df in (0.0, 0.2, -0.2):
         result = allocator(speed_keeping='none').step(1500.0, df, 0.0, 0.0, 20.0, 20.0,
                                                       0.02, 1.0)
@@ -261,7 +261,7 @@ def test_closed_form_is_the_minimiser_of_j23(kf, df, ax, ay, dmz):
     # (all Bx_i*Fx_i of one sign: no cancellation, ~10 roundings)
     q = float(np.sum(bx * bx / w))
     assert float(bx @ fx) == pytest.approx(dmz * (1 - kf) * q / (kf + (1 - kf) * q), rel=1e-12)
-    assert abs(float(bx @ fx)) < abs(dmz)      # eq 27 under-delivers (EQUATIONS 4.1 item 10)
+    assert abs(float(bx @ fx)) < abs(dmz)      # eq 27 under-delivers (docs/equations.md 4.1 item 10)
 
 
 def test_augmented_is_the_minimiser_of_its_cost():
@@ -298,7 +298,7 @@ def test_augmented_meets_the_force_and_the_moment():
         1000.0, 0.1, 0.5, 3.0, 19.5, 20.0, 0.0, 0.0)
     assert result.total_force_achieved == pytest.approx(result.total_force_demand, rel=1e-2)
     assert result.yaw_moment_achieved == pytest.approx(1000.0, rel=1e-2)
-    # The EQUATIONS.md weight (1) shrinks the force row like the moment row (same q = 4 b_s^2).
+    # The docs/equations.md weight (1) shrinks the force row like the moment row (same q = 4 b_s^2).
     result = allocator(kf_mode='fixed', kf_fixed=0.5, k_i=0.0, force_row_weight=1.0,
                        **PRINTED).step(1000.0, 0.0, 0.0, 0.0, 19.5, 20.0, 0.0, 0.0)
     assert result.total_force_achieved / demand == pytest.approx(0.7061, abs=1e-4)
@@ -360,7 +360,7 @@ def test_speed_keeping_modes():
 
 def test_adaptive_kf_clamps_and_falls_with_fault():
     assert adaptive_kf(0.0, 0.0) == 0.95                  # no evidence -> kf_max
-    assert adaptive_kf(0.01, 1.0) == pytest.approx(0.5)   # EQUATIONS.md 1.11 calibration
+    assert adaptive_kf(0.01, 1.0) == pytest.approx(0.5)   # docs/equations.md 1.11 calibration
     assert adaptive_kf(-0.01, 1.0) == pytest.approx(0.5)  # |beta_hat|
     assert adaptive_kf(0.5, 10.0) == 0.05                 # large fault -> kf_min
     assert adaptive_kf(math.nan, 1.0) == 0.95
@@ -376,7 +376,7 @@ def test_adaptive_kf_clamps_and_falls_with_fault():
 # --- limits and re-allocation ------------------------------------------------------------
 
 def test_dead_wheel_share_moves_to_the_others():
-    kf, dmz = 0.1, 1000.0   # (23) as printed, so that the numbers are EQUATIONS.md 1.8 data
+    kf, dmz = 0.1, 1000.0   # (23) as printed, so that the numbers are docs/equations.md 1.8 data
     healthy = allocator(kf_mode='fixed', kf_fixed=kf, speed_keeping='none', **PRINTED)
     free = healthy.step(dmz, 0.0, 0.0, 0.0, 20.0, 20.0, 0.0, 0.0)
     cap = np.full(4, 400.0)

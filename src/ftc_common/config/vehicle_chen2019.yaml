@@ -1,7 +1,7 @@
 # Vehicle of Chen et al. 2019 (seed 000, Table 1) on the 4WS4WD plant, SI units, angles in rad.
 # Flat mapping field -> value, read by ftc_common.vehicle.load_vehicle_params("chen2019").
 # Every field of VehicleParams must appear once; ranges are in the field metadata.
-# Sources: "T1" = seed 000 Table 1 (EQUATIONS.md 1.1); "EQ x.y" = proposed in EQUATIONS.md
+# Sources: "T1" = seed 000 Table 1 (docs/equations.md 1.1); "EQ x.y" = proposed in docs/equations.md
 # section x.y; "here" = proposed for the plant in ftc_common/vehicle.py (reasons there).
 m: 800.0                        # [kg] vehicle mass; T1
 Iz: 1000.0                      # [kg m^2] yaw moment of inertia; T1

@@ -2,7 +2,7 @@
 Design model of seed 000 (Chen et al. 2019): single-track + path-following model, eq 11.
 
 Shared by the sliding-mode observer, the time-delay fault estimator and the sliding-mode
-controller, so all three use one set of coefficients (EQUATIONS.md 1.2-1.4, 1.7)::
+controller, so all three use one set of coefficients (docs/equations.md 1.2-1.4, 1.7)::
 
     x_dot = f(x, t) + B*u + g(t),   y = C*x                                       (11)
     x = [beta, gamma, psi, e]'  [rad, rad/s, rad, m]
@@ -11,7 +11,7 @@ controller, so all three use one set of coefficients (EQUATIONS.md 1.2-1.4, 1.7)
     f(x, t) = [a1*beta + a2*gamma;  a3*beta + a4*gamma;  gamma - vx*rho;  vx*(psi + beta)]
     B = [b1 0; b2 b3; 0 0; 0 0],  C = [0_(3x1) I_3]
 
-with (eqs 6, 7, Table 1 stiffnesses read as AXLE stiffnesses, EQUATIONS.md 1.2)::
+with (eqs 6, 7, Table 1 stiffnesses read as AXLE stiffnesses, docs/equations.md 1.2)::
 
     a1 = -(Cf + Cr)/(m*vx)                a2 = -(1 + (Cf*lf - Cr*lr)/(m*vx^2))
     a3 = (Cr*lr - Cf*lf)/Iz               a4 = -(Cf*lf^2 + Cr*lr^2)/(Iz*vx)
@@ -19,7 +19,7 @@ with (eqs 6, 7, Table 1 stiffnesses read as AXLE stiffnesses, EQUATIONS.md 1.2):
 
 Decoupled form (eq 17): x1 = [beta, gamma]' with x1_dot = f1 + B1*u + g1, B1 = [b1 0; b2 b3].
 
-Rear steering (EQUATIONS.md 4.3 item 1, only when seed 000 runs on the 4WS plant): eq 11 has
+Rear steering (docs/equations.md 4.3 item 1, only when seed 000 runs on the 4WS plant): eq 11 has
 no rear angle. With the measured rear road-wheel angle d_r as a KNOWN input, the rear slip
 angle becomes alpha_r = d_r - beta + lr*gamma/vx (eq 5 with d_r), which adds one input
 column (:func:`B_rear`, tyre factor already in Cr)::
@@ -37,7 +37,7 @@ also the speed of the kinematic rows of f (psi_dot, e_dot), so f, A = df/dx and 
 describe one consistent linear model. Below ~5 m/s the model is poor anyway (small-angle
 slip angles, constant vx); the clamp only keeps the numbers finite at standstill.
 
-Conventions: EQUATIONS.md section 0 (ISO frame, left positive, rho > 0 for a left turn,
+Conventions: docs/equations.md section 0 (ISO frame, left positive, rho > 0 for a left turn,
 e > 0 left of the path, psi = vehicle heading - path tangent). Pure numpy, no ROS.
 """
 from __future__ import annotations
@@ -69,7 +69,7 @@ class DesignParams:
     Vehicle data of the design model (SI units), seed 000 Table 1 by default.
 
     ``Cf``, ``Cr`` are AXLE cornering stiffnesses, i.e. already multiplied by the
-    tyre_factor of EQUATIONS.md 1.2 (see :meth:`from_vehicle`). ``bf``, ``br``, ``r`` and
+    tyre_factor of docs/equations.md 1.2 (see :meth:`from_vehicle`). ``bf``, ``br``, ``r`` and
     ``h`` are not used by eq 11 itself; they travel with the model for the allocation
     (eqs 3', 29) so that every seed-000 block is built from one object.
     """
@@ -83,7 +83,7 @@ class DesignParams:
     bf: float = 0.775       # [m] front half tread
     br: float = 0.775       # [m] rear half tread
     r: float = 0.245        # [m] effective wheel radius
-    h: float = 0.50         # [m] CG height (EQUATIONS.md 1.11)
+    h: float = 0.50         # [m] CG height (docs/equations.md 1.11)
 
     def __post_init__(self) -> None:
         for name in ('m', 'Iz', 'lf', 'lr', 'Cf', 'Cr', 'bf', 'br', 'r', 'h'):
@@ -99,7 +99,7 @@ class DesignParams:
         Build from any object with vehicle attributes (duck-typed, e.g. VehicleParams).
 
         Reads p.m, p.Iz, p.lf, p.lr, p.Cf, p.Cr, p.tyre_factor, p.bf, p.br, p.r, p.h; the
-        axle stiffnesses are tyre_factor*Cf and tyre_factor*Cr (EQUATIONS.md 1.2).
+        axle stiffnesses are tyre_factor*Cf and tyre_factor*Cr (docs/equations.md 1.2).
         """
         factor = float(p.tyre_factor)
         return cls(m=float(p.m), Iz=float(p.Iz), lf=float(p.lf), lr=float(p.lr),
@@ -123,7 +123,7 @@ class Coefficients:
     b2: float  # [1/s^2]
     b3: float  # [1/(kg m^2)]
     vx: float  # [m/s]
-    # Rear-steer column B_rear = [b4, b5, 0, 0]' (EQUATIONS.md 4.3 item 1). Filled in by
+    # Rear-steer column B_rear = [b4, b5, 0, 0]' (docs/equations.md 4.3 item 1). Filled in by
     # coefficients(); the 0.0 defaults only keep hand-built Coefficients(a1..vx) valid (for
     # those a rear angle has no effect).
     b4: float = 0.0  # [1/s] Cr/(m*vx)
@@ -136,7 +136,7 @@ def coefficients(p: DesignParams, vx: float, v_min: float = V_MIN) -> Coefficien
 
     a1 = -(Cf+Cr)/(m*vx), a2 = -(1 + (Cf*lf - Cr*lr)/(m*vx^2)), a3 = (Cr*lr - Cf*lf)/Iz,
     a4 = -(Cf*lf^2 + Cr*lr^2)/(Iz*vx), b1 = Cf/(m*vx), b2 = Cf*lf/Iz, b3 = 1/Iz, and the
-    rear-steer column b4 = Cr/(m*vx), b5 = -Cr*lr/Iz (EQUATIONS.md 4.3 item 1).
+    rear-steer column b4 = Cr/(m*vx), b5 = -Cr*lr/Iz (docs/equations.md 4.3 item 1).
     A non-finite vx raises ValueError (a NaN would otherwise pass the clamp silently).
     """
     if not math.isfinite(vx):
@@ -178,7 +178,7 @@ def A(c: Coefficients) -> FloatArray:
     """
     Jacobian df/dx of eq 11 (f is affine in x): [a1 a2 0 0; a3 a4 0 0; 0 1 0 0; vx 0 vx 0].
 
-    f(x, rho) = A*x + E*rho with E = [0, 0, -vx, 0]' (:func:`E`); EQUATIONS.md 1.5 issue B.
+    f(x, rho) = A*x + E*rho with E = [0, 0, -vx, 0]' (:func:`E`); docs/equations.md 1.5 issue B.
     """
     return np.array([[c.a1, c.a2, 0.0, 0.0],
                      [c.a3, c.a4, 0.0, 0.0],
@@ -201,7 +201,7 @@ def B(c: Coefficients) -> FloatArray:
 
 def B_rear(c: Coefficients) -> FloatArray:
     """
-    Rear-steer input column [b4, b5, 0, 0]' of the 4WS extension (EQUATIONS.md 4.3 item 1).
+    Rear-steer input column [b4, b5, 0, 0]' of the 4WS extension (docs/equations.md 4.3 item 1).
 
     Multiplies the measured rear road-wheel angle d_r [rad] (ISO, left positive), a known
     input: x_dot = f + B*u + B_rear*d_r + g. b4 = Cr/(m*vx) [1/s], b5 = -Cr*lr/Iz [1/s^2]
@@ -220,7 +220,7 @@ def B1_inv(c: Coefficients) -> FloatArray:
     """
     Inverse of B1 (eq 17, used by eqs 19, 20): [1/b1 0; -b2/(b1*b3) 1/b3].
 
-    det(B1) = b1*b3 > 0 for vx > 0, so B1 is always invertible (EQUATIONS.md 1.7).
+    det(B1) = b1*b3 > 0 for vx > 0, so B1 is always invertible (docs/equations.md 1.7).
     """
     return np.array([[1.0 / c.b1, 0.0],
                      [-c.b2 / (c.b1 * c.b3), 1.0 / c.b3]])

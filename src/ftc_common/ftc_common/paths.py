@@ -1,6 +1,6 @@
 """Reference paths with arc-length parameterisation and projection (pure python, no rclpy).
 
-Conventions (EQUATIONS.md section 0 and 1.3): map frame x east/forward, y left; every path
+Conventions (docs/equations.md section 0 and 1.3): map frame x east/forward, y left; every path
 starts at the origin heading along +x. Curvature ``rho > 0`` turns left; lateral offset
 ``e > 0`` when the point is LEFT of the path; heading error ``psi = psi_h - psi_d`` wrapped to
 (-pi, pi], > 0 when the vehicle points left of the tangent. ``psi_d`` (tangent heading) and
@@ -26,16 +26,16 @@ are smooth across knots.
 Path types (:func:`make_path`, parameters in the ``*Params`` dataclasses below):
 
 * ``straight``;
-* ``clothoid_lane_change``: seed 000 case 1 (EQUATIONS.md 1.10, 4.1 item 13);
-* ``circle_then_line``: seed 000 case 2 (EQUATIONS.md 1.10);
-* ``smooth_double_lane_change``: Falcone et al. tanh double lane change (EQUATIONS.md 2.8);
+* ``clothoid_lane_change``: seed 000 case 1 (docs/equations.md 1.10, 4.1 item 13);
+* ``circle_then_line``: seed 000 case 2 (docs/equations.md 1.10);
+* ``smooth_double_lane_change``: Falcone et al. tanh double lane change (docs/equations.md 2.8);
 * ``iso3888_double_lane_change``: ISO 3888-1:2018 track, see :class:`Iso3888Params`;
 * ``circle``: constant radius, full turns (steady-state circle).
 
 Lane geometry: :attr:`Path.lanes` lists axis-aligned :class:`Lane` sections where the road has
 discrete lanes (straight: one; lane change: the initial and the target lane; ISO track: the
 cone lanes); elsewhere the lane is the corridor ``|e| <= Path.lane_width / 2`` around the path
-(EQUATIONS.md 2.2 road-exit check).
+(docs/equations.md 2.2 road-exit check).
 """
 from __future__ import annotations
 
@@ -53,7 +53,7 @@ FloatArray = NDArray[np.float64]
 #: Target knot spacing along the path [m]. Between knots the Hermite interpolant is within
 #: 1e-9 m of the exact geometry for |rho| <= 0.1 1/m (R = 10 m: 3e-10 m), far below sensor noise.
 KNOT_SPACING: Final[float] = 0.1
-#: Default lane width [m] (EQUATIONS.md 2.2: W_lane = 3.5 m).
+#: Default lane width [m] (docs/equations.md 2.2: W_lane = 3.5 m).
 DEFAULT_LANE_WIDTH: Final[float] = 3.5
 
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(5)
@@ -64,7 +64,7 @@ _MIN_FRENET_DENOM: Final[float] = 0.2  # floor of 1 - rho*e (point near a centre
 
 
 def wrap_angle(angle: float) -> float:
-    """Wrap an angle to (-pi, pi] (EQUATIONS.md section 0 heading-error convention)."""
+    """Wrap an angle to (-pi, pi] (docs/equations.md section 0 heading-error convention)."""
     return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
 
@@ -81,7 +81,7 @@ class PathPose(NamedTuple):
 
 @dataclass(frozen=True)
 class Projection:
-    """Foot point of a query point on the path (EQUATIONS.md 1.3 quantities).
+    """Foot point of a query point on the path (docs/equations.md 1.3 quantities).
 
     ``heading`` is psi_d and ``curvature`` is rho at the foot point; ``lateral_offset`` is e
     (> 0 left of the path); ``heading_error`` is psi = wrap(psi_h - psi_d) (> 0 pointing left),
@@ -266,7 +266,7 @@ class Path:
 
     def project(self, x: float, y: float, heading: float | None = None,
                 s_hint: float | None = None) -> Projection:
-        """Foot point of (x, y) on the path and the path-following errors of EQUATIONS.md 1.3.
+        """Foot point of (x, y) on the path and the path-following errors of docs/equations.md 1.3.
 
         ``heading`` is the vehicle heading psi_h [rad] (for ``heading_error``; NaN if None).
         ``s_hint`` (e.g. the previous step's ``s``) makes the search local and O(1) and keeps
@@ -389,7 +389,7 @@ class _Builder:
     def s_curve(self, x_length: float, shift: float) -> float:
         """Four-clothoid lane change: exactly ``shift`` over exactly ``x_length``; returns kappa_m.
 
-        Curvature triangle +kappa_m / -kappa_m over arc length S (EQUATIONS.md 1.10). The
+        Curvature triangle +kappa_m / -kappa_m over arc length S (docs/equations.md 1.10). The
         heading peaks at theta_m = kappa_m*S/4 at mid-curve, and each half is symmetric about
         theta_m/2, so the chord of the S-curve has direction theta_m/2 exactly:
         theta_m = 2*atan(shift/x_length). S then follows from the x extent of the unit-length
@@ -449,7 +449,7 @@ class StraightParams:
 
 @dataclass(frozen=True)
 class ClothoidLaneChangeParams:
-    """``clothoid_lane_change``: seed 000 case 1 (EQUATIONS.md 1.10, 4.1 item 13).
+    """``clothoid_lane_change``: seed 000 case 1 (docs/equations.md 1.10, 4.1 item 13).
 
     Straight lead-in to x = start_x_m, a four-clothoid S-curve shifting the path by exactly
     shift_m (> 0 to the left; seed 000: one 5 m lane) over exactly change_length_m of x
@@ -477,7 +477,7 @@ class CircleThenLineParams:
 
 @dataclass(frozen=True)
 class SmoothDoubleLaneChangeParams:
-    """``smooth_double_lane_change``: Falcone et al. 2007 tanh DLC (EQUATIONS.md 2.8).
+    """``smooth_double_lane_change``: Falcone et al. 2007 tanh DLC (docs/equations.md 2.8).
 
     Y(X) = (4.05/2)(1 + tanh z1) - (5.7/2)(1 + tanh z2), z1 = (2.4/25)(X - 27.19) - 1.2,
     z2 = (2.4/21.95)(X - 56.46) - 1.2, for X in [0, x_end_m]; ends at Y = -1.65 m.
@@ -505,7 +505,7 @@ class Iso3888Params:
     ``Path.lanes`` holds the four cone lanes; ``Path.lane_width`` is the entry-lane width.
     """
 
-    vehicle_width_m: float = _num(1.7, "m", 1.0, 3.0, "vehicle width w (EQUATIONS.md 2.2: 1.7 m)")
+    vehicle_width_m: float = _num(1.7, "m", 1.0, 3.0, "vehicle width w (docs/equations.md 2.2: 1.7 m)")
     lane_offset_m: float = _num(3.5, "m", 0.5, 10.0, "ISO lane offset (section 3)")
     direction: str = _choice("left", _DIRECTIONS, "side of the section-3 lane")
     lead_in_m: float = _num(0.0, "m", 0.0, 1.0e4, "straight before section 1")
@@ -585,14 +585,14 @@ def _iso3888(p: Iso3888Params, w: float) -> Path:
     return b.build("iso3888_double_lane_change", p, lanes, w1)
 
 
-# EQUATIONS.md 2.8 (Falcone et al. 2007) constants: Y = (DY1/2)(1 + tanh z1) - (DY2/2)(1 + tanh z2)
+# docs/equations.md 2.8 (Falcone et al. 2007) constants: Y = (DY1/2)(1 + tanh z1) - (DY2/2)(1 + tanh z2)
 _DLC_DY1, _DLC_DY2 = 4.05, 5.7         # [m]
 _DLC_C1, _DLC_C2 = 2.4 / 25.0, 2.4 / 21.95  # [1/m] dz/dX
 _DLC_X1, _DLC_X2 = 27.19, 56.46        # [m]
 
 
 def dlc_reference(x: Any) -> tuple[Any, Any, Any]:
-    """Falcone tanh double lane change of EQUATIONS.md 2.8: (Y, dY/dX, d2Y/dX2) at X [m].
+    """Falcone tanh double lane change of docs/equations.md 2.8: (Y, dY/dX, d2Y/dX2) at X [m].
 
     psi_ref(X) = arctan(dY/dX) (2.8). Works on floats and numpy arrays.
     """
@@ -667,7 +667,7 @@ def make_path(path_type: str, params: Mapping[str, Any] | None = None, *,
 
     Unknown types, unknown parameters, wrong types and out-of-range values raise
     :class:`PathParamError` (a ValueError) naming the type, the field and the allowed values.
-    ``lane_width_m`` is the nominal lane width of the road (EQUATIONS.md 2.2; seed 000 case 1:
+    ``lane_width_m`` is the nominal lane width of the road (docs/equations.md 2.2; seed 000 case 1:
     5 m); the ISO track derives its lane widths from ``vehicle_width_m`` instead.
     """
     if path_type not in PATH_TYPES:

@@ -192,7 +192,7 @@ def make_executor(context=None, kind: str = "events"):
     """The executor every node process uses: rclpy's EventsExecutor by default.
 
     EventsExecutor measured 5-10x lower per-message latency than SingleThreadedExecutor here
-    (ROS_ON_PIP.md, "Executors and latency"). It is driven with bounded ``spin_once`` calls
+    (docs/ros-on-pip.md, "Executors and latency"). It is driven with bounded ``spin_once`` calls
     only: its unbounded ``spin()`` was seen never to release the GIL (signals, timers starve).
     """
     if kind == "events":

@@ -2,11 +2,11 @@
 
 Every number used by the plant and by the controllers' design models lives in
 :class:`VehicleParams` (SI units, angles in rad). Each field carries, in its metadata, its unit,
-its allowed range and its source; the source is seed 000 Table 1 (EQUATIONS.md 1.1), a default
-proposed in EQUATIONS.md (1.8, 1.11, 2.4, 2.8) or, tagged ``[proposed here]``, a value chosen
+its allowed range and its source; the source is seed 000 Table 1 (docs/equations.md 1.1), a default
+proposed in docs/equations.md (1.8, 1.11, 2.4, 2.8) or, tagged ``[proposed here]``, a value chosen
 for the plant in this module (the reason is given next to it).
 
-Cornering stiffnesses: Table 1's Cf, Cr are AXLE stiffnesses (EQUATIONS.md 1.2, factor-2
+Cornering stiffnesses: Table 1's Cf, Cr are AXLE stiffnesses (docs/equations.md 1.2, factor-2
 issue, ``tyre_factor`` = 1 default); the axle stiffness actually used is ``tyre_factor * Cf``
 (:attr:`VehicleParams.Cf_axle`), and a single tyre has half of it at its static load.
 
@@ -26,10 +26,10 @@ from numpy.typing import NDArray
 
 from ftc_common.wheels import IS_FRONT, SIDE
 
-#: Gravitational acceleration [m/s^2] (EQUATIONS.md section 0, code name G_ACC).
+#: Gravitational acceleration [m/s^2] (docs/equations.md section 0, code name G_ACC).
 G_ACC: Final[float] = 9.81
 
-_T1 = "seed 000 Table 1 (EQUATIONS.md 1.1)"
+_T1 = "seed 000 Table 1 (docs/equations.md 1.1)"
 
 
 def _p(default: float, unit: str, lo: float, hi: float, source: str) -> Any:
@@ -41,7 +41,7 @@ def _p(default: float, unit: str, lo: float, hi: float, source: str) -> Any:
 class VehicleParams:
     """All vehicle parameters (SI units). Ranges are inclusive; see each field's metadata.
 
-    Geometry follows EQUATIONS.md section 0: body x forward, y left; wheel positions are
+    Geometry follows docs/equations.md section 0: body x forward, y left; wheel positions are
     (+lf, +-bf) at the front and (-lr, +-br) at the rear (:func:`wheel_positions`).
     """
 
@@ -58,31 +58,31 @@ class VehicleParams:
     Cr: float = _p(40000.0, "N/rad", 1000.0, 500000.0,
                    _T1 + ": rear cornering stiffness, AXLE value when tyre_factor = 1 (1.2)")
     tyre_factor: float = _p(1.0, "-", 1.0, 2.0,
-                            "EQUATIONS.md 1.2 factor-2 issue: axle stiffness = tyre_factor * Cf "
+                            "docs/equations.md 1.2 factor-2 issue: axle stiffness = tyre_factor * Cf "
                             "(1 = Table 1 values are axle stiffnesses, default; 2 = per tyre)")
-    # --- proposed in EQUATIONS.md --------------------------------------------------------
+    # --- proposed in docs/equations.md --------------------------------------------------------
     h: float = _p(0.50, "m", 0.1, 1.5,
-                  "EQUATIONS.md 1.11: CG height, h/b_s = 0.65 keeps Fz > 0 at 0.8 g")
+                  "docs/equations.md 1.11: CG height, h/b_s = 0.65 keeps Fz > 0 at 0.8 g")
     J_w: float = _p(1.0, "kg m^2", 0.1, 10.0,
-                    "EQUATIONS.md 2.8 (J_i): wheel + in-wheel-motor spin inertia")
-    f_i: float = _p(0.2, "N m s/rad", 0.0, 10.0, "EQUATIONS.md 2.8: wheel viscous friction f_i")
+                    "docs/equations.md 2.8 (J_i): wheel + in-wheel-motor spin inertia")
+    f_i: float = _p(0.2, "N m s/rad", 0.0, 10.0, "docs/equations.md 2.8: wheel viscous friction f_i")
     J_f: float = _p(1.0, "kg m^2", 0.05, 20.0,
-                    "EQUATIONS.md 2.8: front steering inertia at road-wheel level")
+                    "docs/equations.md 2.8: front steering inertia at road-wheel level")
     J_r: float = _p(1.0, "kg m^2", 0.05, 20.0,
-                    "EQUATIONS.md 2.8: rear steering inertia at road-wheel level (eq 4 row 7)")
-    B_f: float = _p(20.0, "N m s/rad", 0.0, 1000.0, "EQUATIONS.md 2.8: front steering damping")
+                    "docs/equations.md 2.8: rear steering inertia at road-wheel level (eq 4 row 7)")
+    B_f: float = _p(20.0, "N m s/rad", 0.0, 1000.0, "docs/equations.md 2.8: front steering damping")
     B_r: float = _p(20.0, "N m s/rad", 0.0, 1000.0,
-                    "EQUATIONS.md 2.8: rear steering damping (eq 4 row 7)")
+                    "docs/equations.md 2.8: rear steering damping (eq 4 row 7)")
     steer_torque_max: float = _p(500.0, "N m", 1.0, 5000.0,
-                                 "EQUATIONS.md 2.8: |U_f|, |U_r| limit of the steering actuators")
+                                 "docs/equations.md 2.8: |U_f|, |U_r| limit of the steering actuators")
     motor_torque_max: float = _p(400.0, "N m", 10.0, 5000.0,
-                                 "EQUATIONS.md 1.8: T_max per in-wheel motor")
-    f_r: float = _p(0.015, "-", 0.0, 0.1, "EQUATIONS.md 1.8: rolling-resistance coefficient")
-    width: float = _p(1.7, "m", 0.5, 3.0, "EQUATIONS.md 2.2: vehicle width W_veh")
+                                 "docs/equations.md 1.8: T_max per in-wheel motor")
+    f_r: float = _p(0.015, "-", 0.0, 0.1, "docs/equations.md 1.8: rolling-resistance coefficient")
+    width: float = _p(1.7, "m", 0.5, 3.0, "docs/equations.md 2.2: vehicle width W_veh")
     rear_steer_max: float = _p(0.1745, "rad", 0.0, 0.8,
-                               "EQUATIONS.md 2.4: rear road-wheel angle limit (10 deg), hard stop")
+                               "docs/equations.md 2.4: rear road-wheel angle limit (10 deg), hard stop")
     rear_steer_rate_max: float = _p(0.5, "rad/s", 0.01, 10.0,
-                                    "EQUATIONS.md 2.4: rear steer rate limit (angle-mode servo)")
+                                    "docs/equations.md 2.4: rear steer rate limit (angle-mode servo)")
     # --- proposed here (plant only) ------------------------------------------------------
     motor_tau: float = _p(0.02, "s", 1e-3, 0.5,
                           "[proposed here] in-wheel motor torque lag: inverter + bus latency of "
@@ -90,7 +90,7 @@ class VehicleParams:
     front_steer_max: float = _p(0.6, "rad", 0.05, 1.0,
                                 "[proposed here] front road-wheel angle hard stop (34 deg, a "
                                 "typical passenger car); above the controllers' 0.5 rad "
-                                "saturation (EQUATIONS.md 1.9) so the controller limit binds")
+                                "saturation (docs/equations.md 1.9) so the controller limit binds")
     front_steer_tau: float = _p(0.03, "s", 1e-3, 0.5,
                                 "[proposed here] front angle-servo lag: pole at 33 rad/s, 2x the "
                                 "fastest seed-000 observer pole (16 rad/s), 3 periods of a 10 ms "
@@ -108,7 +108,7 @@ class VehicleParams:
                                    "makes the steering rate a continuous state (5x faster than "
                                    "the angle lag)")
     rear_aligning_stiffness: float = _p(0.0, "N m/rad", 0.0, 10000.0,
-                                        "EQUATIONS.md 2.1: M_Tr = k_sa * d_r on the torque-driven "
+                                        "docs/equations.md 2.1: M_Tr = k_sa * d_r on the torque-driven "
                                         "rear axle; 0 = M_Tr neglected as in seed 001")
     long_slip_stiffness: float = _p(20.0, "1 (N/N per unit slip)", 1.0, 100.0,
                                     "[proposed here] longitudinal slip stiffness / Fz, "
@@ -132,7 +132,7 @@ class VehicleParams:
     # --- derived quantities ------------------------------------------------------------
     @property
     def l(self) -> float:  # noqa: E743 - the paper's symbol
-        """Wheelbase l = lf + lr [m] (EQUATIONS.md 1.1)."""
+        """Wheelbase l = lf + lr [m] (docs/equations.md 1.1)."""
         return self.lf + self.lr
 
     @property
@@ -142,12 +142,12 @@ class VehicleParams:
 
     @property
     def Cf_axle(self) -> float:
-        """Front axle cornering stiffness tyre_factor * Cf [N/rad] (EQUATIONS.md 1.2)."""
+        """Front axle cornering stiffness tyre_factor * Cf [N/rad] (docs/equations.md 1.2)."""
         return self.tyre_factor * self.Cf
 
     @property
     def Cr_axle(self) -> float:
-        """Rear axle cornering stiffness tyre_factor * Cr [N/rad] (EQUATIONS.md 1.2)."""
+        """Rear axle cornering stiffness tyre_factor * Cr [N/rad] (docs/equations.md 1.2)."""
         return self.tyre_factor * self.Cr
 
     @property
@@ -167,7 +167,7 @@ class VehicleParams:
 
         Steady-state single-track yaw-rate gain r/delta_f = vx/(l + K_us*vx^2) (from eqs 6, 7
         with beta_dot = gamma_dot = 0). Negative = oversteer (the Table 1 car with
-        tyre_factor 1: Cf*lf - Cr*lr = 8700 N m/rad > 0, EQUATIONS.md 1.2).
+        tyre_factor 1: Cf*lf - Cr*lr = 8700 N m/rad > 0, docs/equations.md 1.2).
         """
         cf, cr = self.Cf_axle, self.Cr_axle
         return self.m * (self.lr * cr - self.lf * cf) / (self.l * cf * cr)
@@ -176,7 +176,7 @@ class VehicleParams:
     def critical_speed(self) -> float:
         """Oversteer critical speed sqrt(l/(-K_us)) [m/s]; inf if the car understeers.
 
-        EQUATIONS.md 1.2: 32.9 m/s with tyre_factor 1, 46.5 m/s with 2.
+        docs/equations.md 1.2: 32.9 m/s with tyre_factor 1, 46.5 m/s with 2.
         """
         k = self.understeer_gradient
         return math.sqrt(self.l / -k) if k < 0.0 else math.inf
@@ -191,7 +191,7 @@ def static_wheel_loads(p: VehicleParams) -> NDArray[np.float64]:
 def wheel_positions(p: VehicleParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Wheel-centre positions (x_i, y_i) [m] in the body frame, WHEELS order.
 
-    x forward, y left (EQUATIONS.md section 0): front (+lf, +-bf), rear (-lr, +-br).
+    x forward, y left (docs/equations.md section 0): front (+lf, +-bf), rear (-lr, +-br).
     """
     x = np.array([p.lf if is_front else -p.lr for is_front in IS_FRONT])
     y = np.array([side * (p.bf if is_front else p.br) for side, is_front in zip(SIDE, IS_FRONT)])

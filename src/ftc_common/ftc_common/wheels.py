@@ -2,7 +2,7 @@
 
 Arrays of per-wheel values in this project are always ordered as :data:`WHEELS`
 (front_left, front_right, rear_left, rear_right). Seed 000 numbers its wheels
-1 = front-right, 2 = front-left, 3 = rear-left, 4 = rear-right (EQUATIONS.md section 0);
+1 = front-right, 2 = front-left, 3 = rear-left, 4 = rear-right (docs/equations.md section 0);
 :data:`SEED000_NUMBER` converts where a paper formula is written in that numbering.
 Messages carry named fields (ftc_msgs/WheelValues), never a bare order.
 """

@@ -1,4 +1,4 @@
-"""Seed-000 design model (eq 11, eq 17) against the EQUATIONS.md 1.4 reference values."""
+"""Seed-000 design model (eq 11, eq 17) against the docs/equations.md 1.4 reference values."""
 from __future__ import annotations
 
 import dataclasses
@@ -23,7 +23,7 @@ def test_defaults_are_table1_and_match_the_vehicle_file():
 
 
 def test_from_vehicle_applies_tyre_factor():
-    # EQUATIONS.md 1.2: with tyre_factor 2 the axle stiffnesses are 2*Cf, 2*Cr everywhere.
+    # docs/equations.md 1.2: with tyre_factor 2 the axle stiffnesses are 2*Cf, 2*Cr everywhere.
     p = load_vehicle_params('chen2019', {'tyre_factor': 2.0})
     d = DesignParams.from_vehicle(p)
     assert (d.Cf, d.Cr) == (120000.0, 80000.0)
@@ -33,7 +33,7 @@ def test_from_vehicle_applies_tyre_factor():
 
 
 def test_reference_coefficients_at_20_mps():
-    # EQUATIONS.md 1.4 reference values (vx = 20 m/s, tyre_factor 1); the printed values are
+    # docs/equations.md 1.4 reference values (vx = 20 m/s, tyre_factor 1); the printed values are
     # exact decimals, so a 1e-12 relative tolerance only absorbs floating-point rounding.
     c = coefficients(P, 20.0)
     expected = dict(a1=-6.25, a2=-1.0271875, a3=-8.7, a4=-3.797325, b1=3.75, b2=47.7,
@@ -95,14 +95,14 @@ def test_speed_dependence_and_clamp():
 
 
 def test_open_loop_stable_below_critical_speed():
-    # EQUATIONS.md 1.2: oversteering car, critical speed 32.9 m/s (tyre_factor 1).
+    # docs/equations.md 1.2: oversteering car, critical speed 32.9 m/s (tyre_factor 1).
     for vx, stable in ((20.0, True), (32.0, True), (34.0, False)):
         eig = np.linalg.eigvals(A(coefficients(P, vx))[:2, :2]).real
         assert (eig.max() < 0.0) == stable, vx
 
 
 def test_rear_steer_column():
-    # EQUATIONS.md 4.3 item 1: alpha_r = d_r - beta + lr*gamma/vx adds [Cr/(m*vx), -Cr*lr/Iz]:
+    # docs/equations.md 4.3 item 1: alpha_r = d_r - beta + lr*gamma/vx adds [Cr/(m*vx), -Cr*lr/Iz]:
     # at 20 m/s 40000/(800*20) = 2.5 1/s and -40000*0.975/1000 = -39 1/s^2.
     c = coefficients(P, 20.0)
     np.testing.assert_allclose(B_rear(c), [2.5, -39.0, 0.0, 0.0], rtol=1e-14)

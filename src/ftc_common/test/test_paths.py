@@ -1,4 +1,4 @@
-"""Tests of ftc_common.paths: geometry of every path type and projection (EQUATIONS.md 0, 1.3)."""
+"""Tests of ftc_common.paths: geometry of every path type and projection (docs/equations.md 0, 1.3)."""
 from __future__ import annotations
 
 import math
@@ -70,7 +70,7 @@ def test_lane_change_shift_is_exact(shift: float, length: float) -> None:
 
 
 def test_lane_change_peak_curvature_and_lateral_acceleration() -> None:
-    """EQUATIONS.md 1.10: kappa_m = 8A/L^2 (small angle) = 0.00625 1/m, ay = 2.5 m/s^2."""
+    """docs/equations.md 1.10: kappa_m = 8A/L^2 (small angle) = 0.00625 1/m, ay = 2.5 m/s^2."""
     path = make_path("clothoid_lane_change", {})
     k = path.sample(0.01).curvature
     kappa_m = float(np.max(k))
@@ -117,7 +117,7 @@ def test_smooth_dlc_matches_equations_2_8() -> None:
 
 
 def test_smooth_dlc_peak_second_derivative() -> None:
-    """EQUATIONS.md 2.8: peak |Yp''| = 0.028 1/m at X = 61 m; peak path angle 17 deg."""
+    """docs/equations.md 2.8: peak |Yp''| = 0.028 1/m at X = 61 m; peak path angle 17 deg."""
     x = np.linspace(0.0, 200.0, 200001)
     _, dy, ddy = dlc_reference(x)
     i = int(np.argmax(np.abs(ddy)))

@@ -1,4 +1,4 @@
-"""VehicleParams, its YAML file and the derived quantities (EQUATIONS.md 1.1, 1.2, eq 29)."""
+"""VehicleParams, its YAML file and the derived quantities (docs/equations.md 1.1, 1.2, eq 29)."""
 from __future__ import annotations
 
 import dataclasses
@@ -51,7 +51,7 @@ def test_derived_geometry_and_loads():
     p = VehicleParams()
     assert p.l == pytest.approx(1.77, abs=1e-12)
     front, rear = p.static_axle_loads
-    # EQUATIONS.md 1.8: Fz = 2161.5 N per front wheel, 1762.5 N per rear wheel (rounded to 0.1).
+    # docs/equations.md 1.8: Fz = 2161.5 N per front wheel, 1762.5 N per rear wheel (rounded to 0.1).
     loads = static_wheel_loads(p)
     assert loads[INDEX["front_left"]] == pytest.approx(2161.5, abs=0.1)
     assert loads[INDEX["front_right"]] == pytest.approx(2161.5, abs=0.1)
@@ -73,7 +73,7 @@ def test_wheel_positions_follow_wheels_order():
 
 
 def test_oversteer_and_critical_speed():
-    # EQUATIONS.md 1.2: factor 1 -> oversteer, critical speed 32.9 m/s; factor 2 -> 46.5 m/s
+    # docs/equations.md 1.2: factor 1 -> oversteer, critical speed 32.9 m/s; factor 2 -> 46.5 m/s
     # (quoted to 0.1 m/s, hence abs=0.05).
     p = VehicleParams()
     assert p.understeer_gradient < 0.0

@@ -1,5 +1,5 @@
 # Baseline path follower (no fault tolerance): LQR on the lateral error model (Rajamani 2012,
-# sec. 3.2-3.3) + curvature feed-forward, and the speed-keeping force law of EQUATIONS.md 1.8.
+# sec. 3.2-3.3) + curvature feed-forward, and the speed-keeping force law of docs/equations.md 1.8.
 # J = integral(x' Q x + R(vx) delta^2) dt, x = [e, e_dot, psi, psi_dot], Q = diag(q_e, 0, q_psi,
 # q_psi_dot), R(vx) = r_delta * (vx / 20 m/s)^2: R grows with vx^2 so the heading loop stays
 # below the steering servo's bandwidth (damping >= 0.49 over 5-35 m/s with the servo modelled).

@@ -1,5 +1,5 @@
 # Nominal front-steering controller node of seed 001 (ftc_controller/front_nominal_node.py,
-# EQUATIONS.md 2.7) with the baseline speed-keeping torques (EQUATIONS.md 1.8). Defaults equal
+# docs/equations.md 2.7) with the baseline speed-keeping torques (docs/equations.md 1.8). Defaults equal
 # FrontNominalParams (a test checks it); front_nominal.py says why k0, k1, yaw_rate_gain differ
 # from the 2.4 proposal.
 front_nominal_controller:

@@ -1,5 +1,5 @@
 # Rear-steer controller node of seed 001 (ftc_controller/rear_steer_node.py): flatness-based
-# reference (EQUATIONS.md 2.3-2.5) and backstepping actuator torque (2.6), idle (rear angle held
+# reference (docs/equations.md 2.3-2.5) and backstepping actuator torque (2.6), idle (rear angle held
 # at 0) until the fault monitor's mode is REAR_STEER_ACTIVE. Defaults equal RearSteerParams
 # (a test checks it); rear_steer.py says why yaw_rate_gain and reference_acceleration are added.
 rear_steer_controller:

@@ -1,6 +1,6 @@
 # Upper-layer sliding-mode controller node (ftc_controller/smc_node.py), seed 000 eqs 17-22
-# (EQUATIONS.md 1.7). Defaults equal SmcParams (a test checks it); the reasons for values
-# that differ from EQUATIONS.md 1.11 are in ftc_controller/smc.py.
+# (docs/equations.md 1.7). Defaults equal SmcParams (a test checks it); the reasons for values
+# that differ from docs/equations.md 1.11 are in ftc_controller/smc.py.
 smc_controller:
   ros__parameters:
     vehicle: chen2019             # vehicle parameter file of ftc_common/config (or a YAML path)

@@ -10,16 +10,16 @@ well-known law, taken as is:
   (state feedback, steady-state error and the feed-forward that removes it). The gain is the
   LQR solution of the continuous algebraic Riccati equation, recomputed per speed bin
   (gain scheduling on vx, Rajamani sec. 3.5 discusses the speed dependence).
-* Longitudinal control: the speed-keeping law of EQUATIONS.md 1.8,
+* Longitudinal control: the speed-keeping law of docs/equations.md 1.8,
   F_tot = m*k_v*(v_ref - vx) + f_r*m*g, split to the four wheels in proportion to the static
   vertical loads (seed 000 eq 30), T_i = r*F_i.
 
-Conventions (EQUATIONS.md section 0): ISO frames, e > 0 when the CG is left of the path,
+Conventions (docs/equations.md section 0): ISO frames, e > 0 when the CG is left of the path,
 psi = vehicle heading - path tangent (> 0 pointing left), rho > 0 for a left turn, steering
 angle > 0 to the left. Wheel arrays are ordered as :data:`ftc_common.wheels.WHEELS`.
 
 Rajamani writes 2*Cf, 2*Cr (two tyres per axle); here Cf and Cr are AXLE stiffnesses
-(EQUATIONS.md 1.2, tyre_factor = 1), so his 2*Cf is our Cf throughout.
+(docs/equations.md 1.2, tyre_factor = 1), so his 2*Cf is our Cf throughout.
 
 Pure Python (numpy/scipy); no ROS imports.
 """
@@ -42,7 +42,7 @@ class BaselineParams:
     """
     Vehicle data, LQR weights and limits of the baseline follower (SI units).
 
-    Defaults are seed 000 Table 1 (EQUATIONS.md 1.1) with AXLE cornering stiffnesses. The LQR
+    Defaults are seed 000 Table 1 (docs/equations.md 1.1) with AXLE cornering stiffnesses. The LQR
     state is x = [e, e_dot, psi, psi_dot] [m, m/s, rad, rad/s], the input the front road-wheel
     angle [rad]; J = integral(x'*Q*x + R(vx)*delta^2) dt (see input_weight).
     """
@@ -66,10 +66,10 @@ class BaselineParams:
     r_delta: float = 100.0          # [1/rad^2]    Bryson: 0.1 rad, at vx = r_ref_speed
     r_ref_speed: float = 20.0       # [m/s]
     r_speed_exponent: float = 2.0   # [-] R grows with vx^2 (yaw gain per steer angle ~ vx)
-    steer_limit: float = 0.5        # [rad] |delta_f| limit (EQUATIONS.md 1.9 step 6)
-    k_v: float = 1.0                # [1/s] speed-keeping gain (EQUATIONS.md 1.8)
-    f_r: float = 0.015              # [-] rolling-resistance coefficient (EQUATIONS.md 1.8)
-    torque_limit: float = 400.0     # [N m] per in-wheel motor (EQUATIONS.md 1.8, T_max)
+    steer_limit: float = 0.5        # [rad] |delta_f| limit (docs/equations.md 1.9 step 6)
+    k_v: float = 1.0                # [1/s] speed-keeping gain (docs/equations.md 1.8)
+    f_r: float = 0.015              # [-] rolling-resistance coefficient (docs/equations.md 1.8)
+    torque_limit: float = 400.0     # [N m] per in-wheel motor (docs/equations.md 1.8, T_max)
     g: float = 9.81                 # [m/s^2] gravity
     speed_bin: float = 0.5          # [m/s] gain-scheduling bin width
     v_min: float = 1.0              # [m/s] speeds below are designed at v_min (model ~ 1/vx)
@@ -112,7 +112,7 @@ class BaselineParams:
         Required attributes: m, Iz, lf, lr, Cf, Cr and the wheel radius (``r`` or
         ``wheel_radius``). Used when present:
 
-        * ``tyre_factor`` (EQUATIONS.md 1.2): the axle stiffnesses are tyre_factor*Cf,
+        * ``tyre_factor`` (docs/equations.md 1.2): the axle stiffnesses are tyre_factor*Cf,
           tyre_factor*Cr (1 = Table 1 values are axle stiffnesses);
         * ``static_wheel_loads`` (4 loads in WHEELS order [N]) -> load_fractions;
         * ``f_r`` (rolling resistance) and ``motor_torque_max`` -> torque_limit.
@@ -324,7 +324,7 @@ class BaselineController:
             return replace(previous, held=True)
         p = self._params
         k = self.gain(vx)
-        # Rates from measured quantities (EQUATIONS.md 1.3): psi_dot = gamma - vx*rho is exact
+        # Rates from measured quantities (docs/equations.md 1.3): psi_dot = gamma - vx*rho is exact
         # (eq 8). e_dot = vx*sin(psi) + vy (eq 9) needs vy, which a nominal follower without a
         # sideslip observer does not have; vy is neglected (|beta| ~ 1 deg below the friction
         # limit, vs psi of a few deg in transients). Its steady-state part is restored through

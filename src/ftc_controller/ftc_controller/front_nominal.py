@@ -1,8 +1,8 @@
 """
-Nominal front-steering controller of seed 001 (EQUATIONS.md 2.7), flatness-based.
+Nominal front-steering controller of seed 001 (docs/equations.md 2.7), flatness-based.
 
 Haddad et al. (2014) assume "a nominal control strategy previously designed for the
-front-wheel steering system" and do not give it. EQUATIONS.md 2.7 proposes the outer-loop law
+front-wheel steering system" and do not give it. docs/equations.md 2.7 proposes the outer-loop law
 of 2.4 with the rear angle held at zero: the lateral position Y is a flat output of the
 kinematic subsystem (eq 6), so with the virtual input u_virt = tan(d_f) - tan(d_r) (eq 14)
 
@@ -13,7 +13,7 @@ kinematic subsystem (eq 6), so with the virtual input u_virt = tan(d_f) - tan(d_
 which makes e1_ddot + K1*e1_dot + K0*e1 = 0 on the kinematic model (eq 4 rows 1-3), i.e.
 V1 = K0*e1^2/2 + e1_dot^2/2 of eq 19 decreases as -K1*e1_dot^2 (eq 23, LaSalle, 2.4 [fix]).
 
-Inputs and forms (the defaults are the EQUATIONS.md [fix]/[proposed] forms):
+Inputs and forms (the defaults are the docs/equations.md [fix]/[proposed] forms):
 
 * V_G = sqrt(X_dot^2 + Y_dot^2) (eq 25) and psi = atan2(Y_dot, X_dot) (eq 26 [fix]) are the
   ground speed and the COURSE angle from the global velocity, X_dot = vx*cos(h) - vy*sin(h),
@@ -36,7 +36,7 @@ Inputs and forms (the defaults are the EQUATIONS.md [fix]/[proposed] forms):
   done here): its magnitude is floored at ``min_cos``*V_G^2 (sign kept, ``singular`` set).
 * Reference as a path projection (``ftc_common.paths.Projection``, the generalisation to any
   path, documented here, not in the paper): the same law written in the path's Serret-Frenet
-  frame (EQUATIONS.md 1.3), with the lateral offset e (> 0 left) as "Y" and the foot point
+  frame (docs/equations.md 1.3), with the lateral offset e (> 0 left) as "Y" and the foot point
   as the reference: e1 = -e, e1_dot = -e_dot = -V_G*sin(psi_c) (eq 9 with the course error
   psi_c = course - path tangent), and the curvature term
   Y_ref_ddot := rho*V_G^2*cos(psi_c)^2/(1 - rho*e) (what the frame rotation adds to e_ddot),
@@ -44,7 +44,7 @@ Inputs and forms (the defaults are the EQUATIONS.md [fix]/[proposed] forms):
   (e_ddot + K1*e_dot + K0*e = 0); for a straight path along X it is the Y(X) law with
   Yp = 0; 1 - rho*e is floored at 0.2 as in ftc_common.paths.
 
-Model-matching yaw-rate loop [proposed here, not in the paper or EQUATIONS.md]: the design
+Model-matching yaw-rate loop [proposed here, not in the paper or docs/equations.md]: the design
 model is kinematic (non-slipping tyres, psi_dot = V_G*tan(d_f)/L, eq 4 row 3). On a car with
 tyre slip, the CG lateral position has poorly damped zero dynamics (with the lateral
 acceleration held, the yaw mode has wn = sqrt(L*Cr/Iz) = 8.4 rad/s and zeta = 0.25 at
@@ -64,7 +64,7 @@ too close to the 0.5 m detection threshold of 2.2). With vy = 0 (heading as the 
 same gains give 0.37 m; k_r >= 0.8 then destabilises the steady-state circle.
 
 Output: the plant's front steering is an angle servo, so the command is the angle d_f_cmd
-(clipped to +-steer_limit). A second-order command filter (wn, zeta = 1, EQUATIONS.md 2.6
+(clipped to +-steer_limit). A second-order command filter (wn, zeta = 1, docs/equations.md 2.6
 [proposed], exact ZOH discretisation) supplies its filtered value, rate and acceleration;
 the rate is published as ``front_steer_rate`` and all three feed the torque law of 2.7 for a
 torque-driven front actuator (``front_steer_torque``, computed when the measured front
@@ -74,7 +74,7 @@ angle and rate are given):
 
 with Kf2 = 400 1/s^2, Kf3 = 40 1/s (2.7 [proposed]).
 
-Conventions (EQUATIONS.md section 0): ISO angles (left positive), e > 0 left of the path,
+Conventions (docs/equations.md section 0): ISO angles (left positive), e > 0 left of the path,
 curvature > 0 turning left. Pure Python (numpy/scipy), no ROS.
 """
 from __future__ import annotations
@@ -104,7 +104,7 @@ MIN_FRENET_DENOM = 0.2
 @dataclass(frozen=True)
 class FrontNominalParams:
     """
-    Gains, options and limits of the nominal front controller (SI units, EQUATIONS.md 2.4, 2.7).
+    Gains, options and limits of the nominal front controller (SI units, docs/equations.md 2.4, 2.7).
 
     ``heading_form``: 'atan2' (eq 26 [fix], default) | 'arctan' (eq 26 as printed).
     ``spatial_form``: 'approx' (2.4 [proposed]: Y_ref_ddot = Yp''*X_dot^2, default) |
@@ -116,7 +116,7 @@ class FrontNominalParams:
     yaw_rate_gain: float = 0.5    # [s] k_r of the model-matching yaw-rate loop; 0 = bare 2.7
     heading_form: str = 'atan2'
     spatial_form: str = 'approx'
-    steer_limit: float = 0.5      # [rad] |d_f_des| (EQUATIONS.md 1.9 step 6)
+    steer_limit: float = 0.5      # [rad] |d_f_des| (docs/equations.md 1.9 step 6)
     min_speed: float = 1.0        # [m/s] V_G floor of the denominators (standstill)
     min_cos: float = 0.1          # [-] |cos(psi)| floor, psi -> +-pi/2 singularity (2.5)
     filter_wn: float = 40.0       # [rad/s] command filter (2.6 [proposed])
@@ -189,7 +189,7 @@ class FrontNominalOutput:
     held: bool = False
 
 
-# --- flatness relations (EQUATIONS.md 2.3) ---------------------------------------------------
+# --- flatness relations (docs/equations.md 2.3) ---------------------------------------------------
 
 
 def course_angle(x_dot: float, y_dot: float, form: str = 'atan2') -> float:
@@ -214,7 +214,7 @@ def flat_virtual_input(y_dot: Any, y_ddot: Any, v_g: Any, wheelbase: float) -> A
 
 def steer_for_lateral_acceleration(v_y: float, v_g: float, x_dot: float,
                                    wheelbase: float) -> float:
-    """d_f_des = arctan(L*v_Y/(V_G*X_dot)): eq 27 with d_r = 0 (EQUATIONS.md 2.7)."""
+    """d_f_des = arctan(L*v_Y/(V_G*X_dot)): eq 27 with d_r = 0 (docs/equations.md 2.7)."""
     return math.atan(wheelbase * v_y / (v_g * x_dot))
 
 
@@ -233,7 +233,7 @@ def _command_filter(wn: float, zeta: float, period: float) -> tuple[FloatArray, 
 
 class FrontNominalController:
     """
-    Flatness-based nominal front steering of EQUATIONS.md 2.7 (module docstring).
+    Flatness-based nominal front steering of docs/equations.md 2.7 (module docstring).
 
     Call :meth:`step` once per control period with the vehicle's pose and body velocities and
     either a Y_ref(X) function or the path projection of the current pose.
@@ -270,7 +270,7 @@ class FrontNominalController:
              reference: Reference, *, front_steer_angle: Optional[float] = None,
              front_steer_rate: Optional[float] = None) -> FrontNominalOutput:
         """
-        Commands of one control period (eqs 18, 24-27 with d_r = 0; EQUATIONS.md 2.7).
+        Commands of one control period (eqs 18, 24-27 with d_r = 0; docs/equations.md 2.7).
 
         :param x, y: global position of the CG, X and Y [m]
         :param heading: vehicle heading [rad], CCW positive

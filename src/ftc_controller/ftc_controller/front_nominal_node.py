@@ -1,4 +1,4 @@
-"""Nominal front-steer node of seed 001 (EQUATIONS.md 2.7) with speed-keeping wheel torques.
+"""Nominal front-steer node of seed 001 (docs/equations.md 2.7) with speed-keeping wheel torques.
 
 Per period k: the GNSS pose and velocity (/sensors/odom), the gyro yaw rate and the path
 measurement (its projection is the reference, Frenet form of front_nominal.py) -> the front

@@ -3,7 +3,7 @@
 Per period k: the monitor status, the GNSS pose and velocity (/sensors/odom), the gyro yaw
 rate and the measured front and rear road-wheel angles -> RearSteerCommand stamped t_k. Until
 the status says REAR_STEER_ACTIVE the rear angle is held at 0 (angle mode); at the alarm the
-flatness-based reference (EQUATIONS.md 2.4, 2.5) starts bumplessly from the measured rear angle
+flatness-based reference (docs/equations.md 2.4, 2.5) starts bumplessly from the measured rear angle
 and the backstepping law (2.6) drives the actuator torque U_r.
 """
 from __future__ import annotations

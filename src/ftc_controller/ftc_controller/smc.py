@@ -1,13 +1,13 @@
 """
 Upper-layer sliding-mode path-following controller of seed 000 (Chen et al. 2019, eqs 17-22).
 
-Equation numbers refer to EQUATIONS.md section 1 (seed 000). The controller works on the
+Equation numbers refer to docs/equations.md section 1 (seed 000). The controller works on the
 design model of eq 11 (:mod:`ftc_common.design_model`), decoupled as in eq 17:
 
     x1 = [beta, gamma]' (lateral dynamics),  x2 = [psi, e]' (path errors),
     x1_dot = f1 + B1*u + g1,   x2_dot = f2,   u = [delta_f, DeltaMz]'.
 
-Per period (EQUATIONS.md 1.9 steps 5-6):
+Per period (docs/equations.md 1.9 steps 5-6):
 
 * reference (1.7 [proposed]): x1r = [0, gamma_d]', gamma_d = vx*rho clamped to the friction
   limit |gamma_d| <= friction_margin*mu_road*g/vx; its derivative gamma_d_dot = vx*rho_f_dot
@@ -26,7 +26,7 @@ Per period (EQUATIONS.md 1.9 steps 5-6):
   u2_i = -tau_i*sat(s_i/xi2_i), tau_i = |g1_hat_i| + epsilon_i (``'componentwise'``);
 * limits (1.9 step 6 [proposed]): |delta_f| <= steer_limit, |DeltaMz| <= yaw_moment_limit.
 
-Rear steering (EQUATIONS.md 4.3 item 1, 4WS plant): ``step(..., rear_steer=d_r)`` takes the
+Rear steering (docs/equations.md 4.3 item 1, 4WS plant): ``step(..., rear_steer=d_r)`` takes the
 measured rear road-wheel angle of the current sample as a KNOWN disturbance input of the
 lateral dynamics, x1_dot = f1 + B1*u + B1_rear*d_r + g1 with B1_rear = [b4, b5]'
 (:func:`ftc_common.design_model.B_rear`), and removes its effect in the equivalent control:
@@ -51,7 +51,7 @@ Lyapunov function (22): V2 = 0.5*s'*s. On the design model s_dot = u2 + g1 (minu
 with explicit compensation, plus x1r_dot - x1r_dot_used), so outside the layer
 V2_dot = -tau*||s|| + s'*g1 <= -(tau - ||g1||)*||s|| < 0 whenever ||g1|| < tau.
 
-Discrete boundary layer at the 10 ms control period (EQUATIONS.md 1.11: "check
+Discrete boundary layer at the 10 ms control period (docs/equations.md 1.11: "check
 tau*dt/xi2 << 1"). Inside the layer eq 21 is the linear feedback s_dot = -(tau/xi2)*s + g1,
 a surface pole at -tau/xi2 [1/s], and s settles at ~g1*xi2/tau. With tau = ||g1_hat|| +
 epsilon the pole grows with the fault estimate: 1.11's xi2 = 0.05 (or 0.03 here) and a
@@ -63,11 +63,11 @@ xi2_eff = max(xi2, tau/layer_gain_max), which bounds tau*dt/xi2_eff <= layer_gai
 here], the controller's analogue of the observer's mu_max = xi1/dt, 1.5). Inside the layer
 the accuracy is then s ~ g1/layer_gain_max: the layer pole, not xi2 alone, sets it.
 
-Units: s = [rad, rad/s]; the vector norm mixes them (EQUATIONS.md 4.1 item 4), so epsilon
+Units: s = [rad, rad/s]; the vector norm mixes them (docs/equations.md 4.1 item 4), so epsilon
 and xi2 of ``vector_norm`` are numbers in those mixed units; ``componentwise`` keeps them
 apart.
 
-Sign conventions (EQUATIONS.md section 0): e > 0 left of the path, psi > 0 pointing left,
+Sign conventions (docs/equations.md section 0): e > 0 left of the path, psi > 0 pointing left,
 rho > 0 left turn, delta_f > 0 to the left, DeltaMz > 0 counter-clockwise. e > 0 raises s2,
 which lowers the yaw-acceleration demand b2*delta_f + b3*DeltaMz: the controller turns right
 (1.7 sign check).
@@ -86,7 +86,7 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
-#: Gravitational acceleration [m/s^2] (EQUATIONS.md section 0, G_ACC).
+#: Gravitational acceleration [m/s^2] (docs/equations.md section 0, G_ACC).
 G_ACC: Final[float] = 9.81
 #: Allowed values of SmcParams.switching (eq 21 and its 1.7 component-wise option).
 SWITCHING: Final[tuple[str, ...]] = ('vector_norm', 'componentwise')
@@ -104,9 +104,9 @@ def _positive_pair(name: str, value: tuple[float, float]) -> tuple[float, float]
 @dataclass(frozen=True)
 class SmcParams:
     """
-    Gains, layers and limits of the upper-layer SMC (SI units; EQUATIONS.md 1.7, 1.11).
+    Gains, layers and limits of the upper-layer SMC (SI units; docs/equations.md 1.7, 1.11).
 
-    Defaults that differ from EQUATIONS.md 1.7/1.11 (which assume dt = 1 ms) are marked
+    Defaults that differ from docs/equations.md 1.7/1.11 (which assume dt = 1 ms) are marked
     [differs], with the reason next to the field; ``mu_road`` is set by the node from the
     scenario.
     """
@@ -186,7 +186,7 @@ class SmcParams:
 @dataclass(frozen=True)
 class SmcOutput:
     """
-    One control period's upper-layer commands (EQUATIONS.md 1.9 steps 5-6).
+    One control period's upper-layer commands (docs/equations.md 1.9 steps 5-6).
 
     front_steer: delta_f [rad], ISO (left positive), after the steer limit.
     yaw_moment: DeltaMz [N m], CCW positive, after the yaw-moment limit; it is recomputed
@@ -340,14 +340,14 @@ class SlidingModeController:
     def step(self, x_c: FloatArray, vx: float, rho: float, g_hat: FloatArray, *,
              rear_steer: float = 0.0) -> SmcOutput:
         """
-        Compute [delta_f, DeltaMz] for one period (EQUATIONS.md 1.9 step 5-6).
+        Compute [delta_f, DeltaMz] for one period (docs/equations.md 1.9 step 5-6).
 
         :param x_c: controller state [beta_hat (observer) [rad], gamma (measured) [rad/s],
             psi (heading error) [rad], e (lateral offset) [m]]
         :param vx: forward speed [m/s] (the model is designed at max(vx, v_min))
         :param rho: path curvature at the foot point [1/m], left turn positive
         :param g_hat: lumped-fault estimate (4,) of the time-delay estimator (eq 16), units of
-            x_dot; only g1_hat = g_hat[:2] is used (g2 = 0, EQUATIONS.md 4.1 item 8).
+            x_dot; only g1_hat = g_hat[:2] is used (g2 = 0, docs/equations.md 4.1 item 8).
             Zeros give the "without FTC" variant (tau = epsilon, 1.10).
         :param rear_steer: measured rear road-wheel angle d_r [rad], ISO (left positive): a
             known input whose effect B1_rear*d_r the equivalent control removes (module

@@ -24,7 +24,7 @@ def smc_step(controller, use_fault_estimate: bool, state, fault, path, imu,
     """UpperLayerCommand and SteeringCommand fields for period k (eqs 17-22).
 
     x_c = [beta_hat (observer), yaw rate (IMU), heading error, lateral offset (measured)]; the
-    measured rear angle is a known input (EQUATIONS.md 4.3 item 1).
+    measured rear angle is a known input (docs/equations.md 4.3 item 1).
     """
     x_c = np.array((state.sideslip, imu.angular_velocity.z, path.heading_error, path.lateral_offset))
     g_hat = np.asarray(fault.g_hat, dtype=float) if use_fault_estimate else np.zeros(4)
@@ -94,7 +94,7 @@ def front_nominal_from_params(p: dict):
 
 
 def front_nominal_step(controller, speed_params, path, imu, odom) -> tuple[dict, dict]:
-    """SteeringCommand and WheelTorques fields for period k (EQUATIONS.md 2.7 + 1.8 speed law)."""
+    """SteeringCommand and WheelTorques fields for period k (docs/equations.md 2.7 + 1.8 speed law)."""
     from ftc_controller.baseline import speed_force, speed_keeping_torques
 
     x, y, heading, vx, vy, _ = pose_from_odometry(odom)
@@ -128,7 +128,7 @@ def rear_steer_from_params(p: dict):
 
 def rear_steer_step(controller, path_ref, status, imu, odom, actuators) -> dict:
     """RearSteerCommand fields for period k: idle until the monitor's mode is REAR_STEER_ACTIVE
-    (1), then the flatness reference + backstepping torque (EQUATIONS.md 2.4-2.6)."""
+    (1), then the flatness reference + backstepping torque (docs/equations.md 2.4-2.6)."""
     x, y, heading, vx, vy, _ = pose_from_odometry(odom)
     t = status.header.stamp.sec + status.header.stamp.nanosec * 1e-9
     d_f, d_r, d_r_dot = actuators.front_steer_angle, actuators.rear_steer_angle, actuators.rear_steer_rate
@@ -161,7 +161,7 @@ SMC_PARAMS = {
     "xi2_componentwise": ParamSpec("componentwise layer [rad, rad/s]"),
     "layer_gain_max": ParamSpec("largest layer gain tau/xi2 before the layer widens [1/s]", 0.1, 1000.0),
     "feedforward": ParamSpec("equivalent control", choices=("fixed", "literal")),
-    "explicit_compensation": ParamSpec("u1 also cancels g1_hat (EQUATIONS.md 1.7 option)"),
+    "explicit_compensation": ParamSpec("u1 also cancels g1_hat (docs/equations.md 1.7 option)"),
     "tde_error_bound": ParamSpec("tau = epsilon + this with explicit compensation", 0.0, 100.0),
     "rho_filter_tau": ParamSpec("low pass of the curvature for gamma_d_dot [s]", 1e-3, 10.0),
     "friction_margin": ParamSpec("|gamma_d| <= margin*mu_road*g/vx [-]", 0.1, 1.5),
@@ -205,7 +205,7 @@ REAR_STEER_PARAMS = {
     "reference_rate_limit": ParamSpec("rate limit of the reference at activation [rad/s]", 0.01, 100.0),
     "actuation": ParamSpec("active output", choices=("torque", "angle")),
     "reference_acceleration": ParamSpec("reference acceleration", choices=("exact", "approx")),
-    "frame_swap": ParamSpec("swap X and Y near +-90 deg course (EQUATIONS.md 2.5)"),
+    "frame_swap": ParamSpec("swap X and Y near +-90 deg course (docs/equations.md 2.5)"),
     "yaw_rate_gain": ParamSpec("yaw-rate model-matching term [s]; 0 = eq 27 as printed", 0.0, 10.0),
 }
 
@@ -281,7 +281,7 @@ BASELINE = StageSpec(
 #: Per period k: the GNSS pose and velocity (/sensors/odom), the gyro yaw rate and the path
 #: measurement (its projection is the reference) -> the front road-wheel angle command and
 #: load-proportional speed-keeping torques, stamped t_k (seed 001's "previously designed"
-#: front controller, EQUATIONS.md 2.7).
+#: front controller, docs/equations.md 2.7).
 FRONT_NOMINAL = StageSpec(
     name="front_nominal_controller", package="ftc_controller",
     config_file="front_nominal_controller.yaml", params=FRONT_NOMINAL_PARAMS,
@@ -289,12 +289,12 @@ FRONT_NOMINAL = StageSpec(
             In("odom", topics.SENSED_ODOM)),
     outputs=(Out("steer", topics.FRONT_STEER_CMD), Out("torques", topics.WHEEL_TORQUE_CMD)),
     build=lambda p: front_nominal_from_params(p), step=_front_nominal_stage_step,
-    initial=_zero_drive, summary="nominal front steering of seed 001 (EQUATIONS.md 2.7) + speed keeping",
+    initial=_zero_drive, summary="nominal front steering of seed 001 (docs/equations.md 2.7) + speed keeping",
     aliases=("front_nominal",))
 
 #: Per period k: the monitor status, the GNSS pose and velocity, the gyro yaw rate and the
 #: measured road-wheel angles -> RearSteerCommand stamped t_k: idle (angle 0) until the status
-#: says REAR_STEER_ACTIVE, then the flatness reference (EQUATIONS.md 2.4, 2.5) from the
+#: says REAR_STEER_ACTIVE, then the flatness reference (docs/equations.md 2.4, 2.5) from the
 #: measured rear angle and the backstepping torque U_r (2.6).
 REAR_STEER = StageSpec(
     name="rear_steer_controller", package="ftc_controller",

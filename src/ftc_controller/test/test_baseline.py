@@ -1,11 +1,11 @@
 """
 Tests of the nominal baseline follower (ftc_controller.baseline), no ROS.
 
-Plants simulated here (all written for these tests, EQUATIONS.md 1.2-1.4, 1.10):
+Plants simulated here (all written for these tests, docs/equations.md 1.2-1.4, 1.10):
 * the linear single-track model of seed 000 (eqs 6, 7) with the small-angle path errors
   (eqs 8, 10), RK4;
 * a nonlinear single-track model with saturating tyres Fy = clip(C*alpha, +-mu*Fz_axle),
-  exact Frenet kinematics (EQUATIONS.md 1.3, proposed plant form), a longitudinal speed
+  exact Frenet kinematics (docs/equations.md 1.3, proposed plant form), a longitudinal speed
   state driven by the wheel torques, and optionally a steering servo (first-order lag with a
   rate limit, the class of ftc_common VehicleParams.front_steer_tau / front_steer_rate_max).
 The controller runs at a 10 ms period (zero-order hold), the plants at 1 ms.
@@ -27,7 +27,7 @@ import pytest
 
 P = BaselineParams()
 DT_PLANT = 1e-3    # [s]
-DT_CTRL = 0.01     # [s] lockstep control period (ARCHITECTURE.md)
+DT_CTRL = 0.01     # [s] lockstep control period (docs/architecture.md)
 
 
 # --- helpers -------------------------------------------------------------------------------
@@ -43,7 +43,7 @@ def rk4(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, dt: float) -> np.n
 def s_curve_curvature(shift: float = 5.0, length: float = 80.0,
                       start: float = 50.0) -> Callable[[float], float]:
     """
-    Clothoid S-curve (EQUATIONS.md 1.10): four clothoids, curvature triangle +k_m then -k_m.
+    Clothoid S-curve (docs/equations.md 1.10): four clothoids, curvature triangle +k_m then -k_m.
 
     kappa_m = 8*shift/length^2 gives the lateral shift for small path angles.
     """
@@ -160,7 +160,7 @@ def test_error_model_equals_eq11_in_error_coordinates(vx: float) -> None:
 
 
 def test_eq11_reference_values_at_20() -> None:
-    """EQUATIONS.md 1.4 unit-test data: b1 = 3.75 1/s, b2 = 47.7 1/s^2 at 20 m/s."""
+    """docs/equations.md 1.4 unit-test data: b1 = 3.75 1/s, b2 = 47.7 1/s^2 at 20 m/s."""
     _, b, _ = error_model(P, 20.0)
     assert b[1] / 20.0 == pytest.approx(3.75)       # Rajamani B[1] = Cf/m = b1*vx
     assert b[3] == pytest.approx(47.7)
@@ -324,7 +324,7 @@ def test_offset_recovery() -> None:
 # --- speed keeping -------------------------------------------------------------------------
 
 def test_speed_force_and_split() -> None:
-    """F = m*k_v*(v_ref - vx) + f_r*m*g split by static loads, T_i = r*F_i (EQUATIONS.md 1.8)."""
+    """F = m*k_v*(v_ref - vx) + f_r*m*g split by static loads, T_i = r*F_i (docs/equations.md 1.8)."""
     c = BaselineController(P)
     out = c.step(0.0, 0.0, 0.0, 18.0, 0.0, 20.0)
     f_tot = 800.0 * 1.0 * 2.0 + 0.015 * 800.0 * 9.81

@@ -1,7 +1,7 @@
 """
 Tests of the nominal front-steering controller (ftc_controller.front_nominal), no ROS.
 
-The design model is the kinematic 4WS model of seed 001, eq 4 rows 1-3 (EQUATIONS.md 2.1):
+The design model is the kinematic 4WS model of seed 001, eq 4 rows 1-3 (docs/equations.md 2.1):
 X_dot = V*cos(psi), Y_dot = V*sin(psi), psi_dot = V*(tan(d_f) - tan(d_r))/L, simulated here
 with RK4 and the control law evaluated at every RK4 stage (continuous-time feedback, no
 actuator), so the outer-loop error dynamics of 2.4 hold up to the integration error. The
@@ -70,7 +70,7 @@ def analytic_error(k0: float, k1: float, e0: float, e0_dot: float, t: np.ndarray
     return np.array([(scipy.linalg.expm(a * ti) @ [e0, e0_dot])[0] for ti in t])
 
 
-# --- flatness relations (EQUATIONS.md 2.3) ---------------------------------------------------
+# --- flatness relations (docs/equations.md 2.3) ---------------------------------------------------
 
 
 def test_flatness_recovers_heading_and_virtual_input_from_y_and_its_derivatives() -> None:
@@ -297,7 +297,7 @@ def test_module_does_not_import_rclpy() -> None:
     subprocess.run([sys.executable, '-c', code], check=True)
 
 
-# --- closed loop on the plant (vehicle_sim), EQUATIONS.md 2.8 ---------------------------------
+# --- closed loop on the plant (vehicle_sim), docs/equations.md 2.8 ---------------------------------
 
 
 def plant_run(scenario: str, params: FrontNominalParams) -> tuple[np.ndarray, np.ndarray]:
@@ -326,7 +326,7 @@ def plant_run(scenario: str, params: FrontNominalParams) -> tuple[np.ndarray, np
     return t, e
 
 
-ROAD_EXIT = 0.5 * (3.5 - 1.7)  # [m] (W_lane - W_veh)/2, EQUATIONS.md 2.2
+ROAD_EXIT = 0.5 * (3.5 - 1.7)  # [m] (W_lane - W_veh)/2, docs/equations.md 2.2
 
 
 def test_plant_fault_free_double_lane_change_stays_in_lane() -> None:

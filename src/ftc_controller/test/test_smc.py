@@ -1,7 +1,7 @@
 """
 Tests of the upper-layer sliding-mode controller of seed 000 (ftc_controller.smc), no ROS.
 
-Equation numbers: EQUATIONS.md section 1 (seed 000). Two kinds of plant:
+Equation numbers: docs/equations.md section 1 (seed 000). Two kinds of plant:
 
 * the design model of eq 11 itself (ftc_common.design_model), integrated here with RK4 and
   a zero-order hold of the controller output; on it the SMC algebra is exact, so the
@@ -35,7 +35,7 @@ P = SmcParams()
 DT = 0.01     # [s] control period of the node graph
 VX = 20.0     # [m/s] seed 000 simulation speed
 
-# EQUATIONS.md 1.4 reference values at vx = 20 m/s (tyre_factor 1), printed to 5 digits.
+# docs/equations.md 1.4 reference values at vx = 20 m/s (tyre_factor 1), printed to 5 digits.
 REF = dict(a1=-6.25, a2=-1.0271875, a3=-8.7, a4=-3.797325, b1=3.75, b2=47.7, b3=1.0e-3)
 REF_B1_INV = np.array([[0.26667, 0.0], [-12720.0, 1000.0]])
 
@@ -109,7 +109,7 @@ def simulate_design_model(x0: np.ndarray, g1_of_t: Callable[[float], np.ndarray]
 # --- design-model algebra -------------------------------------------------------------------
 
 def test_coefficients_and_b1_inverse_match_the_reference_values() -> None:
-    """u = B1^-1*(-f1 - k*f2 + u2) (eqs 19-20) computed with EQUATIONS.md 1.4's numbers."""
+    """u = B1^-1*(-f1 - k*f2 + u2) (eqs 19-20) computed with docs/equations.md 1.4's numbers."""
     c = coefficients(DESIGN, VX)
     for name, value in REF.items():
         assert getattr(c, name) == pytest.approx(value, rel=1e-12), name
@@ -469,7 +469,7 @@ def test_rear_steer_zero_is_eq20() -> None:
 @pytest.mark.parametrize('d_r', [math.radians(2.0), -math.radians(1.0)])
 def test_rear_steer_is_a_known_input_the_equivalent_control_removes(d_r: float) -> None:
     """
-    EQUATIONS.md 4.3 item 1: x1_dot = f1 + B1*u + B1_rear*d_r. With the measured d_r the
+    docs/equations.md 4.3 item 1: x1_dot = f1 + B1*u + B1_rear*d_r. With the measured d_r the
     command differs from the one without rear steer by exactly -B1^-1*B1_rear*d_r, so the
     design model's x1_dot, hence s_dot (eq 22), is the same: the rear axle is cancelled,
     not fought through the fault estimate. In-phase rear steer to the left (d_r > 0) is

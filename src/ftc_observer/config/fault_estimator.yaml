@@ -1,5 +1,5 @@
 # Time-delay fault estimator node (ftc_observer/fault_estimator_node.py), seed 000 eq 16
-# (EQUATIONS.md 1.6). Defaults equal TdeParams (a test checks it).
+# (docs/equations.md 1.6). Defaults equal TdeParams (a test checks it).
 fault_estimator:
   ros__parameters:
     vehicle: chen2019             # vehicle parameter file of ftc_common/config (or a YAML path)

@@ -1,5 +1,5 @@
 # State observer node (ftc_observer/observer_node.py): the sliding-mode observer of seed 000
-# (eqs 12-15, EQUATIONS.md 1.5) or the Luenberger baseline of seed 002 (EQUATIONS.md 3.2).
+# (eqs 12-15, docs/equations.md 1.5) or the Luenberger baseline of seed 002 (docs/equations.md 3.2).
 # Defaults equal SmoParams / LuenbergerParams (a test checks it); 3-vectors are in the channel
 # order [yaw rate rad/s, heading error rad, lateral offset m].
 observer:

@@ -2,7 +2,7 @@
 Time-delay estimation (TDE) of the lumped fault g(t) of seed 000, eq 16.
 
 The fault g in x_dot = f(x, t) + B*u + g(t) (eq 11) is taken equal to its value one period
-ago and recovered from the observer's estimate (EQUATIONS.md 1.6)::
+ago and recovered from the observer's estimate (docs/equations.md 1.6)::
 
     g_hat(t) = g(t - dt)
              ~ (x_hat(t - dt) - x_hat(t - 2*dt))/dt - f(x_hat, t - dt) - B*u(t - dt)       (16)
@@ -20,13 +20,13 @@ x_hat_k (published by the observer at t_k), vx_k, rho_k and u_{k-1}, and forms
   pairing therefore carries an error -B*(u_{k-1} - u_{k-2}), small for smooth commands.)
   x_hat_k is stored but enters only at the next sample, so the first two calls return zeros.
 
-* ``form='injection'`` (EQUATIONS.md 1.6, "equivalent injection"): g_hat_k = the observer's
+* ``form='injection'`` (docs/equations.md 1.6, "equivalent injection"): g_hat_k = the observer's
   mean correction rate over [t_{k-1}, t_k] (``ObserverOutput.injection``: H*(y - y_hat) +
   Gamma*lambda_y averaged over the substeps). For a single forward-Euler observer step this
   equals (x_hat_k - x_hat_{k-1})/dt - f(x_hat_{k-1}) - B*u_{k-1} exactly, i.e. the same
   identity as eq 16 one period fresher; with the SMO's substeps it differs by O(dt).
 
-Rear steering (EQUATIONS.md 4.3 item 1, 4WS plant): ``step(..., rear_steer=d_r_k)`` passes
+Rear steering (docs/equations.md 4.3 item 1, 4WS plant): ``step(..., rear_steer=d_r_k)`` passes
 the rear road-wheel angle measured at t_k, a known input of the model, x_dot = f + B*u +
 B_rear*d_r + g. The paper form subtracts its effect over the differenced interval
 [t_{k-2}, t_{k-1}], B_rear(vx_{k-1})*(d_r_{k-2} + d_r_{k-1})/2: the interval mean of the line
@@ -38,7 +38,7 @@ The 'injection' form needs nothing: the observer's injection already excludes kn
 so the argument is only checked for finiteness there. With d_r = 0 (default) the estimate
 is bit for bit the one without the argument.
 
-Optional first-order low pass (EQUATIONS.md 1.6 [proposed], tau_g = 0.02 s, default on)
+Optional first-order low pass (docs/equations.md 1.6 [proposed], tau_g = 0.02 s, default on)
 against switching chatter, discretised exactly at the period: g_f += (1 - exp(-dt/tau))*(g
 - g_f), started at the first estimate; ``lowpass_tau = 0`` turns it off.
 
@@ -63,7 +63,7 @@ TDE_FORMS = ('paper', 'injection')
 
 @dataclass(frozen=True)
 class TdeParams:
-    """Form and filtering of the time-delay fault estimator (EQUATIONS.md 1.6, eq 16)."""
+    """Form and filtering of the time-delay fault estimator (docs/equations.md 1.6, eq 16)."""
 
     form: str = 'paper'         # 'paper' (eq 16 as printed) | 'injection' (1.6)
     lowpass_tau: float = 0.02   # [s] first-order low pass on g_hat; 0 = off (1.6: 0.02 s)

@@ -1,15 +1,15 @@
 """
 Discrete Luenberger observer on the seed-000 design model: the baseline of the SMO.
 
-Seed 002 eqs 5-6 (EQUATIONS.md 3.2) applied to eq 11 without fault and switching terms
-(EQUATIONS.md 3.2 [proposed]): the affine model x_dot = A(vx)*x + B*u + E*rho
+Seed 002 eqs 5-6 (docs/equations.md 3.2) applied to eq 11 without fault and switching terms
+(docs/equations.md 3.2 [proposed]): the affine model x_dot = A(vx)*x + B*u + E*rho
 (:mod:`ftc_common.design_model`, E = [0, 0, -vx, 0]') is discretised exactly with a
 zero-order hold of u and rho over the period dt (the plant holds u over the period too)::
 
     [Ad, Bd, Ed] from expm([[A, B, E], [0, 0, 0]]*dt),  recomputed every step at the measured vx
 
 and the gain places the error poles at z = exp(p*dt) for the continuous poles p of
-EQUATIONS.md 1.5 ({-10, -12, -14, -16} rad/s), gain-scheduled on vx (one gain per speed bin,
+docs/equations.md 1.5 ({-10, -12, -14, -16} rad/s), gain-scheduled on vx (one gain per speed bin,
 designed at the bin centre, cached). Two forms, same interface as the SMO:
 
 * ``'current'`` (default): predict with u_{k-1}, then correct with y_k (current estimator,
@@ -20,13 +20,13 @@ designed at the bin centre, cached). Two forms, same interface as the SMO:
 
 * ``'predictor'``: eq 5 as printed, x_hat_k = Ad*x_hat_{k-1} + Bd*u_{k-1} + Ed*rho_{k-1}
   + Ld*(y_{k-1} - C*x_hat_{k-1}), eig(Ad - Ld*C) = exp(p*dt) (eq 6 with |z| < 1, the [fix] of
-  EQUATIONS.md 3.2); the estimate published at t_k has not used y_k (one period older data).
+  docs/equations.md 3.2); the estimate published at t_k has not used y_k (one period older data).
 
 Time index as for the SMO: ``step()`` at sample k takes y_k, vx_k, rho_k and u_{k-1} and
 returns the estimate at t_k; the first call only initialises (x0, or [0, y_0]). The
 curvature held over [t_{k-1}, t_k] is rho_{k-1} (ZOH, the value known at the start).
 
-Rear steering (EQUATIONS.md 4.3 item 1, 4WS plant): ``step(..., rear_steer=d_r_k)`` adds the
+Rear steering (docs/equations.md 4.3 item 1, 4WS plant): ``step(..., rear_steer=d_r_k)`` adds the
 measured rear road-wheel angle as a known input, x_dot = A*x + B*u + E*rho + B_rear*d_r
 (:func:`ftc_common.design_model.B_rear`), discretised like the other inputs
 (:func:`rear_input_column`, ZOH). d_r_k is measured at t_k, the END of [t_{k-1}, t_k]; the
@@ -58,7 +58,7 @@ LUENBERGER_FORMS = ('current', 'predictor')
 
 @dataclass(frozen=True)
 class LuenbergerParams:
-    """Poles, scheduling and form of the discrete Luenberger observer (EQUATIONS.md 3.2)."""
+    """Poles, scheduling and form of the discrete Luenberger observer (docs/equations.md 3.2)."""
 
     poles: tuple[float, float, float, float] = (-10.0, -12.0, -14.0, -16.0)  # [rad/s] continuous
     speed_bin: float = 0.5          # [m/s] gain-scheduling bin width
@@ -107,7 +107,7 @@ _ZEROS3 = np.zeros(3)
 def rear_input_column(design: DesignParams, vx: float, dt: float,
                       v_min: float = V_MIN) -> FloatArray:
     """
-    ZOH image Brd (4,) of the rear-steer column B_rear (EQUATIONS.md 4.3 item 1) at vx.
+    ZOH image Brd (4,) of the rear-steer column B_rear (docs/equations.md 4.3 item 1) at vx.
 
     x[k+1] = Ad*x[k] + ... + Brd*d_r for d_r held over dt; from expm([[A, B_rear], [0, 0]]*dt)
     (kept apart from :func:`discretise` so that one's results do not change).
@@ -122,7 +122,7 @@ def rear_input_column(design: DesignParams, vx: float, dt: float,
 def observer_gain(ad: FloatArray, dt: float, poles: tuple[float, ...],
                   form: str) -> FloatArray:
     """
-    Gain (4x3) placing the discrete error poles at z = exp(p*dt) (EQUATIONS.md 3.2).
+    Gain (4x3) placing the discrete error poles at z = exp(p*dt) (docs/equations.md 3.2).
 
     'current': M with eig(Ad - M*C*Ad) = z (pole placement on (Ad', (C*Ad)')); 'predictor':
     Ld with eig(Ad - Ld*C) = z (eq 6).

@@ -3,13 +3,13 @@ Sliding-mode observer with boundary layer and adaptive switching gain, seed 000 
 
 Estimates x = [beta, gamma, psi, e] of the design model (eq 11, :mod:`ftc_common.design_model`)
 from the measured y = [yaw rate, heading error, lateral offset], the measured speed vx, the
-path curvature rho and the COMMANDED input u = [delta_f, DeltaMz] (EQUATIONS.md 1.5)::
+path curvature rho and the COMMANDED input u = [delta_f, DeltaMz] (docs/equations.md 1.5)::
 
     x_hat_dot = f(x_hat, t) + B*u + H*(y - y_hat) + Gamma*lambda_y,  y_hat = C*x_hat   (12)
     lambda_y,i = -mu_i * sat(e_y,i / xi1_i),  e_y = y_hat - y            (13, componentwise)
     mu_i <- clamp(mu_i + K_i*|e_y,i|*sgn(|e_y,i| - xi0_i), mu_min_i, mu_max_i)      (15')
 
-Options (EQUATIONS.md 1.5; the defaults are the [fix]/[proposed] forms, the alternatives the
+Options (docs/equations.md 1.5; the defaults are the [fix]/[proposed] forms, the alternatives the
 paper-literal forms where one exists, so both can be compared):
 
 * ``switching``: ``'componentwise'`` (Issue C fix, default) or ``'vector_norm'`` (eq 13 as
@@ -17,18 +17,18 @@ paper-literal forms where one exists, so both can be compared):
 * ``injection_map``: ``'steering_matched'`` (default here, see SmoParams for the measured
   reason; Gamma = [b1/b2 0 0; 1 0 0; 0 1 0; 0 0 1], also injects on beta for faults that act
   through the steering column or the front axle, g ~ [b1 b2 0 0]') or ``'output'`` (Issue A
-  fix, Gamma = C', EQUATIONS.md's default);
+  fix, Gamma = C', docs/equations.md's default);
 * ``mu_law``: ``'plestan'`` (eq 15', default) or ``'product_crossing'`` (eq 15 with the lost
   operator read as '-': sgn((|e_k| - xi0)*(|e_k-1| - xi0)));
 * ``measurement_hold``: ``'foh'`` (default) or ``'zoh'``, see "Time index" below.
 
 H (output injection) is placed by pole placement on the linearisation A(vx) = df/dx,
-eig(A - H*C) = {-10, -12, -14, -16} rad/s (EQUATIONS.md 1.5, [proposed]), gain-scheduled on
+eig(A - H*C) = {-10, -12, -14, -16} rad/s (docs/equations.md 1.5, [proposed]), gain-scheduled on
 vx: one H per speed bin (width ``speed_bin``), designed at the bin centre and cached.
 
 Substeps (the 10 ms period): eq 15's clamp mu_max = xi1/dt and the discrete boundary layer
 (forward Euler of e_dot = -(mu/xi1)*e needs mu*dt/xi1 < 2) are stated for the integration
-step dt. At dt = 10 ms the clamp would cap mu at [1, 0.5, 5], at or below EQUATIONS.md
+step dt. At dt = 10 ms the clamp would cap mu at [1, 0.5, 5], at or below docs/equations.md
 1.11's mu0 = [1, 0.05, 0.2] on the yaw channel, so the switching term could no longer
 dominate a case-1 fault (~1.4 rad/s^2). Each period is therefore integrated with n =
 ceil(period / max_substep) forward-Euler substeps (10 x 1 ms by default), with u held (the
@@ -49,7 +49,7 @@ early on average). Either way y_k enters x_hat_k, also with a single substep. Th
 call has no interval behind it: it only initialises and returns x0 (or [0, y_0] if x0 is
 None); the estimation proper starts with the second call.
 
-Rear steering (EQUATIONS.md 4.3 item 1, 4WS plant): ``step(..., rear_steer=d_r_k)`` adds
+Rear steering (docs/equations.md 4.3 item 1, 4WS plant): ``step(..., rear_steer=d_r_k)`` adds
 the measured rear road-wheel angle as a KNOWN input of the model, B_rear*d_r
 (:func:`ftc_common.design_model.B_rear`), so the observer predicts the rear axle's effect
 instead of leaving it to the switching term (and to the fault estimate, which would
@@ -99,7 +99,7 @@ def _choice(name: str, value: str, allowed: tuple[str, ...]) -> None:
 @dataclass(frozen=True)
 class SmoParams:
     """
-    Gains and options of the sliding-mode observer (EQUATIONS.md 1.5, 1.11; SI units).
+    Gains and options of the sliding-mode observer (docs/equations.md 1.5, 1.11; SI units).
 
     Channel order of the 3-vectors: yaw rate [rad/s], heading error [rad], lateral offset [m].
     ``mu*`` have the units of the channel per second, ``k_bar`` per second squared. The 1.11
@@ -147,7 +147,7 @@ class SmoParams:
             raise ValueError('eq 15 needs 0 < xi0 <= xi1 in every channel')
         if not 0.0 < self.mu_max_scale < 2.0:
             raise ValueError('mu_max_scale must be in (0, 2): the Euler boundary-layer loop '
-                             'needs mu*dt/xi1 < 2 (EQUATIONS.md 1.5)')
+                             'needs mu*dt/xi1 < 2 (docs/equations.md 1.5)')
         _choice('switching', self.switching, SWITCHING_MODES)
         _choice('injection_map', self.injection_map, INJECTION_MAPS)
         _choice('mu_law', self.mu_law, MU_LAWS)
@@ -163,7 +163,7 @@ class ObserverOutput:
     output_error: e_y = C*x_hat - y_k (y_hat - y) [rad/s, rad, m] (3,).
     switching_gain: mu after the update [rad/s^2, rad/s, m/s] (3,); zeros for Luenberger.
     injection: mean correction rate over the last period, H*(y - y_hat) + Gamma*lambda_y
-        for the SMO [units of x_dot] (4,); the "equivalent injection" of EQUATIONS.md 1.6,
+        for the SMO [units of x_dot] (4,); the "equivalent injection" of docs/equations.md 1.6,
         consumed by the TDE's 'injection' form. Zeros on the first sample.
     """
 
@@ -181,17 +181,17 @@ def _frozen(a: ArrayLike) -> FloatArray:
 
 def output_injection_gain(c: Coefficients, poles: tuple[float, ...]) -> FloatArray:
     """
-    H (4x3) with eig(A(c) - H*C) = poles (EQUATIONS.md 1.5, [proposed]).
+    H (4x3) with eig(A(c) - H*C) = poles (docs/equations.md 1.5, [proposed]).
 
     scipy.signal.place_poles(A', C', poles).gain_matrix' (YT method, not unique for 3
-    outputs); at vx = 20 m/s and the default poles this is the H printed in EQUATIONS.md 1.5.
+    outputs); at vx = 20 m/s and the default poles this is the H printed in docs/equations.md 1.5.
     """
     return scipy.signal.place_poles(A(c).T, C.T, np.asarray(poles)).gain_matrix.T
 
 
 def injection_map(c: Coefficients, mode: str) -> FloatArray:
     """
-    Gamma (4x3) of lambda = Gamma*lambda_y (EQUATIONS.md 1.5 Issue A).
+    Gamma (4x3) of lambda = Gamma*lambda_y (docs/equations.md 1.5 Issue A).
 
     'output': Gamma = C'. 'steering_matched': Gamma = [b1/b2 0 0; 1 0 0; 0 1 0; 0 0 1], i.e.
     the yaw-rate channel's switching term is also applied to beta in the ratio b1/b2 [s] of a

@@ -33,7 +33,7 @@ def _previous_command(cmd) -> tuple[float, float]:
 
 
 def rear_angle(actuators) -> float:
-    """Measured rear road-wheel angle, the known rear-steer input of EQUATIONS.md 4.3 item 1
+    """Measured rear road-wheel angle, the known rear-steer input of docs/equations.md 4.3 item 1
     (0 without an actuator-state input)."""
     return 0.0 if actuators is None else float(actuators.rear_steer_angle)
 

@@ -200,7 +200,7 @@ def test_luenberger_based_tde_lags_more_than_the_smo_based_one():
     assert lags[0] + 0.03 < lags[1]
 
 
-# --- known rear-steer input on the exact linear model (EQUATIONS.md 4.3 item 1) ---------------
+# --- known rear-steer input on the exact linear model (docs/equations.md 4.3 item 1) ---------------
 
 def _simulate_rear(observer: Any, params: TdeParams, rear: Optional[float], d_r: float = 0.0,
                    t_end: float = 4.0) -> dict[str, np.ndarray]:

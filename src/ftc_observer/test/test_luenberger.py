@@ -1,5 +1,5 @@
 """
-Discrete Luenberger baseline observer (ftc_observer.luenberger, EQUATIONS.md 3.2), no ROS.
+Discrete Luenberger baseline observer (ftc_observer.luenberger, docs/equations.md 3.2), no ROS.
 
 Checks the ZOH discretisation against scipy's independent implementation, the discrete pole
 placement of both forms, the time index of the published estimate, exact convergence on the
@@ -49,7 +49,7 @@ def test_discrete_poles_are_exp_of_the_continuous_ones(vx):
     np.testing.assert_allclose(np.sort(np.linalg.eigvals(ad - m @ C @ ad).real), z, atol=1e-9)
     ld = observer_gain(ad, PERIOD, POLES, 'predictor')
     np.testing.assert_allclose(np.sort(np.linalg.eigvals(ad - ld @ C).real), z, atol=1e-9)
-    assert np.all(np.abs(z) < 1.0)  # EQUATIONS.md 3.2 fix: inside the unit circle
+    assert np.all(np.abs(z) < 1.0)  # docs/equations.md 3.2 fix: inside the unit circle
 
 
 def test_gain_scheduled_per_speed_bin():
@@ -132,7 +132,7 @@ def test_exact_convergence_on_the_linear_model(form):
     assert np.max(np.abs(errors[200:, 1:])) < 1e-8
 
 
-# --- known rear-steer input (EQUATIONS.md 4.3 item 1) ---------------------------------------
+# --- known rear-steer input (docs/equations.md 4.3 item 1) ---------------------------------------
 
 def test_rear_input_column_matches_scipy_cont2discrete():
     c = coefficients(P, VX)

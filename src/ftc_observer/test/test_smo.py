@@ -2,7 +2,7 @@
 Sliding-mode observer (ftc_observer.smo, seed 000 eqs 12-15), no ROS.
 
 Three kinds of checks:
-* numeric reference values: H of EQUATIONS.md 1.5, one hand-computed observer substep with
+* numeric reference values: H of docs/equations.md 1.5, one hand-computed observer substep with
   each option;
 * the exact linear model (eq 11 discretised with a zero-order hold, i.e. simulated exactly
   for inputs held over the 10 ms period): convergence from a wrong initial sideslip, and the
@@ -33,7 +33,7 @@ P = DesignParams()
 PERIOD = 0.01  # [s] lockstep control period
 VX = 20.0      # [m/s]
 
-#: H printed in EQUATIONS.md 1.5 (place_poles YT at vx = 20 m/s, poles -10..-16), 4 decimals.
+#: H printed in docs/equations.md 1.5 (place_poles YT at vx = 20 m/s, poles -10..-16), 4 decimals.
 H_REF = np.array([[-1.7059, -0.0083, 1.5329],
                   [10.5178, 0.8964, -2.3651],
                   [1.8838, 12.7322, 0.3836],
@@ -64,7 +64,7 @@ def test_gain_is_scheduled_per_speed_bin():
 def test_substeps_and_clamps_follow_the_period():
     obs = SlidingModeObserver(P, SmoParams(), PERIOD)
     assert obs.substeps == 10 and obs.dt_sub == pytest.approx(1e-3)
-    np.testing.assert_allclose(obs.mu_max, [10.0, 5.0, 50.0])  # xi1/dt_sub (EQUATIONS 1.11)
+    np.testing.assert_allclose(obs.mu_max, [10.0, 5.0, 50.0])  # xi1/dt_sub (docs/equations.md 1.11)
     obs = SlidingModeObserver(P, SmoParams(), 0.025)
     assert obs.substeps == 25
     obs = SlidingModeObserver(P, SmoParams(switching='vector_norm'), PERIOD)
@@ -99,7 +99,7 @@ def _hand_step(lam: np.ndarray, gamma_beta: float = 0.0) -> np.ndarray:
 
 
 def test_one_substep_output_map_reference():
-    # Issue A fix Gamma = C' (EQUATIONS.md's default; SmoParams defaults to 'steering_matched',
+    # Issue A fix Gamma = C' (docs/equations.md's default; SmoParams defaults to 'steering_matched',
     # next-but-one test): the switching term acts on the measured channels only.
     out = _one_substep(SmoParams(injection_map='output'))
     # eq 13 componentwise: lambda_i = -mu0_i*sat(e_i/xi1_i), mu0 = [1, 0.05, 0.2],
@@ -365,7 +365,7 @@ def test_step_is_the_matrix_form_of_eqs_12_to_15(switching, injection, mu_law, h
         np.testing.assert_allclose(out.output_error, x[1:] - y, rtol=1e-10, atol=1e-15)
 
 
-# --- known rear-steer input (EQUATIONS.md 4.3 item 1) ------------------------------------------
+# --- known rear-steer input (docs/equations.md 4.3 item 1) ------------------------------------------
 
 def test_rear_steer_zero_is_the_eq11_observer():
     # rear_steer = 0 (the default) leaves every output bit for bit as before, on the hand-made
@@ -447,7 +447,7 @@ def test_a_known_constant_rear_angle_is_no_fault_for_the_observer():
     # acceleration (the linear model then reaches 4.5 deg of sideslip). Told the angle, the
     # observer tracks the state as well as with no rear steer (forward-Euler substeps only:
     # measured 0.004 deg; < 0.01 deg as in test_converges_from_a_wrong_initial_sideslip) and
-    # its injection, the equivalent fault of EQUATIONS.md 1.6, stays at the discretisation
+    # its injection, the equivalent fault of docs/equations.md 1.6, stays at the discretisation
     # level (measured 0.0013 rad/s^2 in the yaw channel); not told, it injects the rear axle's
     # effect as a fault (measured mean -0.77 rad/s^2) and misses the sideslip by 0.7 deg.
     rear = math.radians(1.0)
@@ -538,7 +538,7 @@ def test_case1_sideslip_acceptance(case1):
 def test_case1_without_fault_has_no_timing_error():
     # Same manoeuvre without the steering fault: the observer's own delay must be small in
     # either direction (measured +0.009 s). With the fault the estimate LEADS by ~0.06 s:
-    # the unmatched beta-channel part b1*delta of the fault (EQUATIONS.md 1.5 Issue B) adds a
+    # the unmatched beta-channel part b1*delta of the fault (docs/equations.md 1.5 Issue B) adds a
     # bias proportional to the steering angle, which itself leads the sideslip.
     rec = record_closed_loop('chen2019_case1_lane_change_nofault')
     fig = sideslip_figures(run_observer(SlidingModeObserver(P, SmoParams(), PERIOD), rec), rec)

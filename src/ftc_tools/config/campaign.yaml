@@ -62,7 +62,7 @@ detectors:
                                 # the fault estimator start from zero and converge (healthy
                                 # ||g_hat|| reaches 4.5 before 1 s, 2.6 after, seed-7 campaign)
   residual:                     # seed 001's monitor on |r| = |e| (fault_monitor defaults)
-    threshold: 0.5              # [m] r_th (EQUATIONS.md 2.2 [proposed]); or 'calibrate'
+    threshold: 0.5              # [m] r_th (docs/equations.md 2.2 [proposed]); or 'calibrate'
     debounce: 3                 # control periods in a row
   g_hat:                        # seed 000's ||g_hat|| (configurations.COMBINED_G_HAT_THRESHOLD)
     threshold: 3.0              # or 'calibrate': the training runs' healthy maximum x (1 + margin)

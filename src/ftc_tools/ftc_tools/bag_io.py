@@ -4,7 +4,7 @@ Bags are written with rosbags' rosbag2 Writer (storage MCAP, profile ros2, ``ros
 with their dependencies, the ftc_msgs types registered from their .msg text), so rosbags'
 AnyReader, mcap with mcap-ros2-support, ``ros2 bag`` and Foxglove read them unchanged.
 Closing writes the MCAP footer and ``metadata.yaml``; callers close in ``finally`` (an aborted
-``with Writer`` block leaves neither, see ROS_ON_PIP.md "Bags").
+``with Writer`` block leaves neither, see docs/ros-on-pip.md "Bags").
 """
 from __future__ import annotations
 

@@ -24,7 +24,7 @@ class NodeSpec:
 
 @dataclass(frozen=True)
 class Configuration:
-    """A controller configuration of EQUATIONS.md / the issues (nominal, no_ftc, ...)."""
+    """A controller configuration of docs/equations.md / the issues (nominal, no_ftc, ...)."""
 
     name: str
     description: str
@@ -40,7 +40,7 @@ SEED000 = ("vehicle", "period", "mu_road")
 
 
 def _seed000_chain(without_ftc: bool) -> tuple[NodeSpec, ...]:
-    """Observer -> fault estimator -> SMC -> allocator (EQUATIONS.md 1.9), optionally "without FTC"."""
+    """Observer -> fault estimator -> SMC -> allocator (docs/equations.md 1.9), optionally "without FTC"."""
     smc = {"use_fault_estimate": False} if without_ftc else {}
     allocator = {"kf_mode": "fixed"} if without_ftc else {}
     return (
@@ -58,7 +58,7 @@ def _seed000_chain(without_ftc: bool) -> tuple[NodeSpec, ...]:
 
 
 def _monitor_and_rear(fault_estimate_threshold: float = 0.0, rear: dict | None = None) -> tuple[NodeSpec, ...]:
-    """Residual-threshold monitor + rear-steer controller (seed 001, EQUATIONS.md 2.2-2.6)."""
+    """Residual-threshold monitor + rear-steer controller (seed 001, docs/equations.md 2.2-2.6)."""
     monitor = {"fault_estimate_threshold": fault_estimate_threshold} if fault_estimate_threshold else {}
     return (
         NodeSpec("fault_monitor", "fault_monitor", "fault_monitor.yaml", "fault_monitor.monitor_node",
@@ -74,7 +74,7 @@ def _monitor_and_rear(fault_estimate_threshold: float = 0.0, rear: dict | None =
 #: mismatch), below the fault's (front_steer_efficiency 0.5 trips 0.23 s after onset).
 COMBINED_G_HAT_THRESHOLD = 3.0
 #: combined_ftc's rear outer loop (eq 24 gains), slower than seed 001's K0 = K1 = 4: the SMC
-#: takes the rear angle as a known input (EQUATIONS.md 4.3), so a rear loop as fast as its
+#: takes the rear angle as a known input (docs/equations.md 4.3), so a rear loop as fast as its
 #: surface (2 rad/s vs 4) sees no response, runs to its 10 deg stop and saturates the yaw
 #: moment (double lane change: 1.34 m, out of the lane). wn 0.5 rad/s, zeta 0.7: 0.258 m
 #: (passive 0.311, active 0.347), rear angle 4.2 deg; case 2 0.161 m (passive 0.166).

@@ -4,11 +4,11 @@ Path-following metrics of one run, computed from its time series (pure numpy, no
 Used for each run's ``metrics.json`` and by the offline tools. The series are the ground
 truth sampled at the control period (uniform sampling, so RMS is the plain sample RMS).
 
-Definitions (EQUATIONS.md section 0 conventions, angles reported in degrees):
+Definitions (docs/equations.md section 0 conventions, angles reported in degrees):
 
 * lateral offset e [m], heading error psi [rad], sideslip beta [rad], yaw rate r [rad/s]
-  (seed 000 eqs 8-11); yaw-rate error r - r_ref with r_ref = vx*rho (EQUATIONS.md 1.7);
-* road-exit check (EQUATIONS.md 2.2): the car has left its lane when
+  (seed 000 eqs 8-11); yaw-rate error r - r_ref with r_ref = vx*rho (docs/equations.md 1.7);
+* road-exit check (docs/equations.md 2.2): the car has left its lane when
   |e| > (W_lane - W_veh)/2, i.e. the CG is further off the lane centre than the clearance
   of a centred car; ``left_lane_time_s`` is the first sample time where that holds.
 
@@ -54,7 +54,7 @@ class RunInfo:
     """
     What the run was: labels, the lane geometry for the road-exit check, timing.
 
-    lane_width_m and vehicle_width_m [m] (EQUATIONS.md 2.2 defaults 3.5 and 1.7);
+    lane_width_m and vehicle_width_m [m] (docs/equations.md 2.2 defaults 3.5 and 1.7);
     fault_onset_s [s] (None if no fault); wall_time_s [s] wall-clock duration of the run
     (None if unknown).
     """
@@ -69,7 +69,7 @@ class RunInfo:
 
 
 def lane_margin(lane_width_m: float, vehicle_width_m: float) -> float:
-    """Allowed |e| before the car leaves the lane, (W_lane - W_veh)/2 [m] (EQUATIONS.md 2.2)."""
+    """Allowed |e| before the car leaves the lane, (W_lane - W_veh)/2 [m] (docs/equations.md 2.2)."""
     margin = 0.5 * (float(lane_width_m) - float(vehicle_width_m))
     if not math.isfinite(margin) or margin < 0.0:
         raise ValueError(f'lane width {lane_width_m!r} m must be finite and >= the vehicle '

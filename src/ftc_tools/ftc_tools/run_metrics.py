@@ -4,9 +4,9 @@ Reading the bag (not the nodes' memory) keeps ``metrics.json`` honest: it is com
 what was recorded, and ``scripts/ftc metrics`` recomputes it for any recorded run.
 
 Besides the path-following figures of :mod:`ftc_tools.metrics`, it scores the estimators
-(EQUATIONS.md 1.10, issue 4): the sideslip estimate against the true sideslip (RMS error
+(docs/equations.md 1.10, issue 4): the sideslip estimate against the true sideslip (RMS error
 and lag, :mod:`ftc_observer.estimation_metrics`), the Luenberger baseline (seed 002,
-EQUATIONS.md 3.2) replayed offline on the same recorded inputs, and the fault estimate's
+docs/equations.md 3.2) replayed offline on the same recorded inputs, and the fault estimate's
 yaw-rate channel g_hat[1] against the injected effect after the onset.
 """
 from __future__ import annotations

@@ -18,7 +18,7 @@ REQUIRED_KEYS = {
     'max_abs_yaw_rate_error_deg_s', 'left_lane', 'left_lane_time_s', 'fault_onset_s',
     'wall_time_s', 'real_time_factor', 'nan_samples'}
 
-# lane 3.5 m, car 1.7 m -> margin 0.9 m (EQUATIONS.md 2.2)
+# lane 3.5 m, car 1.7 m -> margin 0.9 m (docs/equations.md 2.2)
 INFO = RunInfo(scenario='lane_change', configuration='baseline', seed=7, lane_width_m=3.5,
                vehicle_width_m=1.7, fault_onset_s=None, wall_time_s=2.0)
 

@@ -1,15 +1,15 @@
 # Seed 000 (Chen et al. 2019), case study 1 (paper section 4.1): lane change with a
-# steering-system fault. EQUATIONS.md 1.10 (case 1), 1.11 (defaults), 4.1 item 13 (feasibility).
-# Tags as in EQUATIONS.md: [paper] = given by the paper, [proposed] = our choice (reason given).
+# steering-system fault. docs/equations.md 1.10 (case 1), 1.11 (defaults), 4.1 item 13 (feasibility).
+# Tags as in docs/equations.md: [paper] = given by the paper, [proposed] = our choice (reason given).
 name: chen2019_case1_lane_change
 description: >-
   Straight road, clothoid lane change of one 5 m lane, straight again; mu 0.5, 20 m/s;
   front steering gain x2 from t = 5 s (seed 000 case 1).
 reference: >-
   Chen et al., Adv. Eng. Software 134 (2019) 22-30, section 4.1 (case 1, Figs 4-7);
-  EQUATIONS.md 1.10, 4.1 item 13
+  docs/equations.md 1.10, 4.1 item 13
 vehicle:
-  name: chen2019            # seed 000 Table 1 + EQUATIONS.md 1.11 defaults
+  name: chen2019            # seed 000 Table 1 + docs/equations.md 1.11 defaults
   overrides: {}
 mu: 0.5                     # [paper] road adhesion coefficient throughout
 speed: 20.0                 # [m/s] [paper]
@@ -22,8 +22,8 @@ path:
     shift_m: 5.0            # [paper] one lane to the left (lateral shift A = lane width)
     after_m: 250.0          # [proposed] straight after the change; path 420 m >= 20 s * 20 m/s
 duration_s: 20.0            # [proposed] lane change 4.5-8.5 s, then 11.5 s to settle (Fig 6: "finally 0 deg")
-control_period_s: 0.01      # [proposed] 10 ms lockstep period (ARCHITECTURE.md)
-plant_dt_s: 0.001           # [proposed] EQUATIONS.md 1.11: dt = 1 ms
+control_period_s: 0.01      # [proposed] 10 ms lockstep period (docs/architecture.md)
+plant_dt_s: 0.001           # [proposed] docs/equations.md 1.11: dt = 1 ms
 seed: 0
 sensors: {}                 # vehicle_sim.sensors.SensorConfig defaults
 faults:

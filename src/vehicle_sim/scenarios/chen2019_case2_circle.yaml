@@ -1,20 +1,20 @@
 # Seed 000 (Chen et al. 2019), case study 2 (paper section 4.2): quarter circle of radius 100 m
 # turning right, then a tangent straight line, with a sinusoidal "dynamic input" fault.
-# EQUATIONS.md 1.10 (case 2), 1.11 (defaults), 4.1 item 14 (the sine fault is unspecified).
-# Tags as in EQUATIONS.md: [paper] = given by the paper, [proposed] = our choice (reason given).
+# docs/equations.md 1.10 (case 2), 1.11 (defaults), 4.1 item 14 (the sine fault is unspecified).
+# Tags as in docs/equations.md: [paper] = given by the paper, [proposed] = our choice (reason given).
 name: chen2019_case2_circle
 description: >-
   Quarter circle R = 100 m to the right, then a tangent line; mu 0.8, 20 m/s; sine yaw-moment
   disturbance 2000 N m at 0.5 Hz from t = 2 s (seed 000 case 2).
 reference: >-
   Chen et al., Adv. Eng. Software 134 (2019) 22-30, section 4.2 (case 2, Figs 8-11);
-  EQUATIONS.md 1.10, 4.1 item 14
+  docs/equations.md 1.10, 4.1 item 14
 vehicle:
-  name: chen2019            # seed 000 Table 1 + EQUATIONS.md 1.11 defaults
+  name: chen2019            # seed 000 Table 1 + docs/equations.md 1.11 defaults
   overrides: {}
 mu: 0.8                     # [paper]
 speed: 20.0                 # [m/s] [paper]
-lane_width_m: 3.5           # [proposed] not given; EQUATIONS.md 2.2 standard lane
+lane_width_m: 3.5           # [proposed] not given; docs/equations.md 2.2 standard lane
 path:
   type: circle_then_line
   params:
@@ -24,8 +24,8 @@ path:
     line_m: 200.0           # [paper] tangent line; [proposed] length: path 357 m >= 12 s * 20 m/s
     lead_in_m: 0.0          # [proposed] 1.10: start on the arc with zero errors
 duration_s: 12.0            # [proposed] arc (7.85 s) + 4 s on the line
-control_period_s: 0.01      # [proposed] 10 ms lockstep period (ARCHITECTURE.md)
-plant_dt_s: 0.001           # [proposed] EQUATIONS.md 1.11: dt = 1 ms
+control_period_s: 0.01      # [proposed] 10 ms lockstep period (docs/architecture.md)
+plant_dt_s: 0.001           # [proposed] docs/equations.md 1.11: dt = 1 ms
 seed: 0
 sensors: {}                 # vehicle_sim.sensors.SensorConfig defaults
 faults:

@@ -2,15 +2,15 @@
 # faults (none). It is the nominal reference the faulty run is compared with.
 # Seed 001 (Haddad, Aitouche, Cocquempot 2014), section 4: double lane change at 60 km/h on dry
 # asphalt with a drop of efficiency of the front steering actuator at t = 3.6 s.
-# EQUATIONS.md 2.8 (scenario and proposals), 2.2 (detection threshold, lane width), 4.2 item 11.
-# Tags as in EQUATIONS.md: [paper] = given by the paper, [proposed] = our choice (reason given).
+# docs/equations.md 2.8 (scenario and proposals), 2.2 (detection threshold, lane width), 4.2 item 11.
+# Tags as in docs/equations.md: [paper] = given by the paper, [proposed] = our choice (reason given).
 name: haddad2014_double_lane_change_nofault
 description: >-
   Fault-free variant of haddad2014_double_lane_change: smooth (Falcone tanh) double
   lane change at 60 km/h, mu 1.2; no fault (the "nominal" curve of Fig 3).
 reference: >-
   Haddad, Aitouche, Cocquempot, IFAC World Congress 2014, section 4 (Fig 3);
-  EQUATIONS.md 2.8, 2.2
+  docs/equations.md 2.8, 2.2
 vehicle:
   name: chen2019            # [proposed] 2.8: reuse seed 000 Table 1 so both papers share one plant
   overrides: {}
@@ -22,7 +22,7 @@ path:
   params:
     x_end_m: 250.0          # [proposed] manoeuvre done by X ~ 100 m; path 250.8 m >= 14 s * 16.67 m/s
 duration_s: 14.0            # [paper] Fig 3 time axis 0..14 s
-control_period_s: 0.01      # [proposed] 10 ms lockstep period (ARCHITECTURE.md)
+control_period_s: 0.01      # [proposed] 10 ms lockstep period (docs/architecture.md)
 plant_dt_s: 0.001           # [proposed] 1 ms plant step
 seed: 0
 sensors: {}                 # vehicle_sim.sensors.SensorConfig defaults

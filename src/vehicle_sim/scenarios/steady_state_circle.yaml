@@ -1,12 +1,12 @@
 # Steady-state circular driving in the linear tyre range, no fault: a sanity and calibration
-# run (yaw rate -> vx/R, gamma_d = vx*rho of EQUATIONS.md 1.7, understeer of 1.2), not a paper
+# run (yaw rate -> vx/R, gamma_d = vx*rho of docs/equations.md 1.7, understeer of 1.2), not a paper
 # result. Every value here is [proposed].
 name: steady_state_circle
 description: >-
   Constant-radius circle R = 50 m to the left at 12 m/s (ay = 2.9 m/s^2, 0.3 g: linear
   tyres), mu 1.0, no fault; nominal controller.
 reference: >-
-  No paper figure; checks the steady state gamma = vx*rho (EQUATIONS.md 1.3, 1.7) and the
+  No paper figure; checks the steady state gamma = vx*rho (docs/equations.md 1.3, 1.7) and the
   single-track model of 1.2 in its linear range
 vehicle:
   name: chen2019

@@ -1,7 +1,7 @@
 """Each fault kind changes the plant as specified, from its onset step and not before.
 
 Onset rule (vehicle_sim.plant.Plant): step k (t_k = k*dt to t_k + dt) is faulty when
-onset_s <= t_k < end_s. EQUATIONS.md 1.10 (seed 000 cases), 2.8 (seed 001), 4.3 item 5.
+onset_s <= t_k < end_s. docs/equations.md 1.10 (seed 000 cases), 2.8 (seed 001), 4.3 item 5.
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Plant physics, actuators and integration (vehicle_sim.plant, EQUATIONS.md 1.2, eq 29, 2.1)."""
+"""Plant physics, actuators and integration (vehicle_sim.plant, docs/equations.md 1.2, eq 29, 2.1)."""
 from __future__ import annotations
 
 import math
@@ -19,7 +19,7 @@ CONTROL_STEPS = 10  # plant steps per 10 ms control period
 def _hold_speed(plant: Plant, v_ref: float, k_v: float = 1.0) -> np.ndarray:
     """Wheel torques of a simple speed hold: m*k_v*(v_ref - vx) + resistances, split by load.
 
-    The load-proportional split is eq 30 (EQUATIONS.md 1.8): every tyre uses the same share
+    The load-proportional split is eq 30 (docs/equations.md 1.8): every tyre uses the same share
     of its friction, so the limit test measures the tyres, not a wasteful split.
     """
     p = plant.params
@@ -111,7 +111,7 @@ def test_wheel_loads_follow_eq29():
     fz = np.empty(4)
     K.wheel_loads(p, ax, ay, fz)
     m, h, l, lf, lr, b = PARAMS.m, PARAMS.h, PARAMS.l, PARAMS.lf, PARAMS.lr, PARAMS.bf
-    # Eq 29 as printed in EQUATIONS.md 1.8 (seed 000 numbering 1 FR, 2 FL, 3 RL, 4 RR).
+    # Eq 29 as printed in docs/equations.md 1.8 (seed 000 numbering 1 FR, 2 FL, 3 RL, 4 RR).
     fz1 = lr * (m * G_ACC / (2 * l) + m * ay * h / (2 * b * l)) - m * ax * h / (2 * l)
     fz2 = lr * (m * G_ACC / (2 * l) - m * ay * h / (2 * b * l)) - m * ax * h / (2 * l)
     fz3 = lf * (m * G_ACC / (2 * l) - m * ay * h / (2 * b * l)) + m * ax * h / (2 * l)
@@ -198,7 +198,7 @@ def test_inputs_finite_accepts_normal_inputs():
 
 
 def test_left_steer_turns_left():
-    # ISO: delta_f > 0 -> Fy > 0 -> yaw rate > 0, ay > 0, Y grows (EQUATIONS.md section 0).
+    # ISO: delta_f > 0 -> Fy > 0 -> yaw rate > 0, ay > 0, Y grows (docs/equations.md section 0).
     plant = Plant(PARAMS, mu=1.0, speed0=15.0)
     plant.advance(2000, PlantInputs(front_steer=0.02))
     truth = plant.truth()
@@ -219,7 +219,7 @@ def test_in_phase_rear_steer_lowers_yaw_rate():
 
 
 def test_right_wheel_drive_force_yaws_ccw():
-    # EQUATIONS.md section 0 / eq 3': a forward force on a right-hand wheel gives a CCW moment.
+    # docs/equations.md section 0 / eq 3': a forward force on a right-hand wheel gives a CCW moment.
     plant = Plant(PARAMS, mu=1.0, speed0=15.0)
     plant.advance(1000, PlantInputs(wheel_torque=np.array([0.0, 200.0, 0.0, 200.0])))
     truth = plant.truth()

@@ -7,7 +7,7 @@ the index constants below; per-wheel entries are in ``ftc_common.wheels.WHEELS``
 from the per-wheel geometry in the parameter vector (``P_WX``, ``P_WY``, ``P_WFRONT``), so it
 holds no wheel order of its own.
 
-Model (ISO 8855 frame, EQUATIONS.md section 0; equation numbers refer to EQUATIONS.md):
+Model (ISO 8855 frame, docs/equations.md section 0; equation numbers refer to docs/equations.md):
 
 * planar rigid body: m*(vx_dot - r*vy) = sum Fx_body, m*(vy_dot + r*vx) = sum Fy_body + F_d,
   Iz*r_dot = sum (x_i*Fy_body_i - y_i*Fx_body_i) + M_d (moment of a force at (x_i, y_i), the
@@ -19,7 +19,7 @@ Model (ISO 8855 frame, EQUATIONS.md section 0; equation numbers refer to EQUATIO
 * vertical loads: eq 29 from lagged body accelerations (first-order lag states), clamped;
 * tyres: combined-slip brush (Fiala) model with friction circle, see :func:`tyre_forces`;
 * actuators: motor torque lag; angle servos; rear torque mode J_r*d_r_ddot = U_r - B_r*d_r_dot
-  - M_Tr (seed 001 eq 4 row 7 + eq 5, M_Tr = k_sa*d_r, k_sa = 0 by default, EQUATIONS.md 2.1).
+  - M_Tr (seed 001 eq 4 row 7 + eq 5, M_Tr = k_sa*d_r, k_sa = 0 by default, docs/equations.md 2.1).
 """
 from __future__ import annotations
 
@@ -148,7 +148,7 @@ def _clamp(v: float, lo: float, hi: float) -> float:
 
 @njit(cache=True)
 def wheel_loads(p: np.ndarray, ax: float, ay: float, out: np.ndarray) -> None:
-    """Vertical loads [N] per wheel from body accelerations ax, ay (EQUATIONS.md eq 29).
+    """Vertical loads [N] per wheel from body accelerations ax, ay (docs/equations.md eq 29).
 
     Eq 29 (seed 000 numbering 1 FR, 2 FL, 3 RL, 4 RR): ax > 0 loads the rear axle by
     m*ax*h/l, ay > 0 (left turn) moves {lr, lf}*m*ay*h/(2*b*l) from the left to the right
@@ -187,7 +187,7 @@ def tyre_forces(c_alpha: float, c_kappa: float, mu_fz: float, tan_alpha: float,
     practical slips (kappa, tan(alpha)). Normalised slip u = |(C_k*kappa, C_a*tan a)|/(mu*Fz);
     |F| = mu*Fz*(u - u^2/3 + u^3/27) for u < 3, mu*Fz beyond (C2-smooth at u = 3), along the
     normalised slip vector. Small slip: Fx = C_k*kappa, Fy = C_a*tan(alpha) ~ C_a*alpha, so
-    each axle has Table 1's stiffness at static load (EQUATIONS.md 1.2, eq 4 with factor 1).
+    each axle has Table 1's stiffness at static load (docs/equations.md 1.2, eq 4 with factor 1).
     """
     fx_lin = c_kappa * kappa
     fy_lin = c_alpha * tan_alpha
@@ -204,7 +204,7 @@ def fault_modifiers(t: float, faults: np.ndarray, mods: np.ndarray, act: np.ndar
     """Combine the faults active at time t into ``mods``; ``act[j]`` = 1.0 if row j is active.
 
     Active means onset <= t < end (FaultSpec.active). Gains/efficiencies and motor factors
-    multiply, offsets add, any active stuck fault freezes its axle (EQUATIONS.md 1.10, 2.8, 4.3).
+    multiply, offsets add, any active stuck fault freezes its axle (docs/equations.md 1.10, 2.8, 4.3).
     """
     mods[M_FGAIN] = 1.0
     mods[M_FOFF] = 0.0
@@ -287,7 +287,7 @@ def derivative(x: np.ndarray, t: float, p: np.ndarray, u: np.ndarray, mods: np.n
         den = max(abs(v_long), veps)
         omega = x[S_OMEGA + i]
         kappa = (omega * rw - v_long) / den
-        tan_alpha = -v_lat / den  # alpha > 0 gives Fy > 0 (EQUATIONS.md eq 5 convention)
+        tan_alpha = -v_lat / den  # alpha > 0 gives Fy > 0 (docs/equations.md eq 5 convention)
         c_alpha = ca0 * (fz / fz0) ** nload
         fxw, fyw = tyre_forces(c_alpha, p[P_CK] * fz, mu * fz, tan_alpha, kappa)
         fxb = fxw * c - fyw * s

@@ -4,7 +4,7 @@ The kinds and their magnitudes are those of ftc_msgs/FaultEvent (one vocabulary 
 scenario files, the InjectFault service and the recorded events). How each kind changes the
 plant is implemented in :mod:`vehicle_sim.plant`; this module only describes and validates.
 
-Seed mapping (EQUATIONS.md 1.10, 2.8, 4.3 item 5):
+Seed mapping (docs/equations.md 1.10, 2.8, 4.3 item 5):
   * seed 000 case 1: ``front_steer_gain`` magnitude 2 from 5 s;
   * seed 000 case 2: ``dynamic_input`` (additive sine yaw moment) on target ``body``;
   * seed 001: ``front_steer_efficiency`` magnitude 0.5 from 3.6 s.

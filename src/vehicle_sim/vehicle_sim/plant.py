@@ -4,7 +4,7 @@ Pure Python + numba (no rclpy): :class:`Plant` owns the state and the fault list
 compiled kernel :mod:`vehicle_sim._kernel`, which holds the model equations, the state layout
 (``S_*``), the flat parameter layout (``P_*``) and the input layout (``U_*``).
 
-Conventions (EQUATIONS.md section 0): ISO 8855 body frame (x forward, y left, z up), yaw and
+Conventions (docs/equations.md section 0): ISO 8855 body frame (x forward, y left, z up), yaw and
 steering angles positive CCW / to the left, SI units, per-wheel arrays in
 ``ftc_common.wheels.WHEELS`` order (front_left, front_right, rear_left, rear_right).
 
@@ -13,7 +13,7 @@ Model summary (details in :mod:`vehicle_sim._kernel`):
 * planar rigid body (vx, vy, r) + global pose (X, Y, psi), four wheel-spin states;
 * combined-slip brush (Fiala) tyres with friction circle scaled by road friction mu; each
   tyre's small-slip cornering stiffness at static load is tyre_factor*Cf/2 (front) and
-  tyre_factor*Cr/2 (rear), so each axle has Table 1's stiffness (EQUATIONS.md 1.1, 1.2,
+  tyre_factor*Cr/2 (rear), so each axle has Table 1's stiffness (docs/equations.md 1.1, 1.2,
   eqs 4-5): the controllers' linear model (eqs 6, 7, 11) is right at small slip and wrong
   near the limit;
 * vertical loads from eq 29 (longitudinal + lateral transfer) driven by the body accelerations
@@ -21,9 +21,9 @@ Model summary (details in :mod:`vehicle_sim._kernel`):
 * in-wheel motors: first-order torque lag, +-motor_torque_max;
 * front steering: angle servo (rate-limited first-order lag + velocity loop, angle limit,
   hard stop); rear steering: the same servo (angle mode) or the torque-driven axle of seed 001
-  eq 4 row 7, J_r*d_r_ddot = U_r - B_r*d_r_dot - M_Tr (torque mode, EQUATIONS.md 2.1),
+  eq 4 row 7, J_r*d_r_ddot = U_r - B_r*d_r_dot - M_Tr (torque mode, docs/equations.md 2.1),
   selected per call by ``PlantInputs.rear_torque_mode``;
-* faults (:mod:`vehicle_sim.faults`, EQUATIONS.md 1.10, 2.8, 4.3 item 5), see :class:`Plant`.
+* faults (:mod:`vehicle_sim.faults`, docs/equations.md 1.10, 2.8, 4.3 item 5), see :class:`Plant`.
 
 Integration: classical RK4 with a fixed step dt (1 ms default); the inputs given to
 :meth:`Plant.advance` are held over all its steps (zero-order hold). Splitting a run into
@@ -132,7 +132,7 @@ class PlantTruth:
 def pack_params(params: VehicleParams, mu: float) -> FloatArray:
     """Flat kernel parameter vector (layout ``vehicle_sim._kernel.P_*``) for road friction mu.
 
-    Per-tyre cornering stiffness at static load = tyre_factor*C/2 (EQUATIONS.md 1.2); the
+    Per-tyre cornering stiffness at static load = tyre_factor*C/2 (docs/equations.md 1.2); the
     per-wheel geometry comes from ``ftc_common.vehicle.wheel_positions`` in WHEELS order.
     """
     if not (math.isfinite(mu) and 0.05 <= mu <= 2.0):

@@ -1,6 +1,6 @@
 """Scenarios as data: YAML files validated completely before anything runs (pure python).
 
-A scenario says what one run reproduces (paper, section, EQUATIONS.md item), on which vehicle,
+A scenario says what one run reproduces (paper, section, docs/equations.md item), on which vehicle,
 road, path, speed and timing, with which faults, sensor noise, seed and controller
 configuration. Shipped files live in ``vehicle_sim/scenarios/<name>.yaml``; any path to a YAML
 file is accepted too. :func:`load_scenario` returns a frozen :class:`Scenario` or raises
@@ -11,19 +11,19 @@ File schema (every key below; unknown keys are refused, ``?`` = optional with th
 
     name: str                      # [A-Za-z0-9_.-]+, normally the file name
     description: str
-    reference: str                 # paper / section / EQUATIONS.md item reproduced
+    reference: str                 # paper / section / docs/equations.md item reproduced
     vehicle?:                      # ftc_common.vehicle.load_vehicle_params(name, overrides)
       name?: chen2019              # parameter-set name or path to a .yaml file
       overrides?: {field: value}
     mu: (0, 1.5]                   # road friction coefficient (seed 001 needs 1.2)
     speed: (0, 50] m/s             # initial and reference speed
-    lane_width_m?: 3.5             # [1.5, 10] m (EQUATIONS.md 2.2)
+    lane_width_m?: 3.5             # [1.5, 10] m (docs/equations.md 2.2)
     path:                          # ftc_common.paths.make_path(type, params, lane_width_m)
       type: str
       params?: {name: value}
     duration_s: (0, 600] s
     control_period_s?: 0.01        # (0, 0.1] s, an integer multiple of plant_dt_s
-    plant_dt_s?: 0.001             # (0, 0.01] s (EQUATIONS.md 1.11: dt = 1 ms)
+    plant_dt_s?: 0.001             # (0, 0.01] s (docs/equations.md 1.11: dt = 1 ms)
     faults?: []                    # list of vehicle_sim.faults.FaultSpec fields:
       - {kind, target, magnitude, onset_s, end_s?, frequency_hz?, lateral_force_n?}
     sensors?: {}                   # vehicle_sim.sensors.SensorConfig field overrides:
@@ -33,7 +33,7 @@ File schema (every key below; unknown keys are refused, ``?`` = optional with th
       config?: nominal             # nominal | no_ftc | passive_ftc | active_ftc | combined_ftc
       params?: {}                  # free overrides, validated by the controllers themselves
     initial?:                      # offset of the start pose from the path start (s = 0)
-      lateral_offset_m?: 0.0       # [-10, 10] m, e > 0 left (EQUATIONS.md section 0)
+      lateral_offset_m?: 0.0       # [-10, 10] m, e > 0 left (docs/equations.md section 0)
       heading_error_rad?: 0.0      # [-pi/2, pi/2] rad, psi > 0 pointing left
 
 Numbers written like ``1e-3`` are strings for PyYAML (YAML 1.1); write ``1.0e-3``.
@@ -154,7 +154,7 @@ class Scenario:
         return SensorConfig(**self.sensor_overrides)
 
     def make_path(self) -> Path:
-        """The reference path (EQUATIONS.md 1.3) with the scenario's lane width."""
+        """The reference path (docs/equations.md 1.3) with the scenario's lane width."""
         return make_path(self.path_type, self.path_params, lane_width_m=self.lane_width_m)
 
 

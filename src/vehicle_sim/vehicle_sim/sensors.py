@@ -4,7 +4,7 @@ One :class:`SensorConfig` field pair per channel, ``<channel>_noise_std`` (stand
 and ``<channel>_bias`` (constant offset), in the channel's unit; zeros (the defaults) give the
 exact truth. Channels: ``yaw_rate`` [rad/s], ``accel`` [m/s^2] (ax and ay), ``wheel_speed``
 [rad/s] (all four), ``steer_angle`` [rad] (front and rear), ``steer_rate`` [rad/s] (front and
-rear), ``position`` [m] (x and y), ``heading`` [rad], ``speed`` [m/s]. EQUATIONS.md 1.11
+rear), ``position`` [m] (x and y), ``heading`` [rad], ``speed`` [m/s]. docs/equations.md 1.11
 sizes the seed-000 boundary layers at ~3x typical noise (gyro, heading, RTK position).
 
 Every :meth:`Sensors.measure` call draws the same number of normal variates in a fixed order,
