@@ -179,3 +179,54 @@ def test_config_defaults_equal_the_algorithm_defaults():
             if want is None and got == 0.0:
                 continue   # "off" is 0 in a ROS parameter (no None), e.g. fault_estimate_threshold
             assert got == want, f"{file}: {key} = {got!r}, {cls.__name__} default {want!r}"
+
+
+def test_a_run_time_parameter_change_is_applied_from_the_next_period_and_reported(ros_context):
+    """set_parameters on a live node: accepted, the algorithm rebuilt with the new value from
+    the next computed period, and /diagnostics says so with that period's stamp."""
+    from ftc_msgs.msg import StateEstimate
+    from ftc_observer.observer_node import ObserverNode
+
+    node = ObserverNode(context=ros_context)
+    feed = Feeder(ros_context, node, topics.STATE_ESTIMATE, StateEstimate)
+    try:
+        for k in range(3):
+            feed.period(k)
+            feed.spin_until(lambda: len(feed.outputs) == k + 1)
+        before = node.algorithm
+        result = node.set_parameters([Parameter("max_substep", value=0.005)])[0]
+        assert result.successful, result.reason
+        assert node.get_parameter("max_substep").value == 0.005
+        assert node.algorithm is before          # not before the next period
+        feed.period(3)
+        feed.spin_until(lambda: len(feed.outputs) == 4 and any(
+            "parameters changed" in s.message for s in feed.statuses))
+        assert node.algorithm is not before and node.algorithm.params.max_substep == 0.005
+        status = next(s for s in feed.statuses if "parameters changed" in s.message)
+        values = {kv.key: kv.value for kv in status.values}
+        assert values["applied_from_ns"] == str(3 * 10_000_000)
+        assert '"max_substep": 0.005' in values["parameters_changed"]
+    finally:
+        feed.close()
+
+
+@pytest.mark.parametrize("name, value, words", [
+    ("max_substep", 5.0, ["max_substep", "0.1"]),        # outside the descriptor range
+    ("period", 0.02, ["read-only", "period"]),           # what the run is built on
+    ("vehicle", "other", ["read-only", "vehicle"]),
+    ("switching", "bogus", ["switching", "componentwise"]),
+    ("xi0", [1.0, 1.0, 1.0], ["xi0"]),                   # refused by SmoParams (xi0 <= xi1)
+])
+def test_a_bad_run_time_parameter_change_is_refused_with_the_reason(ros_context, name, value, words):
+    from ftc_observer.observer_node import ObserverNode
+
+    node = ObserverNode(context=ros_context)
+    try:
+        before = (node.get_parameter(name).value, node.algorithm)
+        result = node.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful
+        for word in words:
+            assert word in result.reason
+        assert node._pending is None and (node.get_parameter(name).value, node.algorithm) == before
+    finally:
+        node.destroy_node()

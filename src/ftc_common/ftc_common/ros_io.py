@@ -141,13 +141,15 @@ from ftc_common.params import ParamSpec  # noqa: E402,F401 (re-exported: the nod
 from ftc_common.node_config import config_defaults, config_path  # noqa: E402 (used below)
 
 
-def declare_from_config(node, package: str, filename: str, specs: dict[str, ParamSpec]) -> dict:
+def declare_from_config(node, package: str, filename: str, specs: dict[str, ParamSpec],
+                        read_only: frozenset[str] | set[str] = frozenset()) -> dict:
     """Declare every parameter of ``specs`` with its descriptor and the YAML default; return values.
 
     The config file is the one source of each default; a key missing from it or unknown to
     ``specs`` is an error (a typo in a config file must not pass silently). Values given at
     launch (``--params-file``, ``-p``, parameter_overrides) win over the defaults, and the
-    descriptor ranges are enforced on them by rclpy.
+    descriptor ranges are enforced on them by rclpy. ``read_only`` parameters refuse a change
+    at run time (rclpy answers the setter with the reason).
     """
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
     from rclpy.exceptions import InvalidParameterValueException
@@ -161,7 +163,7 @@ def declare_from_config(node, package: str, filename: str, specs: dict[str, Para
     values = {}
     for name, spec in specs.items():
         default = defaults[name]
-        desc = ParameterDescriptor(description=spec.description)
+        desc = ParameterDescriptor(description=spec.description, read_only=name in read_only)
         if spec.choices:
             desc.additional_constraints = f"one of {', '.join(spec.choices)}"
         if spec.lo is not None and isinstance(default, bool) is False:

@@ -19,6 +19,15 @@ The base class does what every such node must do the same way:
 
 Before its first valid period a holding stage republishes the spec's ``initial`` outputs
 (None: it publishes nothing until its inputs are valid).
+
+Run-time parameter changes (``ros2 param set``, ``Node.set_parameters``): the spec's
+``read_only`` parameters (vehicle, period, scenario: what the run is built on) are refused
+by rclpy with the reason; any other change that passes the descriptor's type and range and
+with which the algorithm builds is accepted and applied from the next computed period by
+rebuilding the algorithm from the new parameters, its state reset (estimates, integrators,
+filters and latches start afresh, as at t = 0). The switch is reported on /diagnostics with
+the changed values and the stamp of the first period it computes, so the recorded bag says
+when it happened and ``scripts/ftc reprocess`` reproduces the run.
 """
 from __future__ import annotations
 
@@ -30,10 +39,16 @@ from rclpy.node import Node
 from ftc_common import topics
 from ftc_common.ros_io import (build_message, declare_from_config, message_class,
                                nanoseconds_from_time, qos_for)
+from ftc_common.stage_node_keys import APPLIED_FROM_KEY, PARAMS_CHANGED_KEY
 from ftc_common.stage_spec import Report, StageSpec
 from ftc_common.validation import InvalidInput
 
 STALE_PERIODS = 3
+
+
+def _plain(values: dict) -> dict:
+    """JSON-able copy (rclpy gives arrays as array.array or lists)."""
+    return {k: list(v) if not isinstance(v, (str, bool, int, float)) else v for k, v in values.items()}
 
 
 class StageNode(Node):
@@ -46,7 +61,8 @@ class StageNode(Node):
         spec = self.spec
         super().__init__(spec.name, **kwargs)
         self.package = spec.package
-        self.p = declare_from_config(self, spec.package, spec.config_file, dict(spec.params))
+        self.p = declare_from_config(self, spec.package, spec.config_file, dict(spec.params),
+                                     spec.read_only & set(spec.params))
         self.published: dict[str, int] = {}
         self._pubs = {}
         self._diag_pub = self._publisher(DiagnosticArray, topics.DIAGNOSTICS)
@@ -74,6 +90,9 @@ class StageNode(Node):
         self._events_said: set[str] = set()
         self._latched = ""
         self._report_values: tuple = ()
+        #: a parameter change accepted by _on_set_parameters, applied at the next period
+        self._pending: tuple[dict, object, dict] | None = None
+        self.add_on_set_parameters_callback(self._on_set_parameters)
 
     # ---- wiring ------------------------------------------------------------------------
     def _publisher(self, cls, topic: str):
@@ -96,11 +115,51 @@ class StageNode(Node):
             self._prev_msgs[key] = {}
         self.create_subscription(cls, topic, lambda msg, k=key: self._on_input(k, msg), qos_for(topic))
 
+    # ---- run-time parameter changes ------------------------------------------------------
+    def _on_set_parameters(self, params):
+        """Accept a change (rclpy has checked types, ranges and read-only already) if the
+        algorithm builds with it; it is applied from the next computed period."""
+        from rcl_interfaces.msg import SetParametersResult
+
+        changed = {prm.name: prm.value for prm in params if prm.name in self.spec.params}
+        if not changed:
+            return SetParametersResult(successful=True)
+        new = {**self.p, **(self._pending[0] if self._pending else {}), **changed}
+        for name, value in changed.items():
+            choices = self.spec.params[name].choices
+            if choices and value not in choices:
+                return SetParametersResult(successful=False, reason=(
+                    f"parameter {name}={value!r}: allowed values are {', '.join(choices)}"))
+        try:
+            algorithm = self.spec.build(new)
+        except (ValueError, TypeError) as err:
+            return SetParametersResult(successful=False, reason=f"{self.get_name()}: {err}")
+        previous_changes = self._pending[2] if self._pending else {}
+        self._pending = (new, algorithm, {**previous_changes, **changed})
+        return SetParametersResult(successful=True)
+
+    def _apply_pending(self, stamp) -> None:
+        """Switch to the rebuilt algorithm and say so on /diagnostics, with the stamp of the
+        first period it computes (reprocess reads it to reproduce the run)."""
+        import json
+
+        new, algorithm, changed = self._pending
+        self._pending = None
+        self.p, self.algorithm = new, algorithm
+        stamp_ns = nanoseconds_from_time(stamp)
+        text = ", ".join(f"{k}={v!r}" for k, v in changed.items())
+        self._diagnose(DiagnosticStatus.OK, f"parameters changed ({text}); applied from "
+                       f"t={stamp_ns * 1e-9:.3f} s, state reset", stamp,
+                       ((PARAMS_CHANGED_KEY, json.dumps(_plain(changed))),
+                        (APPLIED_FROM_KEY, stamp_ns)))
+
     # ---- the stage ---------------------------------------------------------------------
     def compute(self, stamp, current: dict, previous: dict) -> None:
         """Run the spec's step on this period's inputs and publish its outputs stamped t_k
         (InvalidInput from the step: hold instead)."""
         spec = self.spec
+        if self._pending is not None:
+            self._apply_pending(stamp)
         fields = spec.step(self.algorithm, self.p, {**current, **previous})
         msgs = {}
         for out in spec.outputs:

@@ -96,6 +96,9 @@ class StageSpec:
     report: Callable[[Any], Report] | None = None
     summary: str = ""                           # one line for docs/architecture.md
     aliases: tuple[str, ...] = field(default=())
+    #: parameters a running node refuses to change (the rest: applied from the next period
+    #: by rebuilding the algorithm, its state reset; see ftc_common.stage_node)
+    read_only: frozenset[str] = frozenset({"vehicle", "period", "scenario"})
 
     def current(self, params: Mapping[str, Any]) -> tuple[In, ...]:
         """The inputs of stamp t_k a stage run with ``params`` reads."""

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ftc_common import topics
 from ftc_common.node_config import config_defaults, read_ros_parameters
 from ftc_common.stage_spec import StageSpec
 from ftc_common.validation import InvalidInput
@@ -67,6 +68,22 @@ class ReprocessResult:
         return max(self.max_abs_diff.values(), default=0.0)
 
 
+def _parameter_changes(msg, node: str) -> dict[int, dict]:
+    """Run-time parameter changes of ``node`` a /diagnostics message reports (StageNode):
+    stamp ns of the first period computed with them -> the changed values."""
+    import json
+
+    from ftc_common.stage_node_keys import APPLIED_FROM_KEY, PARAMS_CHANGED_KEY
+    out = {}
+    for status in msg.status:
+        if status.hardware_id != node:
+            continue
+        values = {kv.key: kv.value for kv in status.values}
+        if APPLIED_FROM_KEY in values and PARAMS_CHANGED_KEY in values:
+            out[int(values[APPLIED_FROM_KEY])] = json.loads(values[PARAMS_CHANGED_KEY])
+    return out
+
+
 def _stamp_ns(msg) -> int:
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
@@ -114,8 +131,13 @@ def reprocess(bag: str | Path, stage_name: str, params_file: str | Path | None =
     outputs = {o.key: o.topic for o in stage.outputs}
     wanted = {*current.values(), *previous_in.values(), *outputs.values()}
     by_topic: dict[str, dict[int, object]] = {t: {} for t in wanted}
-    for topic, _, msg in read_bag(bag, wanted, needs="reprocess needs the whole run"):
-        by_topic[topic][_stamp_ns(msg)] = msg
+    changes: dict[int, dict] = {}       # stamp ns -> parameters changed from that period on
+    for topic, _, msg in read_bag(bag, wanted | {topics.DIAGNOSTICS},
+                                  needs="reprocess needs the whole run"):
+        if topic == topics.DIAGNOSTICS:
+            changes.update(_parameter_changes(msg, stage.name))
+        else:
+            by_topic[topic][_stamp_ns(msg)] = msg
     recorded_out = {name: by_topic[t] for name, t in outputs.items()}
     if not any(recorded_out.values()):
         raise ValueError(f"{bag} has no {', '.join(outputs.values())} messages, so its run had no "
@@ -131,6 +153,9 @@ def reprocess(bag: str | Path, stage_name: str, params_file: str | Path | None =
     last = None
     held = 0
     for i, ts in enumerate(stamps):
+        if ts in changes:       # a run-time parameter change, applied as the node did
+            params = {**params, **changes[ts]}
+            algorithm = stage.build(params)
         inputs = {k: by_topic[t][ts] for k, t in current.items()}
         previous = {}
         for k, t in previous_in.items():
