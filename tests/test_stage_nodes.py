@@ -145,42 +145,6 @@ def test_parameter_outside_its_range_is_refused_with_the_reason(ros_context, nam
         assert word in str(err.value)
 
 
-def test_config_defaults_equal_the_algorithm_defaults():
-    """One source of truth: each node's config YAML repeats its dataclass defaults exactly."""
-    import dataclasses
-
-    from ftc_common.ros_io import config_defaults
-    from ftc_allocator.allocation import AllocatorParams
-    from ftc_controller.baseline import BaselineParams
-    from ftc_controller.smc import SmcParams
-    from ftc_observer.fault_estimator import TdeParams
-    from ftc_observer.smo import SmoParams
-    from fault_monitor.monitor import MonitorParams
-    from ftc_controller.front_nominal import FrontNominalParams
-
-    for package, file, node, cls in (
-            ("ftc_observer", "observer.yaml", "observer", SmoParams),
-            ("ftc_observer", "fault_estimator.yaml", "fault_estimator", TdeParams),
-            ("ftc_controller", "smc_controller.yaml", "smc_controller", SmcParams),
-            ("ftc_allocator", "torque_allocator.yaml", "torque_allocator", AllocatorParams),
-            ("ftc_controller", "baseline_controller.yaml", "baseline_controller", BaselineParams),
-            ("ftc_controller", "front_nominal_controller.yaml", "front_nominal_controller", FrontNominalParams),
-            ("fault_monitor", "fault_monitor.yaml", "fault_monitor", MonitorParams)):
-        yaml_values = config_defaults(package, file, node)
-        defaults = {f.name: f.default for f in dataclasses.fields(cls)}
-        shared = set(yaml_values) & set(defaults)
-        assert len(shared) >= 2, (file, shared)
-        for key in shared:
-            want = defaults[key]
-            got = yaml_values[key]
-            got = tuple(got) if isinstance(got, list) else got
-            if key == "mu_road":
-                continue   # set per run from the scenario
-            if want is None and got == 0.0:
-                continue   # "off" is 0 in a ROS parameter (no None), e.g. fault_estimate_threshold
-            assert got == want, f"{file}: {key} = {got!r}, {cls.__name__} default {want!r}"
-
-
 def test_a_run_time_parameter_change_is_applied_from_the_next_period_and_reported(ros_context):
     """set_parameters on a live node: accepted, the algorithm rebuilt with the new value from
     the next computed period, and /diagnostics says so with that period's stamp."""

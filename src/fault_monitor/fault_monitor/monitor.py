@@ -55,6 +55,7 @@ import math
 from typing import Any, Final, Optional
 
 from ftc_common.paths import Projection
+from ftc_common.params import param
 
 #: Modes (values of ftc_msgs/MonitorStatus).
 NOMINAL: Final[int] = 0
@@ -82,14 +83,25 @@ class MonitorParams:
     seed 000 eq 11); None disables the second residual.
     """
 
-    threshold_m: float = 0.5               # [m] r_th (2.2 [proposed])
-    debounce_samples: int = 3              # [-] consecutive samples over r_th (2.2 [proposed])
+    # [m] r_th (2.2 [proposed])
+    threshold_m: float = param(
+        0.5, "lateral residual threshold r_th [m]", 0.01, 10.0)
+    # [-] consecutive samples over r_th (2.2 [proposed])
+    debounce_samples: int = param(
+        3, "consecutive samples over r_th to trip", 1, 1000)
     residual: str = 'lateral_offset'       # | 'y_ref' (module docstring)
-    fault_estimate_threshold: Optional[float] = None  # ||g_hat|| threshold; None = off
-    fault_estimate_debounce: int = 3       # [-] consecutive samples over it
-    lane_width_m: float = 3.5              # [m] W_lane (2.2)
-    vehicle_width_m: float = 1.7           # [m] W_veh (2.2)
-    period: float = 0.01                   # [s] control period
+    # ||g_hat|| threshold; None = off
+    fault_estimate_threshold: Optional[float] = param(
+        None, "||g_hat|| threshold of the second residual; 0 = off", 0.0, 1e4)
+    # [-] consecutive samples over it
+    fault_estimate_debounce: int = param(
+        3, "consecutive samples over the ||g_hat|| threshold", 1, 1000)
+    # [m] W_lane (2.2)
+    lane_width_m: float = param(
+        3.5, "lane width for the road-exit report [m]", 0.5, 20.0)
+    vehicle_width_m: float = param(1.7, "vehicle width [m]", 0.5, 5.0)           # [m] W_veh (2.2)
+    # [s] control period
+    period: float = param(0.01, "control period [s]", 1e-4, 1.0)
     max_age_periods: float = 3.0           # [-] older than this behind `now`: stale
 
     def __post_init__(self) -> None:

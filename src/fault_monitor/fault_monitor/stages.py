@@ -12,7 +12,7 @@ import math
 
 from fault_monitor.monitor import MonitorOutput, MonitorParams, ResidualMonitor
 from ftc_common import topics
-from ftc_common.params import ParamSpec
+from ftc_common.params import PERIOD, VEHICLE, ParamSpec, param_specs
 from ftc_common.stage_spec import In, Out, Report, StageSpec, stamp_seconds, time_fields
 
 
@@ -40,13 +40,7 @@ def monitor_step(monitor: ResidualMonitor, t: float, path, fault=None) -> tuple[
 # --- the declaration -----------------------------------------------------------------------
 
 MONITOR_PARAMS = {
-    "period": ParamSpec("control period [s]", 1e-4, 1.0),
-    "threshold_m": ParamSpec("lateral residual threshold r_th [m]", 0.01, 10.0),
-    "debounce_samples": ParamSpec("consecutive samples over r_th to trip", 1, 1000),
-    "fault_estimate_threshold": ParamSpec("||g_hat|| threshold of the second residual; 0 = off", 0.0, 1e4),
-    "fault_estimate_debounce": ParamSpec("consecutive samples over the ||g_hat|| threshold", 1, 1000),
-    "lane_width_m": ParamSpec("lane width for the road-exit report [m]", 0.5, 20.0),
-    "vehicle_width_m": ParamSpec("vehicle width [m]", 0.5, 5.0),
+    **param_specs(MonitorParams),
 }
 
 

@@ -42,6 +42,7 @@ from ftc_common.vehicle import G_ACC
 from ftc_common.wheels import IS_FRONT, SEED000_NUMBER, SIDE, WHEELS
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from ftc_common.params import param
 
 FloatArray = NDArray[np.float64]
 
@@ -88,29 +89,57 @@ class AllocatorParams:
       set it per run.
     """
 
-    kf_mode: str = 'adaptive'          # 'adaptive' (eq 32', default) | 'fixed'
-    kf0: float = 5e-3                  # [-] eq 32 numerator (1.11: kf 0.5 at 0.01 rad, 1 rad/s^2)
-    kf_min: float = 0.05               # [-] eq 32' clamp (1.11)
-    kf_max: float = 0.95               # [-] eq 32' clamp (1.11)
-    kf_fixed: float = 0.5              # [-] kf of kf_mode 'fixed' ("without FTC" baseline, 1.10)
-    bx_convention: str = 'physical'    # 'physical' (3', default) | 'paper_literal' (3)
-    speed_keeping: str = 'augmented'   # 'augmented' (default) | 'none' | 'load_proportional'
-    k_v: float = 1.0                   # [1/s] speed P gain, Fx_tot = m*k_v*(v_ref - vx) + ...
-    k_i: float = 0.2                   # [1/s^2] speed I gain [proposed]; 0 = P law as printed
-    integral_force_max: float = 6500.0  # [N] |m*k_i*int(e)| clamp (~4*T_max/r, the whole car)
-    f_r: float = 0.015                 # [-] rolling-resistance feed-forward f_r*m*g
-    force_row_weight: float = 100.0    # [-] Q = diag(force_row_weight*b_s^2, 1) [proposed]; 1.8: 1
+    # 'adaptive' (eq 32', default) | 'fixed'
+    kf_mode: str = param("adaptive", "kf law: eq 32' adaptive, or kf_fixed", choices=("adaptive", "fixed"))
+    # [-] eq 32 numerator (1.11: kf 0.5 at 0.01 rad, 1 rad/s^2)
+    kf0: float = param(
+        5e-3, "eq 32' numerator", 1e-9, 10.0)
+    # [-] eq 32' clamp (1.11)
+    kf_min: float = param(
+        0.05, "eq 32' lower clamp", 1e-4, 0.9999)
+    # [-] eq 32' clamp (1.11)
+    kf_max: float = param(
+        0.95, "eq 32' upper clamp", 1e-4, 0.9999)
+    # [-] kf of kf_mode 'fixed' ("without FTC" baseline, 1.10)
+    kf_fixed: float = param(
+        0.5, "kf of kf_mode fixed", 1e-4, 0.9999)
+    # 'physical' (3', default) | 'paper_literal' (3)
+    bx_convention: str = param(
+        'physical', "yaw-moment row Bx of eq 25 (physical signs or as printed)", choices=("physical", "paper_literal"))
+    # 'augmented' (default) | 'none' | 'load_proportional'
+    speed_keeping: str = param(
+        'augmented', "longitudinal force", choices=("augmented", "none", "load_proportional"))
+    # [1/s] speed P gain, Fx_tot = m*k_v*(v_ref - vx) + ...
+    k_v: float = param(1.0, "speed P gain [1/s]", 0.0, 20.0)
+    # [1/s^2] speed I gain [proposed]; 0 = P law as printed
+    k_i: float = param(0.2, "speed I gain [1/s^2]", 0.0, 20.0)
+    # [N] |m*k_i*int(e)| clamp (~4*T_max/r, the whole car)
+    integral_force_max: float = param(
+        6500.0, "clamp of the speed integral force [N]", 0.0, 1e5)
+    # [-] rolling-resistance feed-forward f_r*m*g
+    f_r: float = param(0.015, "rolling-resistance feed-forward [-]", 0.0, 0.2)
+    # [-] Q = diag(force_row_weight*b_s^2, 1) [proposed]; 1.8: 1
+    force_row_weight: float = param(100.0, "weight of the total-force row [-]", 1e-6, 1e6)
     # [proposed] scales the whole demand term of (23): J = kf*Fx'WFx + (1-kf)*q_M*|Ba Fx - v|^2_Q.
     # (23) as printed (q_M = 1) adds N^2 to N^2 m^2 and so delivers only ~11 % of DeltaMz at
     # kf = 0.95, the clamp the adaptive law (32') sits at whenever |beta_hat|*||g1_hat|| is
     # small, i.e. in every fault-free run: the SMC, whose path errors act through DeltaMz, then
     # cannot follow a lane change (5.5 m). q_M = 100 1/m^2 delivers 93 % at kf = 0.95 and
     # 99.6 % at kf = 0.5, so kf still trades tyre effort against the moment, as the paper says.
-    moment_row_weight: float = 100.0   # [1/m^2] q_M; 1 = (23) as printed
-    torque_limit: float = 400.0        # [N m] T_max per in-wheel motor (1.8)
-    mu_road: float = 0.8               # [-] road friction for |Fx_i| <= mu_road*Fz_i
-    fz_min_fraction: float = 0.05      # [-] Fz_i >= fz_min_fraction*m*g/4 (1.8, wheel lift)
-    passes: int = 3                    # [-] solves of the saturate/re-solve loop (1.8: 2-3)
+    # [1/m^2] q_M; 1 = (23) as printed
+    moment_row_weight: float = param(
+        100.0, "weight q_M of the demand term [1/m^2]; 1 = eq 23 as printed", 1e-6, 1e6)
+    # [N m] T_max per in-wheel motor (1.8)
+    torque_limit: float = param(
+        400.0, "motor torque limit [N m]", 1.0, 5000.0)
+    # [-] road friction for |Fx_i| <= mu_road*Fz_i
+    mu_road: float = param(0.8, "road friction for the tyre-force limit [-]", 0.05, 2.0)
+    # [-] Fz_i >= fz_min_fraction*m*g/4 (1.8, wheel lift)
+    fz_min_fraction: float = param(
+        0.05, "wheel-lift clamp of the vertical loads [-]", 0.0, 1.0)
+    # [-] solves of the saturate/re-solve loop (1.8: 2-3)
+    passes: int = param(
+        3, "saturate / re-solve passes", 1, 10)
 
     def __post_init__(self) -> None:
         for name, allowed in (('kf_mode', KF_MODES), ('bx_convention', BX_CONVENTIONS),

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from ftc_common import topics
 from ftc_common.node_config import dataclass_from_params
-from ftc_common.params import ParamSpec
+from ftc_common.params import PERIOD, VEHICLE, ParamSpec, param_specs
 from ftc_common.stage_spec import In, Out, StageSpec
 from ftc_common.wheels import wheel_fields
 from ftc_common.validation import finite
@@ -37,25 +37,9 @@ def allocator_from_params(p: dict) -> TorqueAllocator:
 # --- the declaration -----------------------------------------------------------------------
 
 ALLOCATOR_PARAMS = {
-    "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
-    "period": ParamSpec("control period [s]", 1e-4, 1.0),
-    "mu_road": ParamSpec("road friction for the tyre-force limit [-]", 0.05, 2.0),
-    "kf_mode": ParamSpec("kf law", choices=("adaptive", "fixed")),
-    "kf0": ParamSpec("eq 32' numerator", 1e-9, 10.0),
-    "kf_min": ParamSpec("eq 32' lower clamp", 1e-4, 0.9999),
-    "kf_max": ParamSpec("eq 32' upper clamp", 1e-4, 0.9999),
-    "kf_fixed": ParamSpec("kf of kf_mode fixed", 1e-4, 0.9999),
-    "bx_convention": ParamSpec("yaw-moment row", choices=("physical", "paper_literal")),
-    "speed_keeping": ParamSpec("longitudinal force", choices=("augmented", "none", "load_proportional")),
-    "k_v": ParamSpec("speed P gain [1/s]", 0.0, 20.0),
-    "k_i": ParamSpec("speed I gain [1/s^2]", 0.0, 20.0),
-    "integral_force_max": ParamSpec("clamp of the speed integral force [N]", 0.0, 1e5),
-    "f_r": ParamSpec("rolling-resistance feed-forward [-]", 0.0, 0.2),
-    "force_row_weight": ParamSpec("weight of the total-force row [-]", 1e-6, 1e6),
-    "moment_row_weight": ParamSpec("weight q_M of the demand term [1/m^2]; 1 = eq 23 as printed", 1e-6, 1e6),
-    "torque_limit": ParamSpec("motor torque limit [N m]", 1.0, 5000.0),
-    "fz_min_fraction": ParamSpec("wheel-lift clamp of the vertical loads [-]", 0.0, 1.0),
-    "passes": ParamSpec("saturate / re-solve passes", 1, 10),
+    **param_specs(AllocatorParams),
+    "vehicle": VEHICLE,
+    "period": PERIOD,
 }
 
 

@@ -33,6 +33,7 @@ from ftc_common.wheels import IS_FRONT, WHEELS
 import numpy as np
 from numpy.typing import NDArray
 import scipy.linalg
+from ftc_common.params import param
 
 FloatArray = NDArray[np.float64]
 
@@ -59,15 +60,25 @@ class BaselineParams:
     load_fractions: Optional[tuple[float, float, float, float]] = None
     # LQR weights, J = integral(x'*Q*x + R(vx)*delta^2) dt, Q = diag(q_e, q_e_dot, q_psi,
     # q_psi_dot), R(vx) = r_delta*(vx/r_ref_speed)^r_speed_exponent. See BaselineController.
-    q_e: float = 1.0                # [1/m^2]      Bryson: 1 m
+    # [1/m^2]      Bryson: 1 m
+    q_e: float = param(1.0, "LQR weight on the lateral offset [1/m^2]", 1e-6, 1e6)
     q_e_dot: float = 0.0            # [s^2/m^2]    not weighted (e_dot is not measured)
-    q_psi: float = 30.0             # [1/rad^2]    Bryson: 0.18 rad (10 deg)
-    q_psi_dot: float = 1.0          # [s^2/rad^2]  Bryson: 1 rad/s
-    r_delta: float = 100.0          # [1/rad^2]    Bryson: 0.1 rad, at vx = r_ref_speed
+    # [1/rad^2]    Bryson: 0.18 rad (10 deg)
+    q_psi: float = param(
+        30.0, "LQR weight on the heading error [1/rad^2]", 0.0, 1e6)
+    # [s^2/rad^2]  Bryson: 1 rad/s
+    q_psi_dot: float = param(1.0, "LQR weight on the heading-error rate [s^2/rad^2]", 0.0, 1e6)
+    # [1/rad^2]    Bryson: 0.1 rad, at vx = r_ref_speed
+    r_delta: float = param(
+        100.0, "LQR weight on the steering angle at 20 m/s [1/rad^2]", 1e-6, 1e6)
     r_ref_speed: float = 20.0       # [m/s]
     r_speed_exponent: float = 2.0   # [-] R grows with vx^2 (yaw gain per steer angle ~ vx)
-    steer_limit: float = 0.5        # [rad] |delta_f| limit (docs/equations.md 1.9 step 6)
-    k_v: float = 1.0                # [1/s] speed-keeping gain (docs/equations.md 1.8)
+    # [rad] |delta_f| limit (docs/equations.md 1.9 step 6)
+    steer_limit: float = param(
+        0.5, "front steer command limit [rad]", 0.01, 1.0)
+    # [1/s] speed-keeping gain (docs/equations.md 1.8)
+    k_v: float = param(
+        1.0, "speed-keeping gain [1/s]", 0.0, 20.0)
     f_r: float = 0.015              # [-] rolling-resistance coefficient (docs/equations.md 1.8)
     torque_limit: float = 400.0     # [N m] per in-wheel motor (docs/equations.md 1.8, T_max)
     g: float = 9.81                 # [m/s^2] gravity

@@ -88,6 +88,7 @@ from ftc_common.paths import Projection
 import numpy as np
 from numpy.typing import NDArray
 import scipy.linalg
+from ftc_common.params import param
 
 FloatArray = NDArray[np.float64]
 
@@ -111,12 +112,20 @@ class FrontNominalParams:
     'exact' (also Yp'*X_ddot, module docstring). Both only matter for a Y(X) reference.
     """
 
-    k0: float = 16.0              # [1/s^2] K0 of eq 19/24 (2.4 proposes 4; module docstring)
-    k1: float = 8.0               # [1/s]   K1 of eq 21/24 (2.4 proposes 4)
-    yaw_rate_gain: float = 0.5    # [s] k_r of the model-matching yaw-rate loop; 0 = bare 2.7
-    heading_form: str = 'atan2'
+    # [1/s^2] K0 of eq 19/24 (2.4 proposes 4; module docstring)
+    k0: float = param(
+        16.0, "K0 of eq 24 [1/s^2]", 0.01, 1000.0)
+    # [1/s]   K1 of eq 21/24 (2.4 proposes 4)
+    k1: float = param(
+        8.0, "K1 of eq 24 [1/s]", 0.01, 1000.0)
+    # [s] k_r of the model-matching yaw-rate loop; 0 = bare 2.7
+    yaw_rate_gain: float = param(
+        0.5, "model-matching yaw-rate loop gain [s]; 0 = bare 2.7 law", 0.0, 10.0)
+    heading_form: str = param('atan2', "course angle form", choices=("atan2", "arctan"))
     spatial_form: str = 'approx'
-    steer_limit: float = 0.5      # [rad] |d_f_des| (docs/equations.md 1.9 step 6)
+    # [rad] |d_f_des| (docs/equations.md 1.9 step 6)
+    steer_limit: float = param(
+        0.5, "|front steer command| limit [rad]", 0.01, 1.0)
     min_speed: float = 1.0        # [m/s] V_G floor of the denominators (standstill)
     min_cos: float = 0.1          # [-] |cos(psi)| floor, psi -> +-pi/2 singularity (2.5)
     filter_wn: float = 40.0       # [rad/s] command filter (2.6 [proposed])

@@ -83,6 +83,7 @@ from typing import Final, Optional
 from ftc_common.design_model import coefficients, DesignParams
 import numpy as np
 from numpy.typing import NDArray
+from ftc_common.params import param
 
 FloatArray = NDArray[np.float64]
 
@@ -121,41 +122,61 @@ class SmcParams:
     # the layer pole (20 rad/s) 5x faster. Sensor noise enters through k22 ~ wn^2: with noise
     # of ~xi1/3 per channel the DeltaMz period-to-period jitter on case 1 grows 280 -> 400 N m
     # rms. wn = 2 (or 3) is one parameter away.
-    wn: float = 4.0                   # [rad/s] path-error natural frequency on s = 0
-    zeta: float = 0.9                 # [-] path-error damping on s = 0
+    # [rad/s] path-error natural frequency on s = 0
+    wn: float = param(4.0, "path-error natural frequency on the surface [rad/s]", 0.1, 20.0)
+    # [-] path-error damping on s = 0
+    zeta: float = param(0.9, "path-error damping on the surface [-]", 0.1, 5.0)
     # Switching term (21). 'vector_norm': scalar epsilon and xi2 in the mixed units of s.
-    switching: str = 'vector_norm'
+    switching: str = param(
+        'vector_norm', "switching term form", choices=("vector_norm", "componentwise"))
     # [differs] 1.11 (dt = 1 ms) gives epsilon = 0.1, xi2 = 0.05: a layer pole
     # epsilon/xi2 = 2 rad/s when g1_hat = 0, too slow against the plant's model mismatch
     # (fault-free lane change with g_hat = 0 on the plant: 0.23 m; 0.10 m with 0.3/0.03).
     # 0.3/0.03 puts it at 10 rad/s, half of layer_gain_max, so a fault estimate still
     # raises the gain (the passive FTC of the paper) and "without FTC" stays distinct.
-    epsilon: float = 0.3              # [mixed] tau = ||g1_hat|| + epsilon
-    xi2: float = 0.03                 # [mixed] boundary-layer thickness on ||s||
+    # [mixed] tau = ||g1_hat|| + epsilon
+    epsilon: float = param(0.3, "tau = ||g1_hat|| + epsilon [mixed units]", 1e-6, 100.0)
+    # [mixed] boundary-layer thickness on ||s||
+    xi2: float = param(0.03, "boundary-layer thickness on ||s|| [mixed units]", 1e-6, 10.0)
     # 'componentwise': per channel [s1 = beta channel, s2 = yaw channel] (1.7 option).
     # [differs] 1.11: epsilon [0.02, 0.2], xi2 [0.005, 0.02], poles 4 and 10 rad/s; the beta
     # pole is raised to 10 rad/s as in the vector form.
-    epsilon_componentwise: tuple[float, float] = (0.05, 0.2)   # [rad/s, rad/s^2]
-    xi2_componentwise: tuple[float, float] = (0.005, 0.02)     # [rad, rad/s]
+    # [rad/s, rad/s^2]
+    epsilon_componentwise: tuple[float, float] = param(
+        (0.05, 0.2), "componentwise epsilon [rad/s, rad/s^2]")
+    # [rad, rad/s]
+    xi2_componentwise: tuple[float, float] = param(
+        (0.005, 0.02), "componentwise layer [rad, rad/s]")
     # [proposed here] upper bound of the layer pole tau/xi2_eff (the layer is widened beyond
     # it, module docstring): tau*dt/xi2_eff <= 0.2 at dt = 10 ms. On the plant (case 2,
     # fault estimate from the true state) DeltaMz starts to chatter between 25 and 27 rad/s
     # (already at 25 with a 0.1 s-lagged beta_hat); 20 keeps a 25 % margin. Raising it
     # trades chatter for accuracy (case 2: 0.29 m at 20, 0.24 m at 25, 0.13 m unwidened
     # with DeltaMz chattering by ~1.4 kN m per period).
-    layer_gain_max: float = 20.0      # [1/s]
+    # [1/s]
+    layer_gain_max: float = param(
+        20.0, "largest layer gain tau/xi2 before the layer widens [1/s]", 0.1, 1000.0)
     # Equivalent control (20): 'fixed' adds x1r_dot = [0, gamma_d_dot]', 'literal' omits it.
-    feedforward: str = 'fixed'
+    feedforward: str = param('fixed', "equivalent control", choices=("fixed", "literal"))
     # 1.7 [proposed]: u1 also cancels g1_hat; tau is then epsilon + tde_error_bound.
-    explicit_compensation: bool = False
-    tde_error_bound: float = 0.0      # [mixed] only used with explicit_compensation
+    explicit_compensation: bool = param(
+        False, "u1 also cancels g1_hat (docs/equations.md 1.7 option)")
+    # [mixed] only used with explicit_compensation
+    tde_error_bound: float = param(
+        0.0, "tau = epsilon + this with explicit compensation", 0.0, 100.0)
     # Reference yaw rate (1.7 [proposed]).
-    rho_filter_tau: float = 0.1       # [s] low-pass of rho for gamma_d_dot
-    mu_road: float = 1.0              # [-] road friction for the gamma_d clamp (node: scenario)
-    friction_margin: float = 0.85     # [-] |gamma_d| <= friction_margin*mu_road*g/vx
+    # [s] low-pass of rho for gamma_d_dot
+    rho_filter_tau: float = param(0.1, "low pass of the curvature for gamma_d_dot [s]", 1e-3, 10.0)
+    # [-] road friction for the gamma_d clamp (node: scenario)
+    mu_road: float = param(
+        1.0, "road friction for the reference yaw-rate clamp [-]", 0.05, 2.0)
+    # [-] |gamma_d| <= friction_margin*mu_road*g/vx
+    friction_margin: float = param(0.85, "|gamma_d| <= margin*mu_road*g/vx [-]", 0.1, 1.5)
     # Limits (1.9 step 6 [proposed]).
-    steer_limit: float = 0.5          # [rad] |delta_f|
-    yaw_moment_limit: float = 5000.0  # [N m] |DeltaMz| (= b_s*4*T_max/r)
+    steer_limit: float = param(0.5, "|delta_f| limit [rad]", 0.01, 1.0)          # [rad] |delta_f|
+    # [N m] |DeltaMz| (= b_s*4*T_max/r)
+    yaw_moment_limit: float = param(
+        5000.0, "|DeltaMz| limit [N m]", 1.0, 1e5)
     v_min: float = 1.0                # [m/s] the design model ~ 1/vx: below, designed at v_min
     g: float = G_ACC                  # [m/s^2]
 

@@ -11,11 +11,13 @@ import numpy as np
 from ftc_common.design_model import DesignParams
 from ftc_common import topics
 from ftc_common.node_config import dataclass_from_params
-from ftc_common.params import ParamSpec
+from ftc_common.params import PERIOD, VEHICLE, ParamSpec, param_specs
 from ftc_common.stage_spec import In, Out, StageSpec
 from ftc_common.wheels import wheel_fields
 from ftc_common.validation import finite
 from ftc_common.vehicle import vehicle_params
+from ftc_controller.baseline import BaselineParams
+from ftc_controller.front_nominal import FrontNominalParams
 from ftc_controller.smc import SlidingModeController, SmcParams
 
 
@@ -148,52 +150,28 @@ def rear_steer_step(controller, path_ref, status, imu, odom, actuators) -> dict:
 ANGLE, TORQUE, REAR_STEER_ACTIVE = 0, 1, 1
 
 SMC_PARAMS = {
-    "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
-    "period": ParamSpec("control period [s]", 1e-4, 1.0),
+    **param_specs(SmcParams),
+    "vehicle": VEHICLE,
+    "period": PERIOD,
     "use_fault_estimate": ParamSpec("false: g_hat forced to 0 (tau = epsilon, 'without FTC')"),
-    "mu_road": ParamSpec("road friction for the reference yaw-rate clamp [-]", 0.05, 2.0),
-    "wn": ParamSpec("path-error natural frequency on the surface [rad/s]", 0.1, 20.0),
-    "zeta": ParamSpec("path-error damping on the surface [-]", 0.1, 5.0),
-    "switching": ParamSpec("switching term form", choices=("vector_norm", "componentwise")),
-    "epsilon": ParamSpec("tau = ||g1_hat|| + epsilon [mixed units]", 1e-6, 100.0),
-    "xi2": ParamSpec("boundary-layer thickness on ||s|| [mixed units]", 1e-6, 10.0),
-    "epsilon_componentwise": ParamSpec("componentwise epsilon [rad/s, rad/s^2]"),
-    "xi2_componentwise": ParamSpec("componentwise layer [rad, rad/s]"),
-    "layer_gain_max": ParamSpec("largest layer gain tau/xi2 before the layer widens [1/s]", 0.1, 1000.0),
-    "feedforward": ParamSpec("equivalent control", choices=("fixed", "literal")),
-    "explicit_compensation": ParamSpec("u1 also cancels g1_hat (docs/equations.md 1.7 option)"),
-    "tde_error_bound": ParamSpec("tau = epsilon + this with explicit compensation", 0.0, 100.0),
-    "rho_filter_tau": ParamSpec("low pass of the curvature for gamma_d_dot [s]", 1e-3, 10.0),
-    "friction_margin": ParamSpec("|gamma_d| <= margin*mu_road*g/vx [-]", 0.1, 1.5),
-    "steer_limit": ParamSpec("|delta_f| limit [rad]", 0.01, 1.0),
-    "yaw_moment_limit": ParamSpec("|DeltaMz| limit [N m]", 1.0, 1e5),
 }
 
 BASELINE_PARAMS = {
-    "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
-    "q_e": ParamSpec("LQR weight on the lateral offset [1/m^2]", 1e-6, 1e6),
-    "q_psi": ParamSpec("LQR weight on the heading error [1/rad^2]", 0.0, 1e6),
-    "q_psi_dot": ParamSpec("LQR weight on the heading-error rate [s^2/rad^2]", 0.0, 1e6),
-    "r_delta": ParamSpec("LQR weight on the steering angle at 20 m/s [1/rad^2]", 1e-6, 1e6),
-    "steer_limit": ParamSpec("front steer command limit [rad]", 0.01, 1.0),
-    "k_v": ParamSpec("speed-keeping gain [1/s]", 0.0, 20.0),
+    **param_specs(BaselineParams),
+    "vehicle": VEHICLE,
 }
 
 FRONT_NOMINAL_PARAMS = {
-    "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
-    "period": ParamSpec("control period [s]", 1e-4, 1.0),
-    "k0": ParamSpec("K0 of eq 24 [1/s^2]", 0.01, 1000.0),
-    "k1": ParamSpec("K1 of eq 24 [1/s]", 0.01, 1000.0),
-    "yaw_rate_gain": ParamSpec("model-matching yaw-rate loop gain [s]; 0 = bare 2.7 law", 0.0, 10.0),
-    "heading_form": ParamSpec("course angle form", choices=("atan2", "arctan")),
-    "steer_limit": ParamSpec("|front steer command| limit [rad]", 0.01, 1.0),
-    "k_v": ParamSpec("speed-keeping gain [1/s]", 0.0, 20.0),
+    **param_specs(FrontNominalParams),
+    "vehicle": VEHICLE,
+    "period": PERIOD,
+    "k_v": param_specs(BaselineParams)["k_v"],   # the speed keeping is the baseline's
 }
 
 REAR_STEER_PARAMS = {
-    "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
+    "vehicle": VEHICLE,
     "scenario": ParamSpec("scenario whose reference path the car follows (name or YAML path)"),
-    "period": ParamSpec("control period [s]", 1e-4, 1.0),
+    "period": PERIOD,
     "K0": ParamSpec("outer-loop gain K0 [1/s^2]", 0.01, 1000.0),
     "K1": ParamSpec("outer-loop gain K1 [1/s]", 0.01, 1000.0),
     "rear_law": ParamSpec("inner backstepping law", choices=("corrected", "paper")),

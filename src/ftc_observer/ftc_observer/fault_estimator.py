@@ -55,6 +55,7 @@ from typing import Optional
 from ftc_common.design_model import coefficients, DesignParams, V_MIN
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from ftc_common.params import param
 
 FloatArray = NDArray[np.float64]
 
@@ -65,8 +66,12 @@ TDE_FORMS = ('paper', 'injection')
 class TdeParams:
     """Form and filtering of the time-delay fault estimator (docs/equations.md 1.6, eq 16)."""
 
-    form: str = 'paper'         # 'paper' (eq 16 as printed) | 'injection' (1.6)
-    lowpass_tau: float = 0.02   # [s] first-order low pass on g_hat; 0 = off (1.6: 0.02 s)
+    # 'paper' (eq 16 as printed) | 'injection' (1.6)
+    form: str = param(
+        'paper', "eq 16 as printed (paper) or with the observer injection (injection)", choices=("paper", "injection"))
+    # [s] first-order low pass on g_hat; 0 = off (1.6: 0.02 s)
+    lowpass_tau: float = param(
+        0.02, "low-pass time constant on g_hat [s], 0 = off", 0.0, 10.0)
     v_min: float = V_MIN        # [m/s] model coefficients evaluated at max(vx, v_min)
 
     def __post_init__(self) -> None:

@@ -74,6 +74,7 @@ from ftc_common.design_model import A, C, Coefficients, coefficients, DesignPara
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 import scipy.signal
+from ftc_common.params import param
 
 FloatArray = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
@@ -106,17 +107,33 @@ class SmoParams:
     defaults are stated for dt = 1 ms and are used with dt_sub = period/n <= max_substep.
     """
 
-    poles: tuple[float, float, float, float] = (-10.0, -12.0, -14.0, -16.0)  # [rad/s] eig(A-HC)
+    # [rad/s] eig(A-HC)
+    poles: tuple[float, float, float, float] = param(
+        (-10.0, -12.0, -14.0, -16.0), "observer poles [rad/s], 4 distinct negative values")
     speed_bin: float = 0.5                  # [m/s] H gain-scheduling bin width
     v_min: float = V_MIN                    # [m/s] coefficients evaluated at max(vx, v_min)
-    max_substep: float = 1e-3               # [s] longest Euler substep (1.11: dt = 1 ms)
-    xi1: Vec3 = (0.01, 0.005, 0.05)         # boundary layer, ~3x sensor noise (1.11)
-    xi0: Vec3 = (0.005, 0.0025, 0.025)      # adaptation threshold, 0 < xi0 <= xi1 (1.11: xi1/2)
-    mu0: Vec3 = (1.0, 0.05, 0.2)            # initial switching gain (1.11)
-    mu_min: Vec3 = (0.1, 0.005, 0.02)       # lower clamp, 0.1*mu0 (1.11)
+    # [s] longest Euler substep (1.11: dt = 1 ms)
+    max_substep: float = param(
+        1e-3, "longest Euler substep [s]", 1e-5, 0.1)
+    # boundary layer, ~3x sensor noise (1.11)
+    xi1: Vec3 = param(
+        (0.01, 0.005, 0.05), "boundary layer per channel [rad/s, rad, m]")
+    # adaptation threshold, 0 < xi0 <= xi1 (1.11: xi1/2)
+    xi0: Vec3 = param(
+        (0.005, 0.0025, 0.025), "adaptation threshold per channel, 0 < xi0 <= xi1")
+    # initial switching gain (1.11)
+    mu0: Vec3 = param(
+        (1.0, 0.05, 0.2), "initial switching gains [rad/s^2, rad/s, m/s]")
+    # lower clamp, 0.1*mu0 (1.11)
+    mu_min: Vec3 = param(
+        (0.1, 0.005, 0.02), "switching-gain lower clamp")
     mu_max_scale: float = 1.0               # mu_max = scale*xi1/dt_sub, scale < 2 (1.5)
-    k_bar: Vec3 = (200.0, 5.0, 20.0)        # [1/s^2] adaptation, K_i = k_bar_i*dt_sub (1.11)
-    switching: str = 'componentwise'        # | 'vector_norm' (eq 13 literal), Issue C
+    # [1/s^2] adaptation, K_i = k_bar_i*dt_sub (1.11)
+    k_bar: Vec3 = param(
+        (200.0, 5.0, 20.0), "adaptation gains [1/s^2]")
+    # | 'vector_norm' (eq 13 literal), Issue C
+    switching: str = param(
+        'componentwise', "switching term form", choices=("componentwise", "vector_norm"))
     xi1_norm: float = 0.05                  # scalar layer of 'vector_norm' (mixed units)
     # [differs] Issue A's default is 'output' (Gamma = C'); 'steering_matched' is its 1.5 option,
     # the default here [proposed]. With 'output' the beta channel of the lumped fault is not
@@ -127,9 +144,15 @@ class SmoParams:
     # the ratio b1/b2 = Iz/(m*vx*lf) too): case 1 RMS 0.02 deg, lag -0.01 s; case 2 fault-free
     # 0.18 deg. Cost: a pure yaw-moment fault (case 2's sine) is partly mapped onto beta (case 2
     # RMS 0.85 deg, 0.67 with 'output'). Measured with ftc_tools.headless (passive_ftc).
-    injection_map: str = 'steering_matched'  # | 'output' (Gamma = C', Issue A)
-    mu_law: str = 'plestan'                 # eq 15' | 'product_crossing' (eq 15 literal)
-    measurement_hold: str = 'foh'           # | 'zoh' (module docstring, "Time index")
+    # | 'output' (Gamma = C', Issue A)
+    injection_map: str = param(
+        'steering_matched', "switching injection map Gamma", choices=("output", "steering_matched"))
+    # eq 15' | 'product_crossing' (eq 15 literal)
+    mu_law: str = param(
+        'plestan', "switching-gain law", choices=("plestan", "product_crossing"))
+    # | 'zoh' (module docstring, "Time index")
+    measurement_hold: str = param(
+        'foh', "measurement between samples", choices=("foh", "zoh"))
 
     def __post_init__(self) -> None:
         if len(self.poles) != 4 or len(set(self.poles)) != 4 \

@@ -14,7 +14,7 @@ import numpy as np
 from ftc_common.design_model import DesignParams
 from ftc_common import topics
 from ftc_common.node_config import dataclass_from_params
-from ftc_common.params import ParamSpec
+from ftc_common.params import PERIOD, VEHICLE, ParamSpec, param_specs
 from ftc_common.stage_spec import In, Out, StageSpec
 from ftc_common.validation import finite
 from ftc_common.vehicle import vehicle_params
@@ -108,28 +108,17 @@ def estimator_from_params(p: dict) -> TimeDelayEstimator:
 SMO, LUENBERGER = 0, 1
 
 OBSERVER_PARAMS = {
-    "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
-    "period": ParamSpec("control period [s]", 1e-4, 1.0),
-    "estimator": ParamSpec("which observer", choices=("smo", "luenberger")),
-    "poles": ParamSpec("observer poles [rad/s], 4 distinct negative values"),
-    "xi1": ParamSpec("boundary layer per channel [rad/s, rad, m]"),
-    "xi0": ParamSpec("adaptation threshold per channel, 0 < xi0 <= xi1"),
-    "mu0": ParamSpec("initial switching gains [rad/s^2, rad/s, m/s]"),
-    "mu_min": ParamSpec("switching-gain lower clamp"),
-    "k_bar": ParamSpec("adaptation gains [1/s^2]"),
-    "max_substep": ParamSpec("longest Euler substep [s]", 1e-5, 0.1),
-    "switching": ParamSpec("switching term form", choices=("componentwise", "vector_norm")),
-    "injection_map": ParamSpec("switching injection map Gamma", choices=("output", "steering_matched")),
-    "mu_law": ParamSpec("switching-gain law", choices=("plestan", "product_crossing")),
-    "measurement_hold": ParamSpec("measurement between samples", choices=("foh", "zoh")),
-    "luenberger_form": ParamSpec("Luenberger form", choices=("current", "predictor")),
+    **param_specs(SmoParams),
+    "vehicle": VEHICLE,
+    "period": PERIOD,
+    "estimator": ParamSpec("which observer: sliding mode (seed 000) or Luenberger (seed 002)", choices=("smo", "luenberger")),
+    "luenberger_form": ParamSpec("Luenberger observer form (seed 002 eqs 5-6)", choices=("current", "predictor")),
 }
 
 FAULT_ESTIMATOR_PARAMS = {
-    "vehicle": ParamSpec("vehicle parameter file name in ftc_common/config, or a YAML path"),
-    "period": ParamSpec("control period [s]", 1e-4, 1.0),
-    "form": ParamSpec("estimate form", choices=("paper", "injection")),
-    "lowpass_tau": ParamSpec("low-pass time constant on g_hat [s], 0 = off", 0.0, 10.0),
+    **param_specs(TdeParams),
+    "vehicle": VEHICLE,
+    "period": PERIOD,
 }
 
 
