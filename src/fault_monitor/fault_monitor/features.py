@@ -49,6 +49,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from fault_monitor.detection import FRAME_PERIOD_S
+from ftc_common.filters import lag_gain
 
 FEATURES: Final[tuple[str, ...]] = (
     'abs_lateral_residual', 'abs_heading_error', 'g_hat_norm', 'g_hat_norm_mean',
@@ -90,14 +91,14 @@ def first_order_response(command: ArrayLike, period: float, tau: float,
     (per-sample rows for several channels).
     """
     u = np.asarray(command, dtype=float)
-    a = math.exp(-period / tau) if tau > 0 else 0.0
+    gain = lag_gain(period, tau)      # ftc_common.filters: the stages' lag, plus a rate limit
     step_max = rate_max * period
     y = np.empty_like(u)
     if u.shape[0] == 0:
         return y
     y[0] = u[0]
     for k in range(1, u.shape[0]):
-        y[k] = y[k - 1] + np.clip((1.0 - a) * (u[k - 1] - y[k - 1]), -step_max, step_max)
+        y[k] = y[k - 1] + np.clip(gain * (u[k - 1] - y[k - 1]), -step_max, step_max)
     return y
 
 

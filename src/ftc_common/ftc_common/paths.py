@@ -63,9 +63,7 @@ _NEWTON_MAX_STEP: Final[float] = 20.0  # [m] per iteration, keeps far-away start
 _MIN_FRENET_DENOM: Final[float] = 0.2  # floor of 1 - rho*e (point near a centre of curvature)
 
 
-def wrap_angle(angle: float) -> float:
-    """Wrap an angle to (-pi, pi] (docs/equations.md section 0 heading-error convention)."""
-    return math.pi - (math.pi - angle) % (2.0 * math.pi)
+from ftc_common.angles import wrap_angle  # noqa: E402,F401 (the one convention; re-exported)
 
 
 # --- public value types ----------------------------------------------------------------------
@@ -284,7 +282,7 @@ class Path:
         c, sn = math.cos(th), math.sin(th)
         e = -(x - px) * sn + (y - py) * c
         two_pi = 2.0 * math.pi
-        # wrap_angle inlined (same expression)
+        # ftc_common.angles.wrap_angle inlined (same expression)
         psi = math.nan if heading is None else math.pi - (math.pi - (float(heading) - th)) % two_pi
         # Projection(s, px, py, wrap_angle(th), k, e, psi) without the frozen __init__'s
         # per-field object.__setattr__ (built twice per control period)

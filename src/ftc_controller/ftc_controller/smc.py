@@ -84,6 +84,7 @@ from ftc_common.design_model import coefficients, DesignParams
 import numpy as np
 from numpy.typing import NDArray
 from ftc_common.params import param
+from ftc_common.filters import lag_gain
 
 FloatArray = NDArray[np.float64]
 
@@ -323,7 +324,7 @@ class SlidingModeController:
         else:
             # Exact discretisation of rho_f_dot = (rho - rho_f)/tau; the increment over dt is
             # used as the derivative so that gamma_d_dot integrates exactly to a curvature step.
-            alpha = -math.expm1(-self._period / p.rho_filter_tau)
+            alpha = lag_gain(self._period, p.rho_filter_tau)
             step = alpha * (rho - self._rho_f)
             self._rho_f += step
             rho_f_dot = step / self._period

@@ -56,6 +56,7 @@ from ftc_common.design_model import coefficients, DesignParams, V_MIN
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from ftc_common.params import param
+from ftc_common.filters import lag_gain
 
 FloatArray = NDArray[np.float64]
 
@@ -98,8 +99,7 @@ class TimeDelayEstimator:
         self.design = design
         self.params = params
         self.period = float(period)
-        self._alpha = 1.0 if params.lowpass_tau == 0.0 \
-            else 1.0 - math.exp(-self.period / params.lowpass_tau)
+        self._alpha = lag_gain(self.period, params.lowpass_tau)   # 1: filter off
         self.reset()
 
     def reset(self) -> None:

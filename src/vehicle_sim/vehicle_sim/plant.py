@@ -43,6 +43,7 @@ from ftc_common.vehicle import G_ACC, VehicleParams, static_wheel_loads, wheel_p
 from ftc_common.wheels import IS_FRONT, WHEELS, index as wheel_index
 from vehicle_sim import _kernel as K
 from vehicle_sim.faults import FAULT_KINDS, STEER_TARGETS, FaultSpec, fault_problem
+from ftc_common.angles import wrap_angle
 
 FloatArray = NDArray[np.float64]
 
@@ -199,8 +200,6 @@ def fault_row(spec: FaultSpec) -> FloatArray:
     return row
 
 
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def frozen_instance(cls: type, values: dict) -> Any:
@@ -347,7 +346,7 @@ class Plant:
             't': self._k * self.dt,
             'x': xl[K.S_X],
             'y': xl[K.S_Y],
-            'heading': _wrap(xl[K.S_PSI]),
+            'heading': wrap_angle(xl[K.S_PSI]),
             'vx': vx,
             'vy': vy,
             'yaw_rate': xl[K.S_R],

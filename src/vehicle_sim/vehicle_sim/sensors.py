@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vehicle_sim.plant import PlantTruth, frozen_instance
+from ftc_common.angles import wrap_angle
 
 FloatArray = NDArray[np.float64]
 
@@ -85,8 +86,6 @@ class Measurement:
 _N_DRAWS = 16
 
 
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class Sensors:
@@ -126,7 +125,7 @@ class Sensors:
             'rear_steer_rate': float(truth.rear_steer_rate + e[10]),
             'x': float(truth.x + e[11]),
             'y': float(truth.y + e[12]),
-            'heading': _wrap(heading + e[13]) if e[13] != 0.0 else heading,
+            'heading': wrap_angle(heading + e[13]) if e[13] != 0.0 else heading,
             'speed': float(truth.speed + e[14]),
-            'course': _wrap(heading + truth.sideslip + e[15]),
+            'course': wrap_angle(heading + truth.sideslip + e[15]),
         })
