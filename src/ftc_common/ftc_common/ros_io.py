@@ -104,37 +104,6 @@ def wheel_array(msg: WheelValues) -> np.ndarray:
     return np.array([getattr(msg, name) for name in WHEELS], dtype=float)
 
 
-class StampSync:
-    """Collect the messages of several topics per header stamp; call back once a stamp is complete.
-
-    The lockstep simulator publishes every topic of sample t_k with the stamp t_k, but delivery
-    order across topics (and processes) is not guaranteed. ``add(key, msg)`` stores ``msg`` under
-    its exact stamp; when every key has a message for one stamp, ``callback(stamp_ns, msgs)``
-    runs with a dict key -> message and older incomplete stamps are dropped.
-    """
-
-    def __init__(self, keys: Sequence[str], callback, keep: int = 8) -> None:
-        self.keys = frozenset(keys)
-        self.callback = callback
-        self.keep = keep
-        self._pending: dict[int, dict[str, object]] = {}
-        self.dropped = 0
-
-    def add(self, key: str, msg) -> None:
-        stamp = nanoseconds_from_time(msg.header.stamp)
-        slot = self._pending.setdefault(stamp, {})
-        slot[key] = msg
-        if self.keys.issubset(slot):
-            stale = [s for s in self._pending if s <= stamp]
-            self.dropped += len(stale) - 1
-            for s in stale:
-                del self._pending[s]
-            self.callback(stamp, slot)
-        elif len(self._pending) > self.keep:
-            del self._pending[min(self._pending)]
-            self.dropped += 1
-
-
 # ---- parameters: defaults from the package's config YAML, descriptors from the node --------
 
 from ftc_common.params import ParamSpec  # noqa: E402,F401 (re-exported: the nodes import it here)
