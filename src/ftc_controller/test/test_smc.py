@@ -24,6 +24,7 @@ from typing import Callable, Optional
 from ftc_common.design_model import B, B1, B_rear, coefficients, DesignParams, f
 from ftc_common.vehicle import load_vehicle_params
 from ftc_common.wheels import FL, FR, RL, RR
+from ftc_controller.smc_reference import matrix_form_control
 from ftc_controller.smc import (
     SlidingModeController, sliding_characteristic_polynomial, SmcOutput, SmcParams,
     surface_matrix, yaw_rate_limit)
@@ -546,36 +547,6 @@ def test_parameter_validation() -> None:
     assert SmcParams(xi2_componentwise=[0.01, 0.02]).xi2_componentwise == (0.01, 0.02)
 
 
-def _matrix_form(p: SmcParams, out: SmcOutput, x, vx, rho, g_hat, rear):
-    """Eqs 18-21 in matrix form with the design_model functions (the controller writes the
-    same operations out on floats); gamma_d and its derivative are taken from ``out``."""
-    v = max(vx, p.v_min)
-    c = coefficients(DESIGN, v, p.v_min)
-    k = surface_matrix(p, v)
-    x1r = np.array([0.0, out.reference_yaw_rate])
-    x1r_dot = np.array([0.0, out.reference_yaw_rate_dot if p.feedforward == 'fixed' else 0.0])
-    fx, g1 = f(x, rho, c), g_hat[:2]
-    s = (x[:2] - x1r) + k @ x[2:]
-    if p.switching == 'vector_norm':
-        tau = p.epsilon + p.tde_error_bound if p.explicit_compensation \
-            else float(np.linalg.norm(g1)) + p.epsilon
-        taus, xis = np.array([tau, tau]), np.full(2, max(p.xi2, tau / p.layer_gain_max))
-        u2 = -tau * s / max(float(np.linalg.norm(s)), xis[0])
-    else:
-        eps = np.asarray(p.epsilon_componentwise)
-        taus = eps + p.tde_error_bound if p.explicit_compensation else np.abs(g1) + eps
-        xis = np.maximum(np.asarray(p.xi2_componentwise), taus / p.layer_gain_max)
-        u2 = -taus * np.clip(s / xis, -1.0, 1.0)
-    w = -fx[:2] - k @ fx[2:] + x1r_dot + u2 - B_rear(c)[:2] * rear
-    if p.explicit_compensation:
-        w = w - g1
-    u = np.linalg.solve(B1(c), w)
-    delta = min(max(float(u[0]), -p.steer_limit), p.steer_limit)
-    moment = min(max((float(w[1]) - c.b2 * delta) / c.b3, -p.yaw_moment_limit),
-                 p.yaw_moment_limit)
-    return delta, moment, s, taus, xis
-
-
 @pytest.mark.parametrize('switching', ['vector_norm', 'componentwise'])
 @pytest.mark.parametrize('feedforward, explicit', [('fixed', False), ('literal', True)])
 def test_step_is_the_matrix_form(switching, feedforward, explicit):
@@ -589,7 +560,7 @@ def test_step_is_the_matrix_form(switching, feedforward, explicit):
         vx, rho = 0.5 + 25.0 * rng.random(), rng.normal() * 0.02
         rear = rng.normal() * 0.01 if k % 2 else 0.0
         out = ctrl.step(x, vx, rho, g_hat, rear_steer=rear)
-        delta, moment, s, taus, xis = _matrix_form(params, out, x, vx, rho, g_hat, rear)
+        delta, moment, s, taus, xis = matrix_form_control(DESIGN, params, out, x, vx, rho, g_hat, rear)
         np.testing.assert_allclose([out.front_steer, out.yaw_moment], [delta, moment],
                                    rtol=1e-10, atol=1e-9)
         np.testing.assert_allclose(out.surface, s, rtol=1e-12, atol=1e-15)

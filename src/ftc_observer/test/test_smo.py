@@ -24,8 +24,9 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from ftc_common.design_model import A, B, B_rear, C, coefficients, DesignParams, E, f
+from ftc_common.design_model import A, B, B_rear, C, coefficients, DesignParams, E
 from ftc_observer.estimation_metrics import estimate_lag_s, rms_error
+from ftc_observer.smo_reference import MatrixFormObserver
 from ftc_observer.smo import (
     injection_map, ObserverOutput, output_injection_gain, SlidingModeObserver, SmoParams)
 
@@ -293,50 +294,6 @@ def test_switching_dominates_a_matched_fault_and_mu_stays_clamped():
     assert np.max(run['mu'][:, 0]) == pytest.approx(obs.mu_max[0], rel=1e-12)
 
 
-class _MatrixFormObserver:
-    """
-    Eqs 12-15 in matrix form with the design_model functions (f, B, B_rear, injection_map, H),
-    substepped as in the module docstring: the reference the observer's float loop is checked
-    against (the observer writes the same operations out on floats, for speed).
-    """
-
-    def __init__(self, obs: SlidingModeObserver) -> None:
-        self.obs, self.p = obs, obs.params
-        self.mu = np.clip(np.asarray(self.p.mu0, float), obs._mu_min, obs.mu_max)
-        self.x = None
-
-    def step(self, y, vx, rho, u, rear=0.0):
-        obs, p = self.obs, self.p
-        y, u = np.asarray(y, float), np.asarray(u, float)
-        if self.x is None:
-            self.x, self.e_prev = np.r_[0.0, y], np.r_[0.0, y][1:] - y
-            self.prev = (y, rho, rear)
-            return self.x, self.mu, np.zeros(4)
-        c = coefficients(P, vx, p.v_min)
-        h, gam, bu = obs.gain(vx), injection_map(c, p.injection_map), B(c) @ u
-        y_p, rho_p, rear_p = self.prev
-        x, inj_sum, n = self.x, np.zeros(4), obs.substeps
-        for j in range(n):
-            w = (j + 0.5) / n if p.measurement_hold == 'foh' else 1.0
-            y_j, rho_j = y_p + w * (y - y_p), rho_p + w * (rho - rho_p)
-            e_y = x[1:] - y_j
-            if p.switching == 'componentwise':
-                lam = -self.mu * np.clip(e_y / np.asarray(p.xi1), -1.0, 1.0)
-            else:
-                lam = -self.mu * e_y / max(float(np.linalg.norm(e_y)), p.xi1_norm)
-            inj = -(h @ e_y) + gam @ lam
-            known = bu + B_rear(c) * (rear_p + w * (rear - rear_p))
-            x = x + obs.dt_sub * (f(x, rho_j, c) + known + inj)
-            inj_sum += inj
-            mag, xi0 = np.abs(e_y), np.asarray(p.xi0)
-            sign = np.sign(mag - xi0) if p.mu_law == 'plestan' \
-                else np.sign((mag - xi0) * (np.abs(self.e_prev) - xi0))
-            self.mu = np.clip(self.mu + obs._k * mag * sign, obs._mu_min, obs.mu_max)
-            self.e_prev = e_y
-        self.x, self.prev = x, (y, rho, rear)
-        return x, self.mu, inj_sum / n
-
-
 @pytest.mark.parametrize('switching, injection, mu_law, hold', [
     ('componentwise', 'steering_matched', 'plestan', 'foh'),
     ('componentwise', 'output', 'product_crossing', 'zoh'),
@@ -347,7 +304,7 @@ def test_step_is_the_matrix_form_of_eqs_12_to_15(switching, injection, mu_law, h
     params = SmoParams(switching=switching, injection_map=injection, mu_law=mu_law,
                        measurement_hold=hold)
     obs = SlidingModeObserver(P, params, PERIOD)
-    ref = _MatrixFormObserver(obs)
+    ref = MatrixFormObserver(obs)
     rng = np.random.default_rng(7)
     for k in range(300):
         t = k * PERIOD
