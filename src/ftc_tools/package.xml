@@ -33,7 +33,8 @@
        requirements/system-ros-extra.txt (Debian/Ubuntu python3-sklearn, for fault_monitor,
        pulls it in as well). -->
 
-  <test_depend>python3-pytest</test_depend>
+  <!-- ftc_tools.testing is a pytest plugin (entry point pytest11) shipped to users -->
+  <exec_depend>python3-pytest</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>
