@@ -152,14 +152,22 @@ def compute_run_metrics(series: RunSeries, info: RunInfo) -> dict[str, MetricVal
     }
 
 
-#: Display of the known keys: (label, unit, format). Other keys are shown as they are.
+#: Display of every key a run's metrics.json can hold (this module's, ftc_tools.run_metrics'
+#: command / estimate / monitor figures, what the run writer adds): key -> (label, unit,
+#: format). Formats: a format spec for numbers ('.3f', '.0f', 'd'), 's' for text, 'yesno' for
+#: booleans. format_summary prints them in this order, grouped: run, path following, commands,
+#: estimators, monitor and rear steering, bookkeeping.
 _DISPLAY: dict[str, tuple[str, str, str]] = {
+    # the run
     'scenario': ('scenario', '', 's'),
     'configuration': ('configuration', '', 's'),
-    'seed': ('seed', '', 's'),
+    'status': ('run status', '', 's'),
+    'reason': ('reason', '', 's'),
+    'interrupted': ('interrupted (Ctrl-C)', '', 'yesno'),
+    'seed': ('seed', '', 'd'),
     'duration_s': ('duration', 's', '.2f'),
-    'samples': ('samples', '', 'd'),
-    'nan_samples': ('non-finite samples', '', 'd'),
+    'fault_onset_s': ('fault onset', 's', '.2f'),
+    # path following (ground truth)
     'max_abs_lateral_offset_m': ('max |lateral offset|', 'm', '.3f'),
     'rms_lateral_offset_m': ('RMS lateral offset', 'm', '.3f'),
     'max_abs_lateral_offset_after_fault_m': ('max |lateral offset| after fault', 'm', '.3f'),
@@ -168,30 +176,75 @@ _DISPLAY: dict[str, tuple[str, str, str]] = {
     'max_abs_sideslip_deg': ('max |sideslip|', 'deg', '.2f'),
     'max_abs_yaw_rate_error_deg_s': ('max |yaw-rate error|', 'deg/s', '.2f'),
     'lane_margin_m': ('lane margin', 'm', '.3f'),
-    'left_lane': ('left lane', '', 's'),
+    'left_lane': ('left lane', '', 'yesno'),
     'left_lane_time_s': ('left lane at', 's', '.2f'),
-    'fault_onset_s': ('fault onset', 's', '.2f'),
+    # commands
+    'max_abs_front_steer_deg': ('max |front steer command|', 'deg', '.2f'),
+    'max_abs_yaw_moment_nm': ('max |yaw moment command|', 'N m', '.0f'),
+    'max_abs_wheel_torque_nm': ('max |wheel torque command|', 'N m', '.1f'),
+    # estimators
+    'sideslip_estimate_rms_error_deg': ('sideslip estimate RMS error', 'deg', '.3f'),
+    'sideslip_estimate_lag_s': ('sideslip estimate lag', 's', '.3f'),
+    'luenberger_sideslip_rms_error_deg': ('Luenberger sideslip RMS error', 'deg', '.3f'),
+    'luenberger_sideslip_lag_s': ('Luenberger sideslip lag', 's', '.3f'),
+    'fault_estimate_correlation': ('fault estimate correlation', '', '.3f'),
+    # monitor and rear steering
+    'first_alarm_time_s': ('first alarm', 's', '.2f'),
+    'detection_delay_s': ('detection delay', 's', '.3f'),
+    'false_alarm': ('false alarm', '', 'yesno'),
+    'rear_steer_active_time_s': ('rear steering active for', 's', '.2f'),
+    'max_abs_rear_steer_deg': ('max |rear steer angle|', 'deg', '.2f'),
+    'rear_steer_rate_rms_rad_s': ('rear steer rate RMS (active)', 'rad/s', '.3f'),
+    # bookkeeping
+    'samples': ('samples', '', 'd'),
+    'missing_samples': ('missing samples', '', 'd'),
+    'nan_samples': ('non-finite samples', '', 'd'),
     'wall_time_s': ('wall time', 's', '.1f'),
     'real_time_factor': ('real-time factor', 'x', '.2f'),
+    'scenario_file': ('scenario file', '', 's'),
 }
+
+#: How a missing figure (None) reads, where '-' would say less (see _none_text).
+_NONE_TEXT: dict[str, str] = {
+    'left_lane_time_s': 'never', 'fault_onset_s': 'none', 'first_alarm_time_s': 'never',
+    'detection_delay_s': 'no alarm', 'rear_steer_rate_rms_rad_s': 'never active',
+}
+
+#: The monitor's figures: all None when the configuration has no monitor.
+_MONITOR_KEYS = ('first_alarm_time_s', 'detection_delay_s', 'false_alarm',
+                 'rear_steer_active_time_s', 'rear_steer_rate_rms_rad_s')
+
+#: Unit of an unknown key from its name's ending (the naming rule of the known keys); longest
+#: ending first.
+_UNIT_SUFFIXES: tuple[tuple[str, str], ...] = (
+    ('_deg_s', 'deg/s'), ('_rad_s', 'rad/s'), ('_m_s', 'm/s'), ('_deg', 'deg'), ('_rad', 'rad'),
+    ('_nm', 'N m'), ('_m', 'm'), ('_s', 's'), ('_hz', 'Hz'), ('_n', 'N'))
+
+#: Significant digits of a float of an unknown key.
+UNKNOWN_DIGITS = 4
 
 
 def format_summary(metrics: Mapping[str, object]) -> str:
     """
     One-screen summary: one aligned 'label  value unit' line per metric.
 
-    Known keys come first in a fixed order with units; any other key follows as 'key  value'.
-    None is shown as '-' ('never' for left_lane_time_s, 'none' for fault_onset_s).
+    Known keys (:data:`_DISPLAY`) come first, in its order, each rounded to its format with its
+    unit; booleans read yes/no. Any other key follows as 'key  value unit': floats to
+    UNKNOWN_DIGITS significant digits, the unit guessed from the name's ending (_m, _s, _deg,
+    _nm, ...). None is shown as '-', or a word (:func:`_none_text`: 'never' for
+    left_lane_time_s, 'none' for fault_onset_s, '- (no monitor)' for the monitor's figures of
+    a configuration without one, ...).
     """
     rows: list[tuple[str, str]] = []
     for key, (label, unit, fmt) in _DISPLAY.items():
         if key in metrics:
-            rows.append((label, _format_value(key, metrics[key], unit, fmt)))
+            rows.append((label, _format_value(key, metrics[key], unit, fmt,
+                                              _none_text(key, metrics))))
     for key, value in metrics.items():
         if key not in _DISPLAY:
-            rows.append((key, _format_value(key, value, '', '')))
+            rows.append((key, _format_value(key, value, _unit_from_name(key), '')))
     width = max((len(label) for label, _ in rows), default=0)
-    return '\n'.join(f'{label:<{width}}  {text}' for label, text in rows)
+    return '\n'.join(f'{label:<{width}}  {text}'.rstrip() for label, text in rows)
 
 
 # --- helpers -------------------------------------------------------------------------------
@@ -240,15 +293,75 @@ def _plain_seed(seed: object) -> Union[int, str, None]:
     return int(seed)  # also numpy integers -> plain int
 
 
-def _format_value(key: str, value: object, unit: str, fmt: str) -> str:
+def _unit_from_name(key: str) -> str:
+    """The unit an unknown key's name ends with ('' if none of :data:`_UNIT_SUFFIXES`)."""
+    for suffix, unit in _UNIT_SUFFIXES:
+        if key.endswith(suffix) and len(key) > len(suffix):
+            return unit
+    return ''
+
+
+def _format_number(value: Union[int, float], fmt: str) -> str:
+    """``value`` in ``fmt`` ('d': a whole number; '': ints as they are, floats rounded to
+    UNKNOWN_DIGITS significant digits, in plain notation from 1e-4 to 1e15)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)                              # nan, inf, -inf
+    if fmt == 'd':
+        if isinstance(value, int) or float(value).is_integer():
+            return str(int(value))
+        fmt = ''
+    if fmt == '':
+        if isinstance(value, int):
+            return str(value)
+        text = format(value, f'.{UNKNOWN_DIGITS}g')          # 0.012345 -> '0.01235'
+        if 'e+' in text and abs(value) < 1e15:
+            text = f'{float(text):.0f}'                     # '1.235e+04' -> '12350'
+    else:
+        text = format(value, fmt)
+    # -0.000 reads as a sign that is not there
+    return text[1:] if text.startswith('-') and float(text) == 0.0 else text
+
+
+def _format_plain(value: object) -> str:
+    """An unknown key's value: numbers as _format_number, lists and dicts element by element."""
     if value is None:
-        return {'left_lane_time_s': 'never', 'fault_onset_s': 'none'}.get(key, '-')
+        return '-'
     if isinstance(value, bool):
         return 'yes' if value else 'no'
-    if isinstance(value, (int, float)) and fmt not in ('', 's'):
-        text = format(value, fmt) if fmt != 'd' else str(int(value))
+    if isinstance(value, (int, float)):
+        return _format_number(value, '')
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(_format_plain(v) for v in value) + ']'
+    if isinstance(value, Mapping):
+        return '{' + ', '.join(f'{k}: {_format_plain(v)}' for k, v in value.items()) + '}'
+    return str(value)
+
+
+def _none_text(key: str, metrics: Mapping[str, object]) -> str:
+    """What a None of ``key`` reads in ``metrics``: the monitor's figures say there is no
+    monitor (rear_steer_active_time_s is None only then), detection_delay_s 'no fault' after
+    a (false) alarm, others _NONE_TEXT's word or '-'."""
+    if key in _MONITOR_KEYS and 'rear_steer_active_time_s' in metrics \
+            and metrics['rear_steer_active_time_s'] is None:
+        return '- (no monitor)'
+    if key == 'detection_delay_s' and metrics.get('first_alarm_time_s') is not None:
+        return 'no fault'
+    return _NONE_TEXT.get(key, '-')
+
+
+def _format_value(key: str, value: object, unit: str, fmt: str,
+                  none_text: Optional[str] = None) -> str:
+    """``value`` of ``key`` as the summary prints it: rounded per ``fmt`` (see _DISPLAY; ''
+    for an unknown key), then `` unit``. None reads ``none_text`` (default _NONE_TEXT's word,
+    else '-'), bools yes/no."""
+    if value is None:
+        return none_text if none_text is not None else _NONE_TEXT.get(key, '-')
+    if isinstance(value, bool):
+        return 'yes' if value else 'no'
+    if isinstance(value, (int, float)) and fmt not in ('s', 'yesno'):
+        text = _format_number(value, fmt)
     else:
-        text = str(value)
+        text = _format_plain(value)
     return f'{text} {unit}' if unit else text
 
 

@@ -9,9 +9,18 @@ configurations repeat); a second quantity of the same run (an estimate, a refere
 is drawn dashed in the same colour. A grey dashed vertical line marks each fault onset.
 Angles are plotted in degrees, everything else in SI units.
 
-Topics a configuration does not publish (``nominal`` has no state or fault estimate, no upper
-command) are skipped: a figure no run has data for is not written, and a summary panel says
-"no data". Matplotlib only (Agg canvas, no pyplot state, no rclpy).
+``path.png`` keeps the X-Y view (true scale, or marked "scale exaggerated" for a long thin
+manoeuvre) and adds under it the ground-truth lateral offset e (from the reference along its
+normal) times a 1-2-5 factor k written on the axis, against X (or the distance travelled):
+drawn at the path view's vertical scale, so a 5 cm error hidden under the reference line
+above shows k times larger, with the true e on a right-hand axis.
+
+Panels a configuration cannot have are left out, not drawn empty: a figure no run has data
+for is not written (``nominal``: no fault estimate, no yaw moment; only the configurations
+with the monitor and rear steering, active_ftc and combined_ftc, give ``monitor.png`` and
+``rear_steer.png``; an older one of those names in the output directory is removed), and the
+summary grid holds only the panels some run has data for; a run without the data of a drawn
+panel is named in its corner. Matplotlib only (Agg canvas, no pyplot state, no rclpy).
 """
 from __future__ import annotations
 
@@ -34,10 +43,13 @@ ONSET_STYLE = dict(color="0.35", linestyle="--", linewidth=1.0)
 REFERENCE_STYLE = dict(color="black", linewidth=0.9)
 INJECTED_STYLE = dict(color="black", linestyle="-.", linewidth=1.2)
 DPI = 110
+TORQUE_MODE = 1          # ftc_msgs/RearSteerCommand.TORQUE
+REAR_ACTIVE_MODE = 1     # ftc_msgs/MonitorStatus.REAR_STEER_ACTIVE
 
 #: Figure files plot_runs can write, in order, with what each shows.
 FIGURES: dict[str, str] = {
-    "path": "X-Y trajectory over the reference path (fault onset position marked)",
+    "path": "X-Y trajectory over the reference path (fault onset position marked), and below it "
+            "the lateral offset from the reference magnified (scale factor on the axis)",
     "lateral_offset": "lateral offset e [m] (ground truth)",
     "heading_error": "heading error psi [deg] (ground truth)",
     "yaw_rate": "yaw rate vs reference yaw rate [deg/s]",
@@ -46,13 +58,15 @@ FIGURES: dict[str, str] = {
     "front_steer": "front road-wheel angle: command vs actual [deg]",
     "yaw_moment": "external yaw moment: SMC demand vs allocated [N m]",
     "wheel_torques": "four in-wheel motors: torque command vs applied [N m]",
-    "summary": "overview grid of the main panels plus a metrics table",
+    "rear_steer": "rear road-wheel angle: reference vs actual [deg], and the rear steering torque U_r",
+    "monitor": "fault monitor: residuals vs their thresholds, and its mode (nominal / rear steer)",
+    "summary": "overview grid of the panels the runs have data for plus a metrics table",
 }
 
 _WANTED = {topics.GROUND_TRUTH_ODOM, topics.GROUND_TRUTH_PATH_MEASUREMENT, topics.REFERENCE_PATH,
            topics.STATE_ESTIMATE, topics.FAULT_ESTIMATE, topics.UPPER_COMMAND,
            topics.FRONT_STEER_CMD, topics.WHEEL_TORQUE_CMD, topics.ACTUATOR_STATE,
-           topics.FAULT_EVENTS}
+           topics.FAULT_EVENTS, topics.REAR_STEER_CMD, topics.MONITOR_STATUS}
 
 
 class NotARunDir(ValueError):
@@ -130,7 +144,8 @@ def load_run(path: str | Path) -> RunData:
         except (OSError, ValueError):
             metrics = {}
     rows: dict[str, list[tuple]] = {k: [] for k in (
-        "odom", "truth", "state", "fault", "upper", "steer_cmd", "wheels", "actuator")}
+        "odom", "truth", "state", "fault", "upper", "steer_cmd", "wheels", "actuator", "rear_cmd",
+        "monitor")}
     reference_path = None
     fault_rows: dict[tuple, float | None] = {}
     for topic, _, msg in read_bag(bag, _WANTED):
@@ -157,7 +172,14 @@ def load_run(path: str | Path) -> RunData:
         elif topic == topics.ACTUATOR_STATE:
             a = msg.applied_torque
             rows["actuator"].append((_stamp(msg), msg.front_steer_angle,
-                                     *[getattr(a, w) for w in WHEELS]))
+                                     *[getattr(a, w) for w in WHEELS], msg.rear_steer_angle))
+        elif topic == topics.REAR_STEER_CMD:
+            rows["rear_cmd"].append((_stamp(msg), float(msg.active), float(msg.control_mode),
+                                     msg.reference_angle, msg.actuator_torque))
+        elif topic == topics.MONITOR_STATUS:
+            rows["monitor"].append((_stamp(msg), float(msg.mode), msg.residual, msg.threshold,
+                                    msg.fault_estimate_residual, msg.fault_estimate_threshold,
+                                    float(msg.alarm)))
         elif topic == topics.REFERENCE_PATH:
             if msg.poses:
                 reference_path = (np.array([p.pose.position.x for p in msg.poses]),
@@ -176,7 +198,10 @@ def load_run(path: str | Path) -> RunData:
         "steer_cmd": ("t", "angle"),
         "wheels": ("t", *[f"force_{w}" for w in WHEELS], *[f"torque_{w}" for w in WHEELS],
                    "moment_demand", "moment_achieved"),
-        "actuator": ("t", "front_steer_angle", *[f"applied_{w}" for w in WHEELS]),
+        "actuator": ("t", "front_steer_angle", *[f"applied_{w}" for w in WHEELS], "rear_steer_angle"),
+        "rear_cmd": ("t", "active", "control_mode", "reference_angle", "actuator_torque"),
+        "monitor": ("t", "mode", "residual", "threshold", "fault_estimate_residual",
+                    "fault_estimate_threshold", "alarm"),
     }
     series = {}
     for key, data in rows.items():
@@ -187,6 +212,9 @@ def load_run(path: str | Path) -> RunData:
     if "odom" in series:
         o = series["odom"]
         o["sideslip"] = np.arctan2(o["vy"], o["vx"])
+    if "rear_cmd" in series:    # U_r drives the actuator only in TORQUE mode
+        c = series["rear_cmd"]
+        c["torque"] = np.where(c["control_mode"] == TORQUE_MODE, c["actuator_torque"], np.nan)
     faults = sorted((Fault(*k, end=e) for k, e in fault_rows.items()), key=lambda f: f.onset)
 
     scenario, iz = _scenario_and_iz(metrics)
@@ -351,6 +379,97 @@ def panel_path(ax, runs: list[RunData], legend: bool = True) -> bool:
     return True
 
 
+def nice_scale(raw: float) -> float:
+    """The largest 1-2-5 number (1, 2, 5, 10, 20, ...) not above ``raw``; 1 below 1."""
+    if not math.isfinite(raw) or raw <= 1.0:
+        return 1.0
+    exponent = 10.0 ** math.floor(math.log10(raw))
+    return next(m * exponent for m in (5.0, 2.0, 1.0) if m * exponent <= raw * (1 + 1e-12))
+
+
+def _along_path(runs: list[RunData]):
+    """Per run with odometry and ground truth: (position, e) at the ground-truth samples, and
+    the position's axis label. Position = the car's X when every trajectory runs forward in X
+    (the path view above shares it), else the distance it travelled (≈ arc length)."""
+    with_data = [r for r in runs if r.has("odom") and r.has("truth")]
+    use_x = all(np.all(np.diff(r.series["odom"]["x"][np.isfinite(r.series["odom"]["x"])]) > 0.0)
+                for r in with_data)
+    out = []
+    for r in with_data:
+        o, g = r.series["odom"], r.series["truth"]
+        ok = np.isfinite(o["x"]) & np.isfinite(o["y"]) & np.isfinite(o["t"])
+        if ok.sum() < 2:
+            continue
+        if use_x:
+            pos = o["x"][ok]
+        else:
+            pos = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(o["x"][ok]), np.diff(o["y"][ok])))))
+        out.append((r, np.interp(g["t"], o["t"][ok], pos), g["lateral_offset"]))
+    return out, ("X [m]" if use_x else "distance travelled ≈ arc length s [m]"), use_x
+
+
+def _true_unit(emax: float) -> tuple[str, float]:
+    """Unit and factor from metres of the true-offset axis: mm below 2 cm, cm below 2 m."""
+    return ("mm", 1000.0) if emax < 0.02 else ("cm", 100.0) if emax < 2.0 else ("m", 1.0)
+
+
+def panel_offset_magnified(ax, runs: list[RunData], path_ax=None, legend: bool = True) -> float | None:
+    """Lateral offset e (ground truth: from the reference along its normal) times a scale
+    factor k, against X (or the distance travelled); the reference is the line 0.
+
+    k (a 1-2-5 number, written on the axis) magnifies e against the path view ``path_ax``:
+    this panel has that view's vertical metres per inch, so k x e is drawn k times the size it
+    has there, and fills about 85 % of the half-height. A right-hand axis gives the true e.
+    Returns k, None without data (then nothing is drawn).
+    """
+    curves, xlabel, use_x = _along_path(runs)
+    if not curves:
+        return None
+    emax = max((float(np.nanmax(np.abs(e))) for _, _, e in curves if np.isfinite(e).any()),
+               default=0.0)
+    fig = ax.figure
+    box = ax.get_position()
+    half = 0.5 * box.height * fig.get_figheight()        # [in] half the panel's height
+    if path_ax is not None:
+        ref_box = path_ax.get_position()
+        lo, hi = path_ax.get_ylim()
+        half *= (hi - lo) / (ref_box.height * fig.get_figheight())    # -> [m] of the path view
+    else:
+        half = 1.2 * emax if emax > 0 else 1.0
+    k = nice_scale(0.85 * half / emax) if emax > 0 else 1.0
+    half = max(half, 1.15 * k * emax)
+    ax.axhline(0.0, **REFERENCE_STYLE, zorder=4)
+    for r, pos, e in curves:
+        ax.plot(pos, k * e, color=r.color, linewidth=1.4, zorder=2)
+        for f in r.faults:
+            i = int(np.searchsorted(r.series["truth"]["t"], f.onset))
+            if i < len(pos):
+                ax.plot(pos[i], k * e[i], marker="o", markersize=6, markerfacecolor="none",
+                        markeredgecolor=r.color, markeredgewidth=1.5, zorder=3)
+    extra = [("reference path (e = 0)", REFERENCE_STYLE)]
+    for m in sorted({r.metrics.get("lane_margin_m") for r, _, _ in curves} - {None}):
+        if k * m <= half:
+            for y in (k * m, -k * m):
+                ax.axhline(y, color="tab:red", linestyle=":", linewidth=1.0)
+            extra.append((f"lane margin ±{m:g} m", dict(color="tab:red", linestyle=":")))
+    ax.set_ylim(-half, half)
+    if use_x and path_ax is not None:
+        ax.set_xlim(path_ax.get_xlim())
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(f"offset e × {k:g} [m]")
+    unit, factor = _true_unit(emax)
+    true = ax.secondary_yaxis("right", functions=(lambda y: y / k * factor, lambda v: v * k / factor))
+    true.set_ylabel(f"true offset e [{unit}]")
+    ax.grid(True, alpha=0.3)
+    ax.set_gid("offset_magnified")
+    ax.set_title(f"lateral offset from the reference (along its normal), magnified × {k:g} "
+                 f"against the path view" + (" above" if path_ax is not None else ""), fontsize=10)
+    if legend:
+        ax.legend(handles=_handles([], None, None, extra, onset=False), loc="best",
+                  fontsize=8, framealpha=0.85)
+    return k
+
+
 def _time_panel(ax, runs, key, name, scale, ylabel, legend=True, missing_what="no data") -> bool:
     with_data = [r for r in runs if r.has(key)]
     if not with_data:
@@ -390,9 +509,12 @@ def panel_heading_error(ax, runs, legend=True) -> bool:
 
 
 def _pair_panel(ax, runs, solid, dashed, ylabel, solid_label, dashed_label, legend=True,
-                none_text: str | None = None) -> bool:
-    """Per run: ``solid`` = (key, field, scale) drawn solid, ``dashed`` = callable(run) -> (t, y) or None."""
-    with_data = [r for r in runs if r.has(solid[0])]
+                none_text: str | None = None, requires: str | None = None) -> bool:
+    """Per run: ``solid`` = (key, field, scale) drawn solid, ``dashed`` = callable(run) -> (t, y) or None.
+
+    Drawn for the runs with ``requires`` data (default: the solid line's key).
+    """
+    with_data = [r for r in runs if r.has(requires or solid[0]) and r.has(solid[0])]
     if not with_data:
         _no_data(ax, none_text or f"no {ylabel.split(' [')[0]} data")
         return False
@@ -410,7 +532,8 @@ def _pair_panel(ax, runs, solid, dashed, ylabel, solid_label, dashed_label, lege
     _time_axes(ax, ylabel)
     _missing_note(ax, runs, [r for r in runs if r not in with_data], "no data")
     _missing_note(ax, runs, missing, f"no {dashed_label}", row=1)
-    _legend(ax, legend, with_data, solid_label, dashed_label)
+    # no run has the dashed quantity: the legend does not promise it
+    _legend(ax, legend, with_data, solid_label, dashed_label if len(missing) < len(with_data) else None)
     return True
 
 
@@ -518,6 +641,105 @@ def panel_wheel(ax, runs, wheel: str, legend=True) -> bool:
     return ok
 
 
+def panel_rear_steer(ax, runs, legend=True) -> bool:
+    """Rear road-wheel angle: actual (actuator state) vs the rear-steer controller's reference."""
+    def reference(r):
+        c = r.series["rear_cmd"]
+        return c["t"], c["reference_angle"] * DEG
+    return _pair_panel(ax, runs, ("actuator", "rear_steer_angle", DEG), reference,
+                       "rear wheel angle δ_r [deg]", "actual (measured)", "reference δ_r,ref",
+                       legend, none_text="no /cmd/rear_steer in these runs", requires="rear_cmd")
+
+
+def panel_rear_torque(ax, runs, legend=True) -> bool:
+    """Rear steering torque U_r (backstepping, seed 001 eq 39), where the command is in TORQUE mode."""
+    with_data = [r for r in runs if r.has("rear_cmd")
+                 and np.isfinite(r.series["rear_cmd"]["torque"]).any()]
+    if not with_data:
+        _no_data(ax, "no rear steering torque (ANGLE mode only)")
+        return False
+    for r in with_data:
+        c = r.series["rear_cmd"]
+        ax.plot(c["t"], c["torque"], color=r.color, linewidth=1.3)
+    ax.axhline(0.0, color="0.6", linewidth=0.6)
+    _onsets(ax, runs)
+    _time_axes(ax, "rear steering torque U_r [N m]")
+    _missing_note(ax, runs, [r for r in runs if r not in with_data], "no torque command")
+    _legend(ax, legend, with_data, None, None)
+    return True
+
+
+def panel_monitor_residual(ax, runs, legend=True) -> bool:
+    """The monitor's lateral residual r [m] and its threshold ±r_th (dashed)."""
+    with_data = [r for r in runs if r.has("monitor")]
+    if not with_data:
+        _no_data(ax, "no /ftc/monitor_status in these runs")
+        return False
+    for r in with_data:
+        m = r.series["monitor"]
+        ax.plot(m["t"], m["residual"], color=r.color, linewidth=1.3)
+        for sign in (1.0, -1.0):
+            ax.plot(m["t"], sign * m["threshold"], color=r.color, linewidth=1.0, linestyle="--")
+    ax.axhline(0.0, color="0.6", linewidth=0.6)
+    _onsets(ax, runs)
+    _time_axes(ax, "residual r [m]")
+    _missing_note(ax, runs, [r for r in runs if r not in with_data], "no monitor")
+    _legend(ax, legend, with_data, "residual r", "threshold ±r_th")
+    return True
+
+
+def _has_g_residual(r: RunData) -> bool:
+    return r.has("monitor") and bool(np.nanmax(r.series["monitor"]["fault_estimate_threshold"]) > 0.0)
+
+
+def panel_monitor_g_residual(ax, runs, legend=True) -> bool:
+    """The second residual ||g_hat|| and its threshold, for monitors that use it."""
+    with_data = [r for r in runs if _has_g_residual(r)]
+    if not with_data:
+        _no_data(ax, "no ||ĝ|| residual in these runs")
+        return False
+    for r in with_data:
+        m = r.series["monitor"]
+        ax.plot(m["t"], m["fault_estimate_residual"], color=r.color, linewidth=1.3)
+        ax.plot(m["t"], m["fault_estimate_threshold"], color=r.color, linewidth=1.0, linestyle="--")
+    _onsets(ax, runs)
+    _time_axes(ax, "‖ĝ‖ residual [mixed units]")
+    _missing_note(ax, runs, [r for r in runs if r not in with_data], "not used")
+    _legend(ax, legend, with_data, "‖ĝ‖", "threshold")
+    return True
+
+
+def panel_monitor_mode(ax, runs, legend=True) -> bool:
+    """The monitor's mode (nominal / rear steering active) per run, the alarm marked ▼.
+
+    Several runs are drawn a little apart (±0.05 per run) so that equal steps stay visible.
+    """
+    with_data = [r for r in runs if r.has("monitor")]
+    if not with_data:
+        _no_data(ax, "no /ftc/monitor_status in these runs")
+        return False
+    n = len(with_data)
+    for i, r in enumerate(with_data):
+        m = r.series["monitor"]
+        shift = 0.05 * (i - (n - 1) / 2)
+        active = (m["mode"] == REAR_ACTIVE_MODE).astype(float)
+        ax.plot(m["t"], active + shift, color=r.color, linewidth=1.6, drawstyle="steps-post")
+        alarms = np.flatnonzero(m["alarm"] > 0.5)
+        if alarms.size:
+            ax.plot(m["t"][alarms[0]], 1.0 + shift + 0.08, marker="v", color=r.color,
+                    markersize=7, linestyle="none")
+    _onsets(ax, runs)
+    ax.set_yticks([0.0, 1.0], ["nominal", "rear steer\nactive"], fontsize=8)
+    ax.set_ylim(-0.35, 1.45)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("mode", labelpad=0)
+    ax.grid(True, alpha=0.3)
+    _missing_note(ax, runs, [r for r in runs if r not in with_data], "no monitor")
+    _legend(ax, legend, with_data, None, None,
+            [("first alarm", dict(color="0.2", marker="v", linestyle="none"))])
+    return True
+
+
 # --- figures -------------------------------------------------------------------------------------
 
 
@@ -546,6 +768,60 @@ def _single(runs, panel, what: str) -> Figure | None:
         return None
     ax.set_title(f"{_title(runs)}: {what}", fontsize=11)
     return fig
+
+
+def _path_figure(runs) -> Figure | None:
+    """The true-scale path view and, under it, the lateral offset magnified (when the runs
+    have ground truth)."""
+    magnified = any(r.has("odom") and r.has("truth") for r in runs)
+    if not magnified:
+        return _single(runs, panel_path, "path")
+    fig = _figure((9.0, 7.6), left=0.085, right=0.9, bottom=0.07, top=0.93, hspace=0.32)
+    ax, mag = fig.subplots(2, 1, gridspec_kw=dict(height_ratios=(2.1, 1.0)))
+    if not panel_path(ax, runs):
+        return None
+    ax.set_title(f"{_title(runs)}: path (true scale unless marked)", fontsize=11)
+    if panel_offset_magnified(mag, runs, path_ax=ax) is None:   # no finite trajectory
+        mag.remove()
+    return fig
+
+
+def _rows_figure(runs, panels, title: str, row_height: float = 2.6) -> Figure | None:
+    """One panel per row (time on a shared axis) of the ``panels`` that have data; None if none."""
+    panels = [(panel, ok) for panel, ok in panels if ok]
+    if not panels:
+        return None
+    height = 1.35 + row_height * len(panels)
+    fig = _figure((11.0, height), left=0.08, right=0.985, bottom=0.95 / height,
+                  top=1.0 - 0.75 / height, hspace=0.12)
+    axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
+    for ax, (panel, _) in zip(axes, panels):
+        panel(ax, runs, legend="style")
+    for ax in axes[:-1]:
+        ax.set_xlabel("")
+    handles = [Line2D([], [], color=r.color, linewidth=1.6, label=r.label) for r in runs]
+    if any(r.faults for r in runs):
+        handles.append(Line2D([], [], **ONSET_STYLE, label="fault onset"))
+    _bottom_legend(fig, handles)
+    fig.suptitle(f"{_title(runs)}: {title}\n{_subtitle(runs)}", fontsize=11)
+    return fig
+
+
+def _rear_figure(runs) -> Figure | None:
+    if not any(r.has("rear_cmd") for r in runs):
+        return None
+    torque = any(r.has("rear_cmd") and np.isfinite(r.series["rear_cmd"]["torque"]).any() for r in runs)
+    return _rows_figure(runs, [(panel_rear_steer, True), (panel_rear_torque, torque)],
+                        "rear steering (seed 001: flatness reference, backstepping torque)")
+
+
+def _monitor_figure(runs) -> Figure | None:
+    if not any(r.has("monitor") for r in runs):
+        return None
+    return _rows_figure(runs, [(panel_monitor_residual, True),
+                               (panel_monitor_g_residual, any(_has_g_residual(r) for r in runs)),
+                               (panel_monitor_mode, True)],
+                        "fault monitor (residual thresholds, docs/equations.md 2.2)", row_height=2.2)
 
 
 def _fault_figure(runs) -> Figure | None:
@@ -597,22 +873,39 @@ def _metrics_table(ax, runs: list[RunData]) -> None:
                      loc="center", cellLoc="center")
     table.auto_set_font_size(False)
     table.set_fontsize(9)
+    table.auto_set_column_width([0])     # the run labels in full
     table.scale(1.0, 1.8)
     for i, r in enumerate(runs):
         table[i + 1, 0].get_text().set_color(r.color)
     ax.set_title("ground-truth metrics", fontsize=10)
 
 
+#: Summary panels: (panel, title, the series a run needs for it). A panel no run has data
+#: for is left out (nominal: no fault estimate, no yaw moment, no rear steering, no monitor).
+_SUMMARY_PANELS = (
+    (panel_path, "path", "odom"),
+    (panel_lateral_offset, "lateral offset", "truth"),
+    (panel_heading_error, "heading error", "truth"),
+    (panel_yaw_rate, "yaw rate", "odom"),
+    (panel_sideslip, "sideslip", "odom"),
+    (panel_front_steer, "front steering", "actuator"),
+    (lambda ax, rs, legend: panel_fault_channel(ax, rs, 1, legend, compact=True),
+     "fault estimate, yaw channel", "fault"),
+    (panel_yaw_moment, "yaw moment", "upper"),
+    (panel_rear_steer, "rear steering", "rear_cmd"),
+    (panel_monitor_mode, "monitor mode", "monitor"),
+)
+SUMMARY_COLUMNS = 3
+
+
 def _summary(runs) -> Figure:
-    fig = _figure((16.0, 12.0), left=0.05, right=0.985, bottom=0.05, top=0.9, hspace=0.28, wspace=0.22)
-    axes = fig.subplots(3, 3)
-    panels = [(panel_path, "path"), (panel_lateral_offset, "lateral offset"),
-              (panel_heading_error, "heading error"), (panel_yaw_rate, "yaw rate"),
-              (panel_sideslip, "sideslip"), (panel_front_steer, "front steering"),
-              (lambda ax, rs, legend: panel_fault_channel(ax, rs, 1, legend, compact=True),
-               "fault estimate, yaw channel"),
-              (panel_yaw_moment, "yaw moment")]
-    for ax, (panel, name) in zip(axes.flat, panels):
+    panels = [(panel, name) for panel, name, key in _SUMMARY_PANELS if any(r.has(key) for r in runs)]
+    n_rows = max(1, math.ceil((len(panels) + 1) / SUMMARY_COLUMNS))     # + the metrics table
+    height = 1.3 + 3.55 * n_rows
+    fig = _figure((16.0, height), left=0.05, right=0.985, bottom=0.55 / height,
+                  top=1.0 - 1.15 / height, hspace=0.28 + 0.02 * n_rows, wspace=0.22)
+    axes = list(np.atleast_2d(fig.subplots(n_rows, SUMMARY_COLUMNS)).flat)
+    for ax, (panel, name) in zip(axes, panels):
         panel(ax, runs, legend="style")
         ax.set_title(name, fontsize=10)
     # the runs once, for the whole figure
@@ -620,7 +913,9 @@ def _summary(runs) -> Figure:
     if any(r.faults for r in runs):
         handles.append(Line2D([], [], **ONSET_STYLE, label="fault onset"))
     fig.legend(handles=handles, loc="upper right", ncols=1, fontsize=10, frameon=True)
-    _metrics_table(axes[2, 2], runs)
+    _metrics_table(axes[len(panels)], runs)
+    for ax in axes[len(panels) + 1:]:
+        ax.remove()
     fig.suptitle(f"{_title(runs)}  ({', '.join(r.label for r in runs)})\n{_subtitle(runs)}",
                  fontsize=12)
     return fig
@@ -629,8 +924,7 @@ def _summary(runs) -> Figure:
 def make_figures(runs: list[RunData]) -> dict[str, Figure]:
     """Figure name (see :data:`FIGURES`) -> Figure for the loaded runs; figures without data are left out."""
     label_runs(runs)
-    singles = {"path": (panel_path, "path"),
-               "lateral_offset": (panel_lateral_offset, "lateral offset"),
+    singles = {"lateral_offset": (panel_lateral_offset, "lateral offset"),
                "heading_error": (panel_heading_error, "heading error"),
                "yaw_rate": (panel_yaw_rate, "yaw rate vs reference"),
                "sideslip": (panel_sideslip, "sideslip vs estimate"),
@@ -640,6 +934,12 @@ def make_figures(runs: list[RunData]) -> dict[str, Figure]:
     for name in FIGURES:
         if name in singles:
             figures[name] = _single(runs, *singles[name])
+        elif name == "path":
+            figures[name] = _path_figure(runs)
+        elif name == "rear_steer":
+            figures[name] = _rear_figure(runs)
+        elif name == "monitor":
+            figures[name] = _monitor_figure(runs)
         elif name == "fault_estimate":
             figures[name] = _fault_figure(runs)
         elif name == "wheel_torques":
@@ -652,7 +952,10 @@ def make_figures(runs: list[RunData]) -> dict[str, Figure]:
 def plot_runs(run_dirs: list[Path], out_dir: Path) -> list[Path]:
     """Write the PNGs of :data:`FIGURES` for ``run_dirs`` overlaid into ``out_dir``; returns their paths.
 
-    Raises :class:`NotARunDir` (before writing anything) for a path that is not a run directory.
+    A figure the runs have no data for is not written, and a PNG of that name left in
+    ``out_dir`` by an earlier plot (of other runs) is removed, so the directory shows these runs
+    only. Raises :class:`NotARunDir` (before writing anything) for a path that is not a run
+    directory.
     """
     if not run_dirs:
         raise ValueError("plot_runs needs at least one run directory")
@@ -662,8 +965,11 @@ def plot_runs(run_dirs: list[Path], out_dir: Path) -> list[Path]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    for name, fig in make_figures(runs).items():
+    figures = make_figures(runs)
+    for name, fig in figures.items():
         path = out_dir / f"{name}.png"
         fig.savefig(path)
         written.append(path)
+    for name in FIGURES.keys() - figures.keys():
+        (out_dir / f"{name}.png").unlink(missing_ok=True)
     return written

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 
@@ -138,9 +139,107 @@ def test_format_summary() -> None:
         assert line[column - 2:column] == '  ' and line[column] != ' ', line
     assert 'max |lateral offset|' in text and '1.234 m' in text
     assert 'left lane at' in text and '0.01 s' in text
-    assert 'deg' in text and 'scenario_file' in text
+    assert 'deg' in text and 'scenario file  ' in text and '/tmp/lane_change.yaml' in text
     no_event = format_summary(compute_run_metrics(series([0.0]), INFO))
     assert 'never' in no_event and 'none' in no_event
+
+
+# --- the summary of a real run's metrics.json ---------------------------------------------
+
+#: unit a key's name ending promises (the naming rule of metrics.json)
+SUFFIX_UNITS = (('_deg_s', 'deg/s'), ('_rad_s', 'rad/s'), ('_deg', 'deg'), ('_nm', 'N m'),
+                ('_m', 'm'), ('_s', 's'))
+#: a decimal number in the summary's value column (a sign, digits, a point, digits)
+DECIMAL = re.compile(r'(?<![\w.])-?(\d+)\.(\d+)(?![\w.])')
+
+
+@pytest.fixture(scope='module')
+def headless_metrics() -> dict[str, dict]:
+    """metrics.json of real headless runs (the graph's own metric functions), cut at 8 s: past
+    the 5 s fault onset, so every key has the value type of a full run."""
+    from ftc_tools.headless import run_headless
+
+    return {c: run_headless('chen2019_case1_lane_change', c, duration_s=8.0).metrics
+            for c in ('passive_ftc', 'active_ftc')}
+
+
+def _value_column(text: str) -> list[tuple[str, str]]:
+    """(label, value text) of each summary line."""
+    column = max(len(line.split('  ')[0]) for line in text.splitlines()) + 2
+    return [(line[:column].rstrip(), line[column:]) for line in text.splitlines()]
+
+
+def test_every_metrics_json_key_has_label_unit_and_format(headless_metrics) -> None:
+    from ftc_tools.metrics import _DISPLAY
+
+    for configuration, m in headless_metrics.items():
+        assert m, configuration
+        missing = sorted(set(m) - set(_DISPLAY))
+        assert not missing, f'{configuration}: keys without a label/unit/format: {missing}'
+        for key in m:
+            label, unit, fmt = _DISPLAY[key]
+            assert label and fmt, key
+            expected = next((u for suffix, u in SUFFIX_UNITS if key.endswith(suffix)), None)
+            if expected is not None:
+                assert unit == expected, (key, unit)
+        # and the keys the run writer adds (scripts/ftc run: Ctrl-C; future status/reason)
+        for key in ('interrupted', 'status', 'reason', 'scenario_file', 'missing_samples',
+                    'nan_samples', 'samples', 'lane_margin_m'):
+            assert key in _DISPLAY, key
+
+
+def test_summary_rounds_every_figure_of_a_real_run(headless_metrics) -> None:
+    from ftc_tools.metrics import _DISPLAY
+
+    m = headless_metrics['passive_ftc']
+    text = format_summary(m)
+    lines = _value_column(text)
+    assert len(lines) == len(m)
+    by_label = {label: key for key, (label, _, _) in _DISPLAY.items()}
+    for label, value_text in lines:
+        key = by_label[label]                                   # every line is a known key
+        value = m[key]
+        _, unit, fmt = _DISPLAY[key]
+        if key == 'scenario_file':
+            assert value_text == value
+            continue
+        for match in DECIMAL.finditer(value_text):             # at most 3 decimals, ...
+            assert len(match.group(2)) <= 3, (label, value_text)
+        if isinstance(value, float):                            # ... as the format says
+            decimals = int(fmt[1:-1]) if fmt.endswith('f') else 0
+            assert value_text == f'{value:.{decimals}f} {unit}'.strip() \
+                or value_text == f'{abs(value):.{decimals}f} {unit}'.strip(), (label, value_text)
+        if unit and value is not None:
+            assert value_text.endswith(' ' + unit), (label, value_text)
+        if isinstance(value, bool):
+            assert value_text == ('yes' if value else 'no')
+    assert not re.search(r'\d\.\d{5,}', text)                  # no raw 16-digit float left
+    assert re.search(r'^max \|front steer command\| +\d+\.\d\d deg$', text, re.MULTILINE)
+    assert re.search(r'^fault estimate correlation +0\.\d{3}$', text, re.MULTILINE)
+    active = format_summary(headless_metrics['active_ftc'])
+    assert re.search(r'^false alarm +no$', active, re.MULTILINE)       # booleans as yes/no
+    assert re.search(r'^first alarm +never$', active, re.MULTILINE)
+    assert re.search(r'^false alarm +- \(no monitor\)$', text, re.MULTILINE)
+
+
+def test_summary_of_unknown_and_run_writer_keys() -> None:
+    text = format_summary({
+        'max_abs_front_steer_deg': 5.294428190621525, 'interrupted': True,
+        'status': 'failed', 'reason': 'observer diverged', 'future_gain': 5.294428190621525,
+        'future_offset_m': -0.012345678, 'future_count': 12, 'future_flag': False,
+        'future_big_nm': 123456.789, 'future_list': [0.123456789, None], 'future_tiny_s': 1.23456e-7})
+    rows = dict(_value_column(text))
+    assert rows['max |front steer command|'] == '5.29 deg'
+    assert rows['interrupted (Ctrl-C)'] == 'yes'
+    assert rows['run status'] == 'failed' and rows['reason'] == 'observer diverged'
+    assert rows['future_gain'] == '5.294'                     # 4 significant digits
+    assert rows['future_offset_m'] == '-0.01235 m'            # unit from the name's ending
+    assert rows['future_count'] == '12' and rows['future_flag'] == 'no'
+    assert rows['future_big_nm'] == '123500 N m'
+    assert rows['future_list'] == '[0.1235, -]'
+    assert rows['future_tiny_s'] == '1.235e-07 s'
+    assert list(rows)[:4] == ['run status', 'reason', 'interrupted (Ctrl-C)',
+                              'max |front steer command|']   # known keys first, in order
 
 
 def test_module_does_not_import_rclpy() -> None:

@@ -1,13 +1,17 @@
-"""ftc_tools.plots and ``scripts/ftc plot`` on small synthesised run directories.
+"""ftc_tools.plots and ``scripts/ftc plot`` on small run directories.
 
-The bags are written with ftc_tools.bag_io.BagWriter from rclpy-serialised messages whose
-values are known closed forms, so the plotted data can be checked against them.
+Two kinds: synthesised bags, written with ftc_tools.bag_io.BagWriter from rclpy-serialised
+messages whose values are known closed forms, so the plotted data can be checked against them;
+and short headless runs (ftc_tools.headless, the graph's own stages) written to a bag as the
+recorder would, for what each configuration has (monitor, rear steering, fault estimate).
 """
 from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -139,7 +143,9 @@ def test_plot_runs_writes_every_figure(runs, tmp_path):
 
     out = tmp_path / "plots"
     written = plot_runs([runs["passive"], runs["nominal"]], out)
-    assert [p.name for p in written] == [f"{name}.png" for name in FIGURES]
+    # every figure but those of seed 001's monitor and rear steering, which neither run has
+    assert [p.name for p in written] == [f"{name}.png" for name in FIGURES
+                                         if name not in ("rear_steer", "monitor")]
     for path in written:
         assert path.parent == out
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -232,3 +238,176 @@ def test_a_run_without_metrics_json_still_plots(runs, tmp_path):
     yaw = figures["fault_estimate"].axes[0]
     assert not [ln for ln in yaw.get_lines() if ln.get_linestyle() == "-."]
     assert any("not drawn" in t.get_text() for t in yaw.texts)
+
+
+# --- headless runs written as bags ---------------------------------------------------------
+
+HEADLESS_SCENARIO = "haddad2014_double_lane_change"   # combined_ftc alarms at 3.76 s
+HEADLESS_DURATION = 4.5
+
+
+def _fill(msg, stand_in):
+    """Copy a headless message stand-in (SimpleNamespace tree) into the rclpy message ``msg``."""
+    fields = msg.get_fields_and_field_types()
+    for name, value in vars(stand_in).items():
+        if name not in fields:
+            continue
+        current = getattr(msg, name)
+        if isinstance(value, SimpleNamespace):
+            _fill(current, value)
+        elif isinstance(current, (bool, int, float, str)):
+            setattr(msg, name, type(current)(value))
+        else:                                   # float64[] / float64[4]
+            setattr(msg, name, [float(v) for v in value])
+    return msg
+
+
+def _write_headless_run(run, out: Path) -> Path:
+    """A run directory (bag/ + metrics.json) of a headless run, as scripts/ftc run writes it:
+    its recorded topics, the fault events and the simulator's reference path (0.5 m poses)."""
+    from ftc_common.ros_io import message_class
+    from ftc_tools.bag_io import BagWriter
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path as PathMsg
+    from rclpy.serialization import serialize_message
+
+    out.mkdir(parents=True)
+    writer = BagWriter(out / "bag")
+    try:
+        for topic, msgtype in topics.TOPIC_TYPES.items():
+            writer.add_topic(topic, msgtype, latched=topic in topics.LATCHED)
+        ref = PathMsg()
+        ref.header.frame_id = "map"
+        samples = run.scenario.make_path().sample(0.5)
+        for x, y in zip(samples.x, samples.y):
+            pose = PoseStamped()
+            pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+            ref.poses.append(pose)
+        writer.write(topics.REFERENCE_PATH, 0, serialize_message(ref))
+        event_class = message_class(topics.TOPIC_TYPES[topics.FAULT_EVENTS])
+        for ev in run.recorded.fault_events:
+            stamp = ev.header.stamp.sec * 10**9 + ev.header.stamp.nanosec
+            writer.write(topics.FAULT_EVENTS, stamp, serialize_message(_fill(event_class(), ev)))
+        for topic, rows in run.recorded.rows.items():
+            cls = message_class(topics.TOPIC_TYPES[topic])
+            for t, stand_in in rows.items():
+                writer.write(topic, round(t * 1e9), serialize_message(_fill(cls(), stand_in)))
+    finally:
+        writer.close()
+    (out / "metrics.json").write_text(json.dumps(run.metrics))
+    return out
+
+
+@pytest.fixture(scope="module")
+def headless_runs(tmp_path_factory):
+    """Run directories of nominal and combined_ftc on the double lane change, cut at 4.5 s (the
+    fault at 3.6 s, combined_ftc's alarm at 3.76 s and rear steering are in)."""
+    from ftc_tools.headless import run_headless
+
+    root = tmp_path_factory.mktemp("headless_runs")
+    return {c: _write_headless_run(run_headless(HEADLESS_SCENARIO, c, duration_s=HEADLESS_DURATION),
+                                   root / c)
+            for c in ("nominal", "combined_ftc")}
+
+
+@pytest.fixture(scope="module")
+def headless_figures(headless_runs):
+    """The figures of combined_ftc + nominal overlaid (not saved), and the loaded runs."""
+    from ftc_tools.plots import load_run, make_figures
+
+    loaded = [load_run(headless_runs["combined_ftc"]), load_run(headless_runs["nominal"])]
+    return make_figures(loaded), loaded
+
+
+def _titles(fig) -> list[str]:
+    return [ax.get_title() for ax in fig.axes if ax.get_title()]
+
+
+def _no_empty_panels(fig) -> None:
+    """No panel of ``fig`` is an empty box saying it has no data."""
+    for ax in fig.axes:      # (a note "no estimate: RUN" names runs missing from a drawn panel)
+        empty = [t.get_text() for t in ax.texts if t.get_text().startswith("no ")
+                 and ":" not in t.get_text()]
+        assert not empty, (ax.get_title(), empty)
+
+
+def test_nominal_run_leaves_out_the_panels_it_cannot_have(headless_runs, tmp_path):
+    from ftc_tools.plots import load_run, make_figures, plot_runs
+
+    out = tmp_path / "nominal"
+    out.mkdir()
+    (out / "monitor.png").write_bytes(b"an earlier plot of another run")
+    written = {p.stem for p in plot_runs([headless_runs["nominal"]], out)}
+    # no seed-000 chain (fault estimate, SMC yaw moment), no monitor, no rear steering
+    assert written == {"path", "lateral_offset", "heading_error", "yaw_rate", "sideslip",
+                       "front_steer", "wheel_torques", "summary"}
+    assert {p.stem for p in out.iterdir()} == written        # the stale monitor.png is gone
+    summary = make_figures([load_run(headless_runs["nominal"])])["summary"]
+    titles = _titles(summary)
+    assert titles == ["path", "lateral offset", "heading error", "yaw rate", "sideslip",
+                      "front steering", "ground-truth metrics"]
+    _no_empty_panels(summary)
+
+
+def test_combined_run_has_fault_estimate_rear_steer_and_monitor_panels(headless_figures):
+    figures, (combined, _) = headless_figures
+    assert {"fault_estimate", "yaw_moment", "rear_steer", "monitor"} <= set(figures)
+    titles = _titles(figures["summary"])
+    assert titles == ["path", "lateral offset", "heading error", "yaw rate", "sideslip",
+                      "front steering", "fault estimate, yaw channel", "yaw moment",
+                      "rear steering", "monitor mode", "ground-truth metrics"]
+    # drawn when any run has the data: only combined_ftc's curves, nominal named as missing
+    summary = {ax.get_title(): ax for ax in figures["summary"].axes}
+    for title in ("fault estimate, yaw channel", "yaw moment", "rear steering", "monitor mode"):
+        colours = {ln.get_color() for ln in summary[title].get_lines() if len(ln.get_xdata()) > 2}
+        assert colours == {combined.color}, title
+        assert any("nominal" in t.get_text() for t in summary[title].texts), title
+    # the rear angle is the recorded one, in degrees
+    rear = figures["rear_steer"].axes[0]
+    actual = [ln for ln in rear.get_lines() if ln.get_linestyle() == "-" and len(ln.get_xdata()) > 2]
+    assert len(actual) == 1
+    assert np.max(np.abs(actual[0].get_ydata())) == pytest.approx(
+        combined.metrics["max_abs_rear_steer_deg"], rel=1e-9)
+    # the monitor switches to rear steering at its first alarm
+    mode = figures["monitor"].axes[-1]
+    step = next(ln for ln in mode.get_lines() if ln.get_color() == combined.color
+                and ln.get_drawstyle() == "steps-post")
+    t, y = np.asarray(step.get_xdata()), np.asarray(step.get_ydata())
+    switched = t[np.argmax(y > y.min() + 0.5)]
+    assert switched == pytest.approx(combined.metrics["first_alarm_time_s"], abs=1e-9)
+    _no_empty_panels(figures["summary"])
+
+
+def test_path_figure_magnifies_the_lateral_offset(headless_figures):
+    figures, runs = headless_figures
+    fig = figures["path"]
+    path_ax = fig.axes[0]
+    mag = next(ax for ax in fig.axes if ax.get_gid() == "offset_magnified")
+    k = float(re.search(r"× (\d+(?:\.\d+)?)", mag.get_ylabel()).group(1))
+    assert k > 1 and f"× {k:g}" in mag.get_title()
+    # the true-scale (or marked) path view is kept above it, with the same X range
+    assert "X [m]" in path_ax.get_xlabel() and mag.get_xlim() == path_ax.get_xlim()
+    curves = {ln.get_color(): ln for ln in mag.get_lines() if len(ln.get_xdata()) > 2}
+    assert set(curves) == {r.color for r in runs}
+    for r in runs:
+        y = np.asarray(curves[r.color].get_ydata())
+        e = r.series["truth"]["lateral_offset"]
+        # k x e, against the car's X: peak-to-peak and peak are k times the offset's
+        assert np.ptp(y) == pytest.approx(k * np.ptp(e), rel=0.01)
+        assert np.max(np.abs(y)) == pytest.approx(k * r.metrics["max_abs_lateral_offset_m"], rel=0.01)
+        assert np.asarray(curves[r.color].get_xdata()) == pytest.approx(
+            np.interp(r.series["truth"]["t"], r.series["odom"]["t"], r.series["odom"]["x"]))
+    # drawn at the path view's vertical scale: k x e is k times its size in the view above
+    emax = max(r.metrics["max_abs_lateral_offset_m"] for r in runs)
+    lo, hi = mag.get_ylim()
+    assert -lo == pytest.approx(hi) and 0.3 < k * emax / hi <= 0.85 + 1e-9
+    per_inch = [np.ptp(ax.get_ylim()) / (ax.get_position().height * fig.get_figheight())
+                for ax in (path_ax, mag)]
+    assert per_inch[0] == pytest.approx(per_inch[1], rel=1e-6)
+
+
+def test_nice_scale():
+    from ftc_tools.plots import nice_scale
+
+    assert [nice_scale(x) for x in (0.3, 1.0, 1.9, 2.0, 4.99, 5.0, 19.0, 730.0)] == \
+        [1, 1, 1, 2, 2, 5, 10, 500]
