@@ -102,3 +102,38 @@ def test_ctrl_c_leaves_a_complete_bag(tmp_path):
     assert counts.get("/sensors/path_measurement", 0) > 10
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["interrupted"] is True and metrics["duration_s"] < 20.0
+
+
+@pytest.mark.parametrize("args", [
+    ["run", "steady_state_circle"],
+    ["compare", "--scenarios", "steady_state_circle", "--configs", "nominal"],
+    ["campaign", "--runs", "1"],
+    ["report", "{tmp}"],
+    ["plot", "{tmp}/run"],
+    ["reprocess", "{tmp}/run", "--stage", "observer"],
+])
+@pytest.mark.parametrize("where", ["file", "under_a_file"])
+def test_out_that_is_a_file_is_refused_in_one_sentence(tmp_path, args, where):
+    """Every subcommand's --out: a file there (or on its way) was a FileExistsError traceback."""
+    (tmp_path / "run" / "bag").mkdir(parents=True)
+    (tmp_path / "run" / "bag" / "metadata.yaml").write_text("x: 1\n")   # a run dir to point at
+    existing = tmp_path / "taken.txt"
+    existing.write_text("not a directory\n")
+    out = existing if where == "file" else existing / "sub"
+    result = ftc(*[a.format(tmp=tmp_path) for a in args], "--out", str(out), timeout=60)
+    assert result.returncode == 2, result.stderr[-2000:]
+    assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert f"scripts/ftc {args[0]}: --out {out}" in result.stderr
+    # reprocess --out names a bag to be written: it must not exist at all
+    expected = "already exists" if args[0] == "reprocess" and where == "file" else f"{existing} is a file"
+    assert expected in result.stderr and "choose another --out" in result.stderr
+    assert existing.read_text() == "not a directory\n"
+
+
+def test_default_plot_directory_that_is_a_file_is_refused(tmp_path):
+    (tmp_path / "run" / "bag").mkdir(parents=True)
+    (tmp_path / "run" / "bag" / "metadata.yaml").write_text("x: 1\n")
+    (tmp_path / "run" / "plots").write_text("")
+    result = ftc("plot", str(tmp_path / "run"), timeout=60)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "the default output directory" in result.stderr and "plots is a file" in result.stderr

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import subprocess
+from pathlib import Path
 import sys
 
 import pytest
@@ -97,3 +98,57 @@ def test_monitor_of_a_run_without_one_is_refused(case1):
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "had no fault_monitor node" in lines[0], result.stderr
     assert "active_ftc, combined_ftc" in lines[0]
+
+
+@pytest.mark.parametrize("content, words", [
+    ({"smc_controller": {"ros__parameters": {"wn": "fast"}}}, ["smc_controller.wn", "'fast'", "wrong type"]),
+    ({"wn": "fast"}, ["smc_controller.wn", "'fast'", "wrong type"]),           # the flat form
+    ({"wn": 50.0}, ["smc_controller.wn", "50.0", "[0.1, 20.0]"]),
+    ({"wnn": 2.0}, ["smc_controller.wnn", "unknown parameter", "wn"]),
+    ([1, 2], ["expected", "list"]),
+    ("wn: [unclosed\n", ["not a readable YAML file"]),
+])
+def test_bad_params_file_is_refused_in_one_sentence(tmp_path, content, words):
+    """--params values are checked against the node's descriptors (as a scenario's
+    controller.params are) before anything is read: a non-number gain was a TypeError."""
+    run = tmp_path / "run"
+    (run / "bag").mkdir(parents=True)
+    (run / "bag" / "metadata.yaml").write_text("x: 1\n")    # never read: the params come first
+    params = tmp_path / "gains.yaml"
+    params.write_text(content if isinstance(content, str) else yaml.safe_dump(content))
+    result = subprocess.run([sys.executable, "-m", "ftc_tools.cli", "reprocess", str(run), "--stage",
+                             "controller", "--params", str(params)], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert "gains.yaml" in result.stderr and "controller.params" not in result.stderr
+    for word in words:
+        assert word in result.stderr, result.stderr
+
+
+def test_a_run_time_parameter_change_is_reproduced(tmp_path, monkeypatch):
+    """A gain changed on the live SMC at t = 1.0 s (ros2 param set) is recorded on
+    /diagnostics with the stamp it applied from; reprocess replays it, so the recomputed
+    commands equal the recorded ones exactly (and would not without the change)."""
+    import yaml
+    from rclpy.parameter import Parameter
+
+    from ftc_tools.reprocess import reprocess
+    from ftc_tools.testing import start_graph
+
+    scenario = yaml.safe_load((Path(__file__).resolve().parents[1] / 'src' / 'vehicle_sim' /
+                               'scenarios' / 'steady_state_circle.yaml').read_text())
+    scenario['duration_s'] = 2.0       # on the circle: e and psi move, so wn matters
+    path = tmp_path / 'short.yaml'
+    path.write_text(yaml.safe_dump(scenario))
+    with start_graph(path, 'passive_ftc', tmp_path / 'run') as graph:
+        graph.run_until(1.0)
+        result = graph.nodes['smc_controller'].set_parameters([Parameter('wn', value=3.0)])[0]
+        assert result.successful, result.reason
+        graph.metrics()
+        bag = graph.bag
+    again = reprocess(bag, 'controller')
+    assert again.max_diff <= 1e-9, again.max_abs_diff
+    import ftc_tools.reprocess as module
+    monkeypatch.setattr(module, '_parameter_changes', lambda msg, node: {})
+    assert reprocess(bag, 'controller').max_diff > 1e-6     # the change did matter

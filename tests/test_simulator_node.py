@@ -175,3 +175,79 @@ def test_realtime_mode_advances_on_the_wall_clock(ros_context, tmp_path):
     assert sim.sim.k == 50 and wall >= 0.09
     sim.destroy_node()
     helper.destroy_node()
+
+
+def test_injection_with_nan_inf_or_negative_timing_is_refused(ros_context, tmp_path):
+    """A NaN delay read as "now" and a NaN or negative duration as "for ever": each is refused,
+    naming the field; a NaN magnitude or frequency too (FaultSpec)."""
+    from ftc_msgs.srv import InjectFault
+    from rclpy.node import Node
+
+    sim = make_sim(ros_context, short_scenario(tmp_path, duration_s=0.5))
+    helper = Node("answerer", context=ros_context)
+    Answerer(helper, lambda k: 0.01)
+    client = helper.create_client(InjectFault, topics.FAULT_INJECT_SERVICE)
+    good = dict(kind="front_steer_gain", target="front_steer", magnitude=2.0)
+    requests = [
+        (dict(good, delay=math.nan), "delay nan"), (dict(good, delay=math.inf), "delay inf"),
+        (dict(good, delay=-1.0), "delay -1.0"), (dict(good, duration=math.nan), "duration nan"),
+        (dict(good, duration=math.inf), "duration inf"), (dict(good, duration=-0.5), "duration -0.5"),
+        (dict(good, magnitude=math.nan), "magnitude must be a finite number"),
+        (dict(kind="dynamic_input", target="body", magnitude=100.0, frequency=math.inf),
+         "frequency_hz must be a finite number"),
+    ]
+    replies = []
+
+    def until():
+        if client.service_is_ready() and not replies:
+            replies.extend(client.call_async(InjectFault.Request(**r)) for r, _ in requests)
+        return sim.done and len(replies) == len(requests) and all(r.done() for r in replies)
+
+    spin_graph(ros_context, [sim, helper], until)
+    for reply, (_, words) in zip(replies, requests):
+        result = reply.result()
+        assert not result.accepted and words in result.message and "\n" not in result.message
+    assert not sim.sim.plant.faults          # nothing was scheduled
+    sim.destroy_node()
+    helper.destroy_node()
+
+
+def test_refused_topic_injection_is_one_warn_then_the_status_is_ok_again(ros_context, tmp_path):
+    """A refusal is reported once; the periodic status (once a simulated second) goes back to
+    OK, while a held command (a persisting problem) stays in it (test above)."""
+    from builtin_interfaces.msg import Time
+    from ftc_msgs.msg import FaultEvent
+    from rclpy.node import Node
+
+    from ftc_common.ros_io import qos_for
+
+    sim = make_sim(ros_context, short_scenario(tmp_path, duration_s=3.0))
+    helper = Node("answerer", context=ros_context)
+    Answerer(helper, lambda k: 0.01)
+    statuses: list = []
+    diagnostics_collector(helper, statuses)
+    inject = helper.create_publisher(FaultEvent, topics.FAULT_INJECT, qos_for(topics.FAULT_INJECT))
+    bad = [FaultEvent(kind="front_steer_gain", target="front_steer", magnitude=math.nan),
+           FaultEvent(kind="front_steer_gain", target="front_steer", magnitude=2.0,
+                      onset=Time(sec=-5))]
+    sent = []
+
+    def until():
+        if not sent and sim.state == "running" and inject.get_subscription_count() > 0:
+            for msg in bad:
+                inject.publish(msg)
+            sent.append(True)
+        return sim.done and any("run complete" in s.message for s in statuses)
+
+    spin_graph(ros_context, [sim, helper], until, timeout_s=60.0)
+    refused = [s for s in statuses if "fault injection refused" in s.message]
+    assert len(refused) == 2 and all(s.level == b"\x01" for s in refused)        # WARN, once each
+    assert "magnitude must be a finite number" in refused[0].message
+    assert "onset -5.0 s is not allowed" in refused[1].message
+    after = statuses[statuses.index(refused[-1]) + 1:]
+    periodic = [s for s in after if "run complete" not in s.message]
+    assert len(periodic) >= 2, [s.message for s in statuses]                   # 3 s of sim time
+    assert all(s.level == b"\x00" and s.message == "running, lockstep" for s in periodic)
+    assert not sim.sim.plant.faults
+    sim.destroy_node()
+    helper.destroy_node()

@@ -128,6 +128,27 @@ def _root() -> Path:
     return Path(__file__).resolve().parents[3]
 
 
+def out_problem(out: Path | None, new: bool = False, label: str | None = None) -> str | None:
+    """Why ``out`` cannot be the output directory (one sentence), or None: it, or the first
+    of its parents that exists, is a file (mkdir would raise FileExistsError or
+    NotADirectoryError), or, with ``new`` (a bag to be written), it exists already.
+    ``label`` names it in the sentence (default: ``--out OUT``)."""
+    if out is None:
+        return None
+    label = label or f"--out {out}"
+    if new and (out.exists() or out.is_symlink()):
+        return f"{label} already exists; choose another --out"
+    for existing in (out, *out.parents):
+        if existing.is_dir():
+            return None
+        if existing.exists() or existing.is_symlink():
+            kind = "a file, not a directory" if existing.is_file() else "not a directory"
+            if existing == out:
+                return f"{label} is {kind}; choose another --out"
+            return f"{label} cannot be made: {existing} is {kind}; choose another --out"
+    return None
+
+
 def cmd_run(args) -> int:
     from vehicle_sim.scenario import ScenarioError, load_scenario
 
@@ -155,7 +176,11 @@ def cmd_run(args) -> int:
     if (out / "bag").exists():
         print(f"scripts/ftc run: {out / 'bag'} already exists; choose another --out", file=sys.stderr)
         return 2
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        print(f"scripts/ftc run: cannot make the output directory {out}: {err.strerror}", file=sys.stderr)
+        return 2
     params = write_params(out, scenario, config, out / "bag")
     label = f"{scenario.name} [{config.name}{', in-process' if args.in_process else ''}]"
     print(f"running {label}: {scenario.duration_s:g} s of sim time -> {out}", file=sys.stderr)
@@ -266,6 +291,10 @@ def cmd_plot(args) -> int:
         print(f"scripts/ftc plot: {err}", file=sys.stderr)
         return 2
     out = args.out or run_dirs[0] / "plots"
+    problem = out_problem(out, label=None if args.out else f"the default output directory {out}")
+    if problem:
+        print(f"scripts/ftc plot: {problem}", file=sys.stderr)
+        return 2
     from ftc_tools.bag_io import BadBag
     try:
         paths = plot_runs(run_dirs, out)
@@ -326,6 +355,10 @@ def cmd_report(args) -> int:
     from ftc_tools.campaign_report import write_report
 
     out = args.out or args.campaign_dir / "report"
+    problem = out_problem(out, label=None if args.out else f"the default output directory {out}")
+    if problem:
+        print(f"scripts/ftc report: {problem}", file=sys.stderr)
+        return 2
     try:
         paths = write_report(args.campaign_dir, out)
     except CampaignError as err:
@@ -352,6 +385,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    # every --out, checked before anything runs: a file there cost a traceback (exit 1)
+    problem = out_problem(getattr(args, "out", None), new=args.command == "reprocess")
+    if problem:
+        print(f"scripts/ftc {args.command}: {problem}", file=sys.stderr)
+        return 2
     return {"run": cmd_run, "scenarios": cmd_scenarios, "metrics": cmd_metrics, "compare": cmd_compare,
             "replay": cmd_replay, "plot": cmd_plot, "reprocess": cmd_reprocess,
             "campaign": cmd_campaign, "report": cmd_report}[args.command](args)

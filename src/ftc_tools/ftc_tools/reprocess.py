@@ -43,16 +43,37 @@ def stage_parameters(stage: StageSpec, bag: Path, params_file: Path | None) -> d
     if run_params.exists():
         p.update(read_ros_parameters(run_params, stage.name, required=False))
     if params_file is not None:
-        extra = read_ros_parameters(params_file, stage.name, required=False)
-        if not extra:   # a flat mapping name -> value is accepted too
-            import yaml
-            extra = yaml.safe_load(Path(params_file).read_text()) or {}
-        unknown = set(extra) - set(p) - {"use_sim_time"}
-        if unknown:
-            raise ValueError(f"{params_file}: unknown parameters of {stage.name}: {sorted(unknown)}")
-        p.update(extra)
+        p.update(_checked_params_file(stage, Path(params_file)))
     p.pop("use_sim_time", None)
     return p
+
+
+def _checked_params_file(stage: StageSpec, params_file: Path) -> dict:
+    """``--params``: the node's ``ros__parameters`` (or a flat mapping name -> value), each
+    value checked against the node's descriptors as a scenario's ``controller.params`` are
+    (unknown name, type of the default, range, choices): ValueError in one sentence naming
+    the file, the parameter and the allowed values, instead of a traceback from the stage."""
+    import yaml
+
+    from ftc_tools.configurations import check_node_params
+    try:
+        data = yaml.safe_load(params_file.read_text()) or {}
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+        raise ValueError(f"{params_file}: not a readable YAML file "
+                         f"({' '.join(str(err).split())})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{params_file}: expected '{stage.name}: ros__parameters: "
+                         f"{{name: value}}' or a mapping name: value, got {type(data).__name__}")
+    extra = read_ros_parameters(params_file, stage.name, required=False)
+    if not extra:   # a flat mapping name -> value is accepted too
+        extra = data
+    extra = {k: v for k, v in extra.items() if k != "use_sim_time"}
+    where = str(params_file)
+    try:
+        check_node_params({stage.name: extra}, where)
+    except ValueError as err:   # the key as the file spells it, not as a scenario would
+        raise ValueError(str(err).replace(f"{where}: controller.params.", f"{where}: ", 1)) from None
+    return extra
 
 
 @dataclass

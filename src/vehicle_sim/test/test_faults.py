@@ -223,3 +223,21 @@ def test_onset_on_the_step_grid_acts_from_that_step():
     assert plant.truth().applied_torque[INDEX["front_left"]] > 0.0  # t = 0.249 s
     plant.advance(1, PlantInputs(wheel_torque=TORQUE))
     assert plant.t == 0.25 and plant.truth().applied_torque[INDEX["front_left"]] == 0.0
+
+
+@pytest.mark.parametrize("field, value", [
+    ("magnitude", math.nan), ("magnitude", math.inf), ("magnitude", -math.inf),
+    ("frequency_hz", math.nan), ("frequency_hz", math.inf), ("lateral_force_n", math.nan),
+    ("onset_s", math.nan), ("onset_s", math.inf), ("end_s", math.nan), ("end_s", math.inf),
+    ("magnitude", "2"), ("frequency_hz", None),
+])
+def test_non_finite_numbers_are_refused_naming_the_field(field, value):
+    """Each number (and end_s) must be a finite number before any range test: NaN compares
+    False with every bound, and an infinite time would read as "for ever"."""
+    values = dict(kind="dynamic_input", target="body", magnitude=1000.0, onset_s=1.0,
+                  frequency_hz=0.5, lateral_force_n=0.0, end_s=2.0)
+    values[field] = value
+    with pytest.raises(ValueError) as err:
+        FaultSpec(**values)
+    assert str(err.value).startswith(f"{field} must be a finite number"), str(err.value)
+    assert "\n" not in str(err.value)

@@ -326,3 +326,50 @@ def test_scenario_error_is_a_value_error() -> None:
 def test_module_does_not_import_rclpy() -> None:
     code = "import sys, vehicle_sim.scenario; assert 'rclpy' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+@pytest.mark.parametrize("written, words, not_words", [
+    # a positive exponent: the advice is its YAML 1.1 spelling and the range, not "1.0e-3"
+    ("1.0e9", ["'1.0e9' is not a number", "signed power", "1.0e+9", "1e+09 is out of range",
+               "allowed: (0, 600] s"], ["1.0e-3"]),
+    ("2e1", ["write 2.0e+1", "allowed: (0, 600] s"], ["out of range", "1.0e-3"]),
+    ("'20.0'", ["quoted text: write 20.0 without quotes"], ["exponent", "1.0e-3"]),
+    ("'1.0e+9'", ["quoted text", "1e+09 is out of range anyway"], ["signed power", "1.0e-3"]),
+])
+def test_number_read_as_text_gets_the_advice_of_its_case(tmp_path: pathlib.Path, written: str,
+                                                         words: list[str], not_words: list[str]) -> None:
+    text = (SOURCE_DIR / "steady_state_circle.yaml").read_text()
+    assert "duration_s: 20.0" in text
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(_write(tmp_path, text.replace("duration_s: 20.0", f"duration_s: {written}", 1)))
+    message = str(err.value)
+    assert err.value.field == "duration_s" and "\n" not in message
+    for word in words:
+        assert word in message, message
+    for word in not_words:
+        assert word not in message, message
+
+
+@pytest.mark.parametrize("base, edit, words", [
+    ("chen2019_case1_lane_change", lambda d: d["path"]["params"].__setitem__("after_m", 100.0),
+     ["270.2 m long", "needs 400.0 m", "speed 20 m/s x duration_s 20 s", "path.params.after_m"]),
+    ("haddad2014_double_lane_change", lambda d: d.__setitem__("duration_s", 16.0),
+     ["250.8 m long", "needs 266.7 m", "path.params.x_end_m"]),
+    # a circle's tracked arc length runs on past its turns onto the tangent: too short as well
+    ("steady_state_circle", lambda d: d["path"]["params"].__setitem__("turns", 0.5),
+     ["157.1 m long", "needs 240.0 m", "path.params.turns"]),
+])
+def test_path_shorter_than_the_drive_is_refused(tmp_path: pathlib.Path, base: str,
+                                               edit: Callable[[dict[str, Any]], None],
+                                               words: list[str]) -> None:
+    err = _refused(tmp_path, edit, base=base)
+    assert err.field == "path" and "\n" not in str(err)
+    assert "past its end" in str(err) and "shorten duration_s" in str(err)
+    for word in words:
+        assert word in str(err), str(err)
+
+
+@pytest.mark.parametrize("name", list_scenarios())
+def test_every_shipped_path_is_long_enough_for_its_drive(name: str) -> None:
+    sc = load_scenario(name)
+    assert sc.speed * sc.duration_s <= sc.make_path().length

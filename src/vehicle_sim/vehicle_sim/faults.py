@@ -70,14 +70,19 @@ def fault_problem(spec: FaultSpec) -> str | None:
     targets, (lo, hi), meaning = FAULT_KINDS[spec.kind]
     if spec.target not in targets:
         return f"target {spec.target!r} is not allowed for {spec.kind}; allowed: {', '.join(targets)}"
-    for name in ("magnitude", "onset_s", "frequency_hz", "lateral_force_n"):
-        if not math.isfinite(getattr(spec, name)):
-            return f"{name} must be a finite number, got {getattr(spec, name)!r}"
+    for name in ("magnitude", "onset_s", "frequency_hz", "lateral_force_n", "end_s"):
+        value = getattr(spec, name)
+        if name == "end_s" and value is None:
+            continue
+        # NaN and inf are refused here, before any range test (NaN compares False with
+        # every bound, and a NaN or infinite time would read as "now" or "for ever")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            return f"{name} must be a finite number, got {value!r}"
     if not lo <= spec.magnitude <= hi:
         return f"magnitude {spec.magnitude} is out of range [{lo}, {hi}] for {spec.kind} ({meaning})"
     if spec.onset_s < 0.0:
         return f"onset_s must be >= 0 s, got {spec.onset_s}"
-    if spec.end_s is not None and not (math.isfinite(spec.end_s) and spec.end_s > spec.onset_s):
+    if spec.end_s is not None and not spec.end_s > spec.onset_s:
         return f"end_s must be a finite time after onset_s ({spec.onset_s} s), got {spec.end_s}"
     if spec.kind == "dynamic_input":
         if not 0.0 < spec.frequency_hz <= 50.0:

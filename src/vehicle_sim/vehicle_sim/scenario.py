@@ -36,7 +36,12 @@ File schema (every key below; unknown keys are refused, ``?`` = optional with th
       lateral_offset_m?: 0.0       # [-10, 10] m, e > 0 left (docs/equations.md section 0)
       heading_error_rad?: 0.0      # [-pi/2, pi/2] rad, psi > 0 pointing left
 
-Numbers written like ``1e-3`` are strings for PyYAML (YAML 1.1); write ``1.0e-3``.
+Numbers written like ``1e-3`` or ``1.0e9`` are strings for PyYAML (YAML 1.1): an exponent
+needs a dot in the mantissa and a signed power, ``1.0e-3``, ``1.0e+9``.
+
+The path must be at least as long as the drive (``speed * duration_s``): past its end the
+reference continues on a straight extension, which is not the manoeuvre the scenario describes
+(a ``circle`` too: its tracked arc length runs on past ``turns`` full turns).
 """
 from __future__ import annotations
 
@@ -66,6 +71,10 @@ _TOP_KEYS: Final = ("name", "description", "reference", "vehicle", "mu", "speed"
                     "lane_width_m", "path", "duration_s", "control_period_s", "plant_dt_s",
                     "faults", "sensors", "seed", "controller", "initial")
 _REQUIRED: Final = object()
+#: path type -> the ftc_common.paths parameter that lengthens it at its end (for the advice)
+_PATH_EXTENSION: Final = {"straight": "length_m", "clothoid_lane_change": "after_m",
+                          "circle_then_line": "line_m", "smooth_double_lane_change": "x_end_m",
+                          "iso3888_double_lane_change": "lead_out_m", "circle": "turns"}
 
 
 class ScenarioError(ValueError):
@@ -295,9 +304,7 @@ class _Parser:
                      lo_open: bool = False) -> float:
         allowed = _range_text(lo, hi, unit, lo_open)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            hint = ""
-            if isinstance(value, str) and _is_float_text(value):
-                hint = " (PyYAML reads '1e-3' as text: write 1.0e-3)"
+            hint = _number_text_hint(value, lo, hi, lo_open) if isinstance(value, str) else ""
             raise self.fail(where, f"{value!r} is not a number{hint}; allowed: {allowed}")
         value = float(value)
         low_ok = value > lo if lo_open else value >= lo
@@ -344,6 +351,8 @@ class _Parser:
         vehicle, vehicle_overrides = self.vehicle(top.get("vehicle"))
         lane_width = self.number(top, "", "lane_width_m", 1.5, 10.0, "m", default=3.5)
         path_type, path_params = self.path(top.get("path", _REQUIRED), lane_width)
+        speed = self.number(top, "", "speed", 0.0, 50.0, "m/s", lo_open=True)
+        self.check_path_length(path_type, path_params, lane_width, speed, duration)
         config, controller_params = self.controller(top.get("controller"))
         e0, psi0 = self.initial(top.get("initial"))
         return Scenario(
@@ -353,7 +362,7 @@ class _Parser:
             vehicle=vehicle,
             vehicle_overrides=vehicle_overrides,
             mu=self.number(top, "", "mu", 0.0, 1.5, "", lo_open=True),
-            speed=self.number(top, "", "speed", 0.0, 50.0, "m/s", lo_open=True),
+            speed=speed,
             lane_width_m=lane_width,
             path_type=path_type,
             path_params=path_params,
@@ -422,6 +431,21 @@ class _Parser:
                      "params": "path.params"}.get(err.field, f"path.params.{err.field}")
             raise self.fail(where, err.problem) from None
         return path_type, params
+
+    def check_path_length(self, path_type: str, params: FrozenDict, lane_width: float,
+                          speed: float, duration: float) -> None:
+        """Refuse a path shorter than the drive (speed x duration_s): past its end the car
+        would follow a straight extension that is not the scenario's manoeuvre."""
+        length = make_path(path_type, params, lane_width_m=lane_width).length
+        needed = speed * duration
+        if needed <= length * (1.0 + 1e-9):
+            return
+        knob = _PATH_EXTENSION.get(path_type)
+        fix = f"raise path.params.{knob}" if knob else "lengthen the path"
+        raise self.fail("path", f"the {path_type} path is {length:.1f} m long but the drive needs "
+                        f"{needed:.1f} m (speed {speed:g} m/s x duration_s {duration:g} s), so the "
+                        f"car would drive on past its end on a straight extension; allowed: a path "
+                        f"of at least {needed:.1f} m ({fix}, or shorten duration_s)")
 
     def faults(self, data: Any, duration: float) -> tuple[FaultSpec, ...]:
         if data is None:
@@ -499,12 +523,35 @@ def _join(where: str, key: Any) -> str:
     return f"{where}.{key}" if where and not where.startswith("<") else str(key)
 
 
-def _is_float_text(text: str) -> bool:
+#: A number with an exponent as people write it; YAML 1.1 (PyYAML) reads it as a float only
+#: with a dot in the mantissa and a sign in the exponent (1.0e-3, 1.0e+9), else as text.
+_EXPONENT_TEXT: Final = re.compile(r"^\s*([-+]?)([0-9]*)(?:\.([0-9]*))?[eE]([-+]?)([0-9]+)\s*$")
+
+
+def _number_text_hint(text: str, lo: float, hi: float, lo_open: bool) -> str:
+    """Why a field that looks like a number is text, and how to write it (or "" if it is not
+    number-like): an exponent spelling PyYAML does not read as a float gets its YAML 1.1
+    spelling, with a note when that number would be out of range anyway; other number-like
+    text (quoted in the file) is to be written without quotes."""
     try:
-        float(text)
+        number = float(text)
     except ValueError:
-        return False
-    return True
+        return ""
+    if not math.isfinite(number):
+        return " (write a finite number, without quotes)"
+    low_ok = number > lo if lo_open else number >= lo
+    in_range = low_ok and number <= hi
+    match = _EXPONENT_TEXT.match(text)
+    if match is None or (match.group(3) is not None and match.group(4)):  # quoted, not misspelled
+        if in_range:
+            return f" (it is quoted text: write {text.strip()} without quotes)"
+        return f" (it is quoted text, and {number:g} is out of range anyway)"
+    sign, whole, frac, exp_sign, exp = match.groups()
+    spelled = f"{sign}{whole or '0'}.{frac or '0'}e{exp_sign or '+'}{exp}"
+    why = f"PyYAML reads {text.strip()} as text: an exponent needs a dot and a signed power"
+    if in_range:
+        return f" ({why}, write {spelled})"
+    return f" ({why}, as in {spelled}, but {number:g} is out of range anyway)"
 
 
 def _sensor_config_type() -> type | None:

@@ -203,23 +203,36 @@ class SimulatorNode(Node):
         return spec
 
     def _on_inject_service(self, request, response):
-        onset = self.sim.t + max(0.0, request.delay)
-        end = onset + request.duration if request.duration > 0.0 else None
         try:
+            # NaN compares False with every bound: without these checks a NaN delay read as
+            # "now" and a NaN (or negative) duration as "until the end of the run"
+            for name, value, meaning in (("delay", request.delay, "0 = at the next step"),
+                                         ("duration", request.duration, "0 = until the end of the run")):
+                if not (math.isfinite(value) and value >= 0.0):
+                    raise ValueError(f"{name} {value!r} is not allowed; allowed: a finite number of "
+                                     f"seconds >= 0 ({meaning})")
+            onset = self.sim.t + request.delay
+            end = onset + request.duration if request.duration > 0.0 else None
             spec = self._inject(request.kind, request.target, request.magnitude, request.frequency, onset, end)
         except ValueError as err:
             response.accepted, response.message = False, str(err)
+            self.get_logger().warning(f"fault injection refused: {err}")
         else:
             response.accepted, response.message = True, f"{spec.kind} on {spec.target} from t={onset:.3f} s"
         return response
 
     def _on_inject_topic(self, msg: FaultEvent) -> None:
-        end = seconds_from_time(msg.end)
         try:
+            onset, end = seconds_from_time(msg.onset), seconds_from_time(msg.end)
+            for name, value in (("onset", onset), ("end", end)):
+                if not (math.isfinite(value) and value >= 0.0):   # a Time's sec is signed
+                    raise ValueError(f"{name} {value!r} s is not allowed; allowed: a sim time >= 0 s"
+                                     f"{' (0 = never)' if name == 'end' else ''}")
             self._inject(msg.kind, msg.target, msg.magnitude, msg.frequency,
-                         max(seconds_from_time(msg.onset), self.sim.t), end if end > 0.0 else None)
+                         max(onset, self.sim.t), end if end > 0.0 else None)
         except ValueError as err:
-            self._diagnose(DiagnosticStatus.WARN, f"fault injection refused: {err}")
+            # one WARN: a refusal is an event, not a state of the run (see _diagnose)
+            self._diagnose(DiagnosticStatus.WARN, f"fault injection refused: {err}", persists=False)
 
     # ---- publishing --------------------------------------------------------------------
     def _publish(self, topic: str, msg) -> None:
@@ -267,9 +280,14 @@ class SimulatorNode(Node):
         msg.end = time_from_seconds(spec.end_s) if spec.end_s is not None else time_from_seconds(0.0)
         self._publish(topics.FAULT_EVENTS, msg)
 
-    def _diagnose(self, level: bytes, message: str) -> None:
+    def _diagnose(self, level: bytes, message: str, persists: bool = True) -> None:
+        """Publish one status. A WARN that ``persists`` (a held command: the plant runs on an
+        old input) becomes the periodic status until the end of the run; one that does not (a
+        refused injection, nothing changed) is reported once and the periodic status stays
+        as it was."""
         if level != DiagnosticStatus.OK:
-            self._problem = message
+            if persists:
+                self._problem = message
             self.get_logger().warning(message)
         self._last_message = message
         status = DiagnosticStatus(level=level, name=DIAG_NAME, message=message, hardware_id="vehicle_sim")
