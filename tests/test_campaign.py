@@ -76,6 +76,11 @@ def test_campaign_draws_depend_on_seed_and_index_only():
 
 
 def test_campaign_files_agree(two_campaigns):
+    for d in two_campaigns.values():    # no run of the shipped loop may crash (issue 13 item 4)
+        summary = json.loads((d / 'summary.json').read_text())
+        assert summary['runs_crashed'] == 0 and summary['crashes'] == [], summary['crashes']
+        assert all(r['crashed'] == 'false' for r in _rows(d / 'runs.csv'))
+        assert not (d / campaign.CRASH_DIR).exists()
     d = two_campaigns[2]
     rows = _rows(d / 'runs.csv')
     assert len(rows) == RUNS
@@ -95,6 +100,85 @@ def test_campaign_files_agree(two_campaigns):
             assert det['fd_rate_pct'] == pytest.approx(100.0 * hits / frames)
     specs = read_specs(d / 'runs.csv')
     assert specs == campaign.draw_runs(campaign.load_campaign(d / 'campaign.yaml'), RUNS, 5, DURATION)
+
+
+@pytest.mark.parametrize('workers', [1, 2])
+def test_a_crashed_run_is_recorded_and_the_campaign_goes_on(two_campaigns, tmp_path, monkeypatch,
+                                                            workers):
+    """One run raises (as the rear-steer ZeroDivisionError did): its traceback is kept, it is
+    listed and counted, the detectors skip it, and every other run is the crash-free one."""
+    from ftc_tools import headless
+    specs = campaign.draw_runs(campaign.load_campaign(), RUNS, 5, DURATION)
+    victim = next(s for s in specs if s.split == 'test')     # a held-out run: scoring shrinks
+    real = headless.run_headless
+
+    def run_headless(scenario, *args, **kw):
+        if scenario.seed == victim.seed:
+            raise ZeroDivisionError('float division by zero')
+        return real(scenario, *args, **kw)
+
+    # run_spec imports run_headless at call time and the pool forks after the patch, so the
+    # in-process loop (1 worker) and the forked workers (2) both see it
+    monkeypatch.setattr(headless, 'run_headless', run_headless)
+    d = tmp_path / 'c'
+    summary = campaign.run_campaign(d, RUNS, workers=workers, seed=5, duration_s=DURATION,
+                                    progress=False)
+    # the crash record: the traceback with the error, named after the run
+    text = (d / campaign.crash_file(victim.index)).read_text()
+    assert 'Traceback' in text and 'ZeroDivisionError: float division by zero' in text
+    assert f'run {victim.index} ' in text and 'in run_spec' in text
+    crash_files = sorted(p.name for p in (d / campaign.CRASH_DIR).iterdir())
+    assert crash_files == [f'run-{victim.index}.txt']
+    # runs.csv: every run listed; the crashed one without an outcome, the others complete and
+    # equal to the crash-free campaign's draws and outcomes (runs do not depend on each other)
+    rows, clean = _rows(d / 'runs.csv'), _rows(two_campaigns[1] / 'runs.csv')
+    assert [r['run'] for r in rows] == [str(i) for i in range(RUNS)]
+    for row, ref in zip(rows, clean):
+        if int(row['run']) == victim.index:
+            assert row['crashed'] == 'true'
+            assert all(row[k] == '' for k in row if k.endswith(('_s', '_frames', '_alarm'))
+                       and k not in ('duration_s', 'onset_s'))
+            assert row['max_abs_e_m'] == '' and row['left_lane'] == ''
+        else:
+            assert row['crashed'] == 'false' and row['max_abs_e_m'] != ''
+            for key in campaign.RUN_COLUMNS:
+                assert row[key] == ref[key], (row['run'], key)
+    # summary.json: counted, listed, skipped by the scoring (one held-out run fewer)
+    clean_summary = json.loads((two_campaigns[1] / 'summary.json').read_text())
+    assert summary['runs_completed'] == RUNS and summary['complete'] and not summary['interrupted']
+    assert summary['runs_crashed'] == 1
+    error = 'ZeroDivisionError: float division by zero'
+    assert summary['crashes'] == [{'run': victim.index, 'scenario': victim.scenario,
+                                   'split': 'test', 'error': error,
+                                   'traceback': campaign.crash_file(victim.index)}]
+    assert summary['held_out_runs'] == clean_summary['held_out_runs'] - 1
+    assert any('1 of the 8 finished runs crashed' in n
+               and '1 of the crashed runs were held out' in n for n in summary['notes'])
+    assert '1 crashed: not scored' in (d / 'summary.md').read_text()
+    with np.load(d / 'series.npz') as z:     # what the detectors see: the other runs only
+        assert sorted(z['index'].tolist()) == [i for i in range(RUNS) if i != victim.index]
+    # scripts/ftc report reads it, skips the crashed run and says so
+    report = write_report(d, tmp_path / 'report')[0].read_text()
+    assert f'{RUNS} runs, 1 crashed (not scored), {summary["held_out_runs"]} held out' in report
+    assert campaign.crash_file(victim.index) in report
+
+
+def test_a_campaign_whose_runs_all_crash_is_an_error_after_the_records(tmp_path, monkeypatch):
+    """Nothing to score: CampaignError (the CLI's one-sentence exit 2), runs.csv and the
+    tracebacks written first."""
+    from ftc_tools import headless
+
+    def run_headless(*args, **kw):
+        raise RuntimeError('plant diverged')
+
+    monkeypatch.setattr(headless, 'run_headless', run_headless)
+    with pytest.raises(campaign.CampaignError, match='every run crashed') as err:
+        campaign.run_campaign(tmp_path / 'c', 3, seed=5, duration_s=DURATION, progress=False)
+    assert '\n' not in str(err.value)
+    assert [r['crashed'] for r in _rows(tmp_path / 'c' / 'runs.csv')] == ['true'] * 3
+    for i in range(3):
+        text = (tmp_path / 'c' / campaign.crash_file(i)).read_text()
+        assert 'RuntimeError: plant diverged' in text
 
 
 def test_report_writes_tables_and_plots(two_campaigns, tmp_path):
@@ -173,4 +257,5 @@ def test_ctrl_c_keeps_the_finished_runs(tmp_path):
     summary = json.loads((out / 'summary.json').read_text())
     assert 4 <= len(rows) < 200 == summary['runs_requested']
     assert summary['runs_completed'] == len(rows) and not summary['complete']
+    assert summary['runs_crashed'] == 0
     assert 'INTERRUPTED' in (out / 'summary.md').read_text()

@@ -18,5 +18,5 @@ rear_steer_controller:
     reference_rate_limit: 0.5     # [rad/s] on d_r_des at activation (bumpless start)
     actuation: torque             # torque (U_r, eq 39) | angle (servo)
     reference_acceleration: exact # exact | approx (2.4)
-    frame_swap: true              # 2.5 frame swap near +-90 deg course
+    frame_swap: true              # 2.5 frame swap near +-90 deg path heading (at the foot point)
     yaw_rate_gain: 0.5            # [s] yaw-rate model-matching term; 0 = eq 27 as printed

@@ -1,8 +1,8 @@
 """
 Active fault-tolerant rear steering of seed 001 (Haddad, Aitouche, Cocquempot, IFAC WC 2014).
 
-Equation numbers refer to the paper as rebuilt in EQUATIONS.md section 2 (2.1-2.6) and its
-gap list (4.2, 4.3). Every angle is ISO (left / CCW positive, EQUATIONS.md section 0 and 4.2
+Equation numbers refer to the paper as rebuilt in docs/equations.md section 2 (2.1-2.6) and its
+gap list (4.2, 4.3). Every angle is ISO (left / CCW positive, docs/equations.md section 0 and 4.2
 item 1): the kinematic 4WS model is psi_dot = V_G*(tan d_f - tan d_r)/L (eq 4, 2.1).
 
 Structure (Fig 1 of the paper):
@@ -42,18 +42,29 @@ psi_e)`` (e normal offset, psi_e heading error) in BOTH frames, and on any path 
 agree on the path (see the frame swap below). With 'approx' the frames disagree even on the
 path of a turn (feed-forward error factor 1/cos^2(theta), 2.4 at the 50 deg switching course).
 
-Graphs come from :class:`PathGraph` (any :class:`ftc_common.paths.Path`): the path point with
-the same abscissa as the vehicle is found by a Newton iteration on the arc length from the
-previous one (started at the foot point), and ``g' = tan(theta)``, ``g'' = rho/cos(theta)^3``
-in frame 'XY', ``g' = cot(theta)``, ``g'' = -rho/sin(theta)^3`` in frame 'YX' (theta path
-heading, rho curvature). Or from :class:`FunctionGraph` (callables a -> (g, g', g''), e.g.
-``ftc_common.paths.dlc_reference``; frame 'YX' only if its own callable is given).
+Graphs come from :class:`PathGraph` (any :class:`ftc_common.paths.Path`): the vehicle's foot
+point is tracked along the path, the path point with the same abscissa as the vehicle is found
+by a Newton iteration on the arc length started at the foot point, and ``g' = tan(theta)``,
+``g'' = rho/cos(theta)^3`` in frame 'XY', ``g' = cot(theta)``, ``g'' = -rho/sin(theta)^3`` in
+frame 'YX' (theta path heading, rho curvature; the divisor is floored, so the values are
+finite in any frame, PathGraph). Or from :class:`FunctionGraph` (callables a -> (g, g', g''),
+e.g. ``ftc_common.paths.dlc_reference``; frame 'YX' only if its own callable is given).
 
 Frame swap (2.5). In frame 'YX' the frame heading is pi/2 - psi and its yaw rate is -psi_dot
 (T of eq 28 is a reflection), hence the sign sigma = -1 in ``psi_dot_des = sigma*r_f_des``;
 with the approx reference the result is eq 29', ``d_r_des = arctan(tan d_f + L*v_X/(V*Y_dot))``.
-Rule [proposed in 2.5]: switch XY -> YX when |sin chi| > sin(pi/4 + h_sw), YX -> XY when
-|cos chi| > sin(pi/4 + h_sw), chi = atan2(Y_dot, X_dot) (eq 26), h_sw = 5 deg. State (a, b,
+Rule [proposed in 2.5, fix here]: switch XY -> YX when |sin chi| > sin(pi/4 + h_sw), YX -> XY
+when |cos chi| > sin(pi/4 + h_sw), h_sw = 5 deg, where chi is the PATH heading theta at the
+vehicle's foot point for a path reference (2.5 uses the course atan2(Y_dot, X_dot) of eq 26,
+still used for references without a heading, e.g. :class:`FunctionGraph`). Why: the graph's
+divisor is the path's cos(theta) (XY) or sin(theta) (YX), and with the exact reference the
+law's only other divisor D = V*cos(chi_course - theta)/cos(theta) also depends on the course
+only through the frame-free angle to the path; with the course rule the path could be
+perpendicular to the frame's abscissa whenever the course and the path heading differ by
+~40 deg (a large heading error after a stuck front steer, or a wrong branch), and the graph
+divided by sin(theta) = 0 (issue 13 item 4). With theta the graph's |g'| <= tan(pi/4 + h_sw)
+= 1.19 at the foot point. On a followed path theta and the course differ by the sideslip and
+the heading error, so the swaps move by at most a few periods. State (a, b,
 a_dot, b_dot) and the reference (g, g', g'') are swapped together because both are computed
 in the frame of the step. Continuity: on the path both frames give the same d_r_des (the
 exact form's feed-forward g''*a_dot^2/D is rho*V in both; the approx form's is
@@ -75,7 +86,7 @@ is differentiated by a dirty derivative (tau = 0.02 s); e1_ddot in alpha_dot is 
 for exact derivatives of d_r_des; the filter's lag (2*zeta/wn_c = 50 ms) leaves a residual
 ~Phi12*e1_dot*(r - d_r_des) in Va_dot (small, quantified in the tests).
 
-Yaw-rate model matching [proposed here; not in the paper or EQUATIONS.md]:
+Yaw-rate model matching [proposed here; not in the paper or docs/equations.md]:
 ``d_r_des += k_r*(r - psi_dot_des)`` with r the measured (gyro) yaw rate, psi_dot_des the
 outer loop's yaw rate and k_r = ``yaw_rate_gain`` = 0.5 s (the value of the nominal front
 controller's model-matching loop, ftc_controller.front_nominal). Why: the design model
@@ -131,7 +142,7 @@ from dataclasses import dataclass, replace
 import math
 from typing import Any, Callable, NamedTuple, Optional, Protocol
 
-from ftc_common.paths import Path
+from ftc_common.paths import Path, Projection
 import numpy as np
 import scipy.linalg
 
@@ -143,8 +154,15 @@ IDLE_MODES = ('angle', 'torque')
 REFERENCE_ACCELERATIONS = ('exact', 'approx')
 RATE_LIMIT_MODES = ('activation', 'always')
 
-#: |Dd_r| below which Phi12 of eq 36 takes its limit form [rad] (EQUATIONS.md 2.6).
+#: |Dd_r| below which Phi12 of eq 36 takes its limit form [rad] (docs/equations.md 2.6).
 PHI12_LIMIT_THRESHOLD = 1e-6
+#: Floor of the graph divisor |cos theta| (frame 'XY') or |sin theta| ('YX') of a
+#: :class:`PathGraph` [-]: the path is taken at most 84 deg from the abscissa axis (the frame
+#: rule keeps it >= sin(pi/4 - h_sw) = 0.64 at the foot point; the floor acts only in a forced
+#: frame or far off a tight curve).
+PATH_SLOPE_FLOOR = 0.1
+#: Absolute floor of |D| in :func:`outer_loop` [m/s] (what is left with min_denominator_ratio 0).
+DENOMINATOR_FLOOR = 1e-6
 
 GraphValue = tuple[float, float, float]          # (g, dg/da, d2g/da2) at the abscissa a
 GraphFunction = Callable[[float], Any]           # a -> (g, g', g'')
@@ -156,8 +174,12 @@ def flat_heading(y_dot: float, speed: float) -> float:
     """
     Heading from the flat output's rate, eq 11: psi = arcsin(Y_dot/V_G) = phi2(Y_dot).
 
-    Valid for |psi| < pi/2 (EQUATIONS.md 2.3); |Y_dot| > V_G is clipped to +-pi/2.
+    Valid for |psi| < pi/2 (docs/equations.md 2.3); |Y_dot| > V_G is clipped to +-pi/2. V_G <= 0
+    raises ValueError (the heading of a car at rest is not a function of Y_dot; the division
+    would be by 0).
     """
+    if not speed > 0.0:
+        raise ValueError(f'flat_heading needs V_G > 0, got {speed!r}')
     return math.asin(max(-1.0, min(1.0, y_dot / speed)))
 
 
@@ -166,9 +188,15 @@ def flat_virtual_input(y_dot: float, y_ddot: float, speed: float, wheelbase: flo
     Virtual input u_virt = tan(d_f) - tan(d_r) from (Y_dot, Y_ddot), eqs 14-17 (phi3).
 
     u_virt = L*Y_ddot / (V_G^2*cos(arcsin(Y_dot/V_G))) = L*Y_ddot/(V_G*sqrt(V_G^2 - Y_dot^2))
-    (eq 17; the paper's "u1", renamed, EQUATIONS.md 4.2 item 2). Valid for |psi| < pi/2.
+    (eq 17; the paper's "u1", renamed, docs/equations.md 4.2 item 2). Valid for |psi| < pi/2:
+    at |Y_dot| >= V_G (psi = +-pi/2, the singularity the frame swap of 2.5 avoids) or V_G = 0
+    the divisor V_G*sqrt(V_G^2 - Y_dot^2) is 0 and ValueError is raised instead.
     """
-    return wheelbase * y_ddot / (speed * math.sqrt(max(speed * speed - y_dot * y_dot, 0.0)))
+    divisor = speed * math.sqrt(max(speed * speed - y_dot * y_dot, 0.0))
+    if not divisor > 0.0:
+        raise ValueError(f'flat_virtual_input is singular at Y_dot = {y_dot!r}, V_G = {speed!r} '
+                         '(|psi| = pi/2 or V_G = 0; use the swapped frame of 2.5)')
+    return wheelbase * y_ddot / divisor
 
 
 def ground_velocity(heading: float, vx: float, vy: float) -> tuple[float, float]:
@@ -180,7 +208,13 @@ def ground_velocity(heading: float, vx: float, vy: float) -> tuple[float, float]
 # --- reference graphs (2.4 spatial parametrisation, 2.5 frames) ------------------------------
 
 class GraphReference(Protocol):
-    """A reference path written as b = g(a) in a frame (see the module docstring)."""
+    """
+    A reference path written as b = g(a) in a frame (see the module docstring).
+
+    Optional: ``tangent_heading(x, y) -> theta`` [rad], the path heading next to the vehicle
+    (:class:`PathGraph` has it); the controller then chooses the frame from the path heading
+    (2.5, module docstring), otherwise from the vehicle's course.
+    """
 
     def supports(self, frame: str) -> bool:
         """True if :meth:`graph` can be evaluated in ``frame``."""
@@ -226,65 +260,128 @@ class PathGraph:
     """
     Local graph of a :class:`ftc_common.paths.Path` at the vehicle's abscissa (any path).
 
-    Construction: the point r(s*) of the path with the vehicle's abscissa (x_p(s*) = X in
-    frame 'XY', y_p(s*) = Y in 'YX') is found by Newton on s, ``s <- s - (x_p(s) - X)/cos
-    theta(s)``, started from the previous s* (or ``s_hint``, or the foot point of the first
-    call: on self-overlapping paths, e.g. several circle turns, give ``s_hint`` to pick the
-    branch), so the branch next to the vehicle is tracked on closed paths. Then
-    'XY': g = y_p, g' = tan theta, g'' = rho/cos^3 theta; 'YX': g = x_p, g' = cot theta,
-    g'' = -rho/sin^3 theta (theta tangent heading, rho curvature at s*). This is exact (to the
-    path's interpolation, < 1e-9 m) wherever the path is locally a graph over the abscissa,
-    which the frame rule ensures (|cos theta| or |sin theta| >= ~0.6 on a followed path).
+    Foot point: the vehicle's foot point on the path is tracked from period to period
+    (``Path.project`` started from the previous one, as ``vehicle_sim`` does), so the branch
+    next to the vehicle is followed on closed and self-overlapping paths. The first call
+    starts from ``s_hint`` if given (e.g. to pick a turn of a multi-turn circle); otherwise it
+    prefers the branch through the path's START when that one is as near (within
+    :attr:`_TIE` = 0.1 m) as the global nearest point: runs start at s = 0, and on a closed
+    path (a full circle) the start and the end (followed by the straight extension along the
+    end tangent) are the same point, so the global nearest-knot search alone is a coin toss
+    decided by rounding and sensor noise (the two branches differ by ~x^2/(2R) there, 2e-6 m
+    at 1.3 cm before the start of an R = 40 m circle; 0.1 m leaves a margin for position
+    noise, and a start branch farther off than that is not the car's).
+    :meth:`tangent_heading` gives the path heading at the foot point; the controller chooses
+    the frame with it (2.5, module docstring).
+
+    Graph point: the point r(s*) with the vehicle's abscissa (x_p(s*) = X in frame 'XY',
+    y_p(s*) = Y in 'YX') is found by Newton on s, ``s <- s - (x_p(s) - X)/cos theta(s)``,
+    started at the foot point. Then 'XY': g = y_p, g' = tan theta, g'' = rho/cos^3 theta;
+    'YX': g = x_p, g' = cot theta, g'' = -rho/sin^3 theta (theta tangent heading, rho
+    curvature at s*). This is exact (to the path's interpolation, < 1e-9 m) wherever the path
+    is locally a graph over the abscissa, which the frame rule ensures: with the frame chosen
+    from the path heading at the foot point, |cos theta| (XY) or |sin theta| (YX) is >=
+    sin(pi/4 - h_sw) = 0.64 there.
+
+    Guards (the quantities stay finite in any frame, whatever the vehicle does): where the
+    Newton iteration cannot find the graph point (the path is perpendicular to the abscissa
+    there, or no convergence), the graph is the path's tangent line at the foot point
+    (first order: the exact graph's value and slope at the foot point); and the divisor
+    cos theta (XY) or sin theta (YX) is floored at :data:`PATH_SLOPE_FLOOR` (sign kept), i.e.
+    the path is taken at most 84 deg from the abscissa axis (|g'| <= 10,
+    |g''| <= 1000*|rho|). Neither acts near a followed path with the frame swap on; they act
+    when the frame is forced ('XY' with ``frame_swap=False``) on a path that turns across the
+    axis, or far off a tight curve.
     """
 
     _TOL = 1e-9       # [m] abscissa residual accepted
     _MAX_ITER = 20
     _MAX_STEP = 5.0   # [m] per Newton step
+    _TIE = 0.1        # [m] first call: the start branch wins if it is this close to the nearest
 
     def __init__(self, path: Path, s_hint: Optional[float] = None) -> None:
         self.path = path
         self._s_hint = s_hint
-        self._s: Optional[float] = s_hint
+        self.reset()
 
     def supports(self, frame: str) -> bool:
         """Both frames."""
         return frame in FRAMES
 
     def reset(self) -> None:
-        """Back to the constructor's hint (None: the next call starts from the foot point)."""
-        self._s = self._s_hint
+        """Back to the constructor's hint (None: the next call searches, preferring the start)."""
+        self._s: Optional[float] = self._s_hint
+        self._foot: Optional[Projection] = None
+        self._foot_xy: Optional[tuple[float, float]] = None
 
     @property
     def s(self) -> Optional[float]:
         """Arc length [m] of the last graph point (None before the first call)."""
         return self._s
 
-    def graph(self, frame: str, x: float, y: float) -> GraphValue:
-        """(g, g', g'') of the path in ``frame`` at the vehicle's abscissa."""
+    @property
+    def foot_s(self) -> Optional[float]:
+        """Arc length [m] of the last foot point (None before the first call)."""
+        return None if self._foot is None else self._foot.s
+
+    def foot_point(self, x: float, y: float) -> Projection:
+        """Foot point of (x, y) on the path, tracked from the previous call (class docstring)."""
+        if self._foot is not None and self._foot_xy == (x, y):
+            return self._foot             # asked twice in a period (tangent_heading, graph)
         path = self.path
-        s = self._s
-        if s is None:
-            s = path.project(x, y).s
+        if self._foot is not None:
+            foot = path.project(x, y, s_hint=self._foot.s)
+        elif self._s_hint is not None:
+            foot = path.project(x, y, s_hint=self._s_hint)
+        else:
+            foot = path.project(x, y)
+            start = path.project(x, y, s_hint=0.0)
+            if abs(start.lateral_offset) <= abs(foot.lateral_offset) + self._TIE:
+                foot = start
+        self._foot, self._foot_xy = foot, (x, y)
+        return foot
+
+    def tangent_heading(self, x: float, y: float) -> float:
+        """Path heading theta [rad] at the foot point of (x, y): what the frame rule reads."""
+        return self.foot_point(x, y).heading
+
+    def graph(self, frame: str, x: float, y: float) -> GraphValue:
+        """(g, g', g'') of the path in ``frame`` at the vehicle's abscissa (always finite)."""
+        path = self.path
+        foot = self.foot_point(x, y)
         along_x = frame == 'XY'
         target = x if along_x else y
+        s = foot.s
+        found = False
         for _ in range(self._MAX_ITER):
             px, py, th = path.pose_at(s)
-            c, sn = math.cos(th), math.sin(th)
-            slope = c if along_x else sn
-            if abs(slope) < 1e-3:   # path perpendicular to the abscissa: no graph here
-                break
+            slope = math.cos(th) if along_x else math.sin(th)
+            if abs(slope) < PATH_SLOPE_FLOOR:   # path (nearly) perpendicular to the abscissa
+                break                            # here: no well-conditioned graph point
             residual = (px if along_x else py) - target
             step = max(-self._MAX_STEP, min(self._MAX_STEP, residual / slope))
             s -= step
             if abs(residual) < self._TOL:
+                found = True
                 break
-        px, py, th = path.pose_at(s)
-        rho = path.curvature_at(s)
-        c, sn = math.cos(th), math.sin(th)
-        self._s = s
+        if found:
+            px, py, th = path.pose_at(s)
+            rho = path.curvature_at(s)
+            found = abs(math.cos(th) if along_x else math.sin(th)) >= PATH_SLOPE_FLOOR
+        if found:
+            self._s = s
+            c, sn = math.cos(th), math.sin(th)
+            if along_x:
+                return py, sn / c, rho / c ** 3
+            return px, c / sn, -rho / sn ** 3
+        # Fallback: the tangent line at the foot point, its slope floored (class docstring).
+        self._s = foot.s
+        c, sn, rho = math.cos(foot.heading), math.sin(foot.heading), foot.curvature
         if along_x:
-            return py, sn / c, rho / c ** 3
-        return px, c / sn, -rho / sn ** 3
+            c = math.copysign(max(abs(c), PATH_SLOPE_FLOOR), c)
+            return foot.y_ref + sn / c * (x - foot.x_ref), sn / c, rho / c ** 3
+        sn = math.copysign(max(abs(sn), PATH_SLOPE_FLOOR), sn)
+        return foot.x_ref + c / sn * (y - foot.y_ref), c / sn, -rho / sn ** 3
 
 
 def as_graph_reference(reference: Any) -> GraphReference:
@@ -344,15 +441,22 @@ def outer_loop(fs: FrameState, g: GraphValue, d_f: float, speed: float, wheelbas
     X_dot = a_dot); psi_dot_des = sigma*r_f; kinematic model (eq 4):
     tan(d_r_des) = tan(d_f) - L*psi_dot_des/V_G. In frame 'XY' with D = X_dot this is eq 27,
     in 'YX' eq 29'. ``v`` = a_dot*r_f is the demanded b_ddot (v_Y of eq 24). |D| is floored
-    at ``min_denominator`` (sign kept) near the singularity of Remark 1.
+    at ``min_denominator`` (sign kept) near the singularity of Remark 1, and never below
+    :data:`DENOMINATOR_FLOOR`: D vanishes when the vehicle moves perpendicular to the path
+    (exact) or to the abscissa axis (approx), so with ``min_denominator = 0`` an exact 0 would
+    otherwise divide. ``speed`` (V_G) must be > 0 (ValueError; the controller evaluates the
+    law only from ``min_speed`` on).
     """
+    if not speed > 0.0:
+        raise ValueError(f'outer_loop needs V_G > 0, got {speed!r}')
     a_dot, b_dot = fs.a_dot, fs.b_dot
     gv, g1, g2 = g
     e1 = gv - fs.b
     e1_dot = g1 * a_dot - b_dot
     denominator = a_dot + g1 * b_dot if exact else a_dot
-    if abs(denominator) < min_denominator:
-        denominator = math.copysign(min_denominator, denominator)
+    floor = max(min_denominator, DENOMINATOR_FLOOR)
+    if abs(denominator) < floor:
+        denominator = math.copysign(floor, denominator)
     numerator = K0 * e1 + K1 * e1_dot + g2 * a_dot * a_dot
     r_f = numerator / denominator
     yaw_rate = fs.sigma * r_f
@@ -380,10 +484,13 @@ def phi12(sigma: float, speed: float, denominator: float, wheelbase: float, d_r:
 
 class FrameSelector:
     """
-    Frame rule of 2.5 with hysteresis (eqs 28-30, C3-C6).
+    Frame rule of 2.5 with hysteresis (eqs 28-30, C3-C6) on a direction angle chi.
 
     Frame 'XY' while |cos chi| >= |sin chi| (C3, C4) at start; then XY -> YX when
-    |sin chi| > sin(pi/4 + h_sw), YX -> XY when |cos chi| > sin(pi/4 + h_sw).
+    |sin chi| > sin(pi/4 + h_sw), YX -> XY when |cos chi| > sin(pi/4 + h_sw). The controller
+    passes the path heading at the foot point for a path reference (the graph's slope is
+    then |tan| <= tan(pi/4 + h_sw) = 1.19 where the vehicle is) and the course of eq 26
+    otherwise (module docstring, frame swap).
     """
 
     def __init__(self, hysteresis: float) -> None:
@@ -395,7 +502,7 @@ class FrameSelector:
         self.frame = None
 
     def update(self, course: float, allow_swap: bool = True) -> str:
-        """Frame for course chi = atan2(Y_dot, X_dot) [rad] (eq 26)."""
+        """Frame for the direction chi [rad]: path heading, or course atan2(Y_dot, X_dot)."""
         c, s = abs(math.cos(course)), abs(math.sin(course))
         if not allow_swap:
             self.frame = 'XY'
@@ -412,7 +519,7 @@ class FrameSelector:
 
 class CommandFilter:
     """
-    Second-order command filter r_ddot = wn^2*(u - r) - 2*zeta*wn*r_dot (EQUATIONS.md 2.6).
+    Second-order command filter r_ddot = wn^2*(u - r) - 2*zeta*wn*r_dot (docs/equations.md 2.6).
 
     Gives the reference, its rate and its acceleration for a piecewise-constant input u
     (held over ``period``); the state update is the exact discretisation (matrix exponential),
@@ -514,7 +621,7 @@ def paper_backstepping(e1: float, e1_dot: float, d_r: float, d_r_dot: float, ref
                        ref_dot: float, ref_ddot: float, phi: float, J_r: float, B_r: float,
                        M_Tr_hat: float, K0: float, K2: float, K3: float) -> InnerLoop:
     """
-    Printed law (43), rear_law = 'paper' (EQUATIONS.md 2.6, reconstructed signs).
+    Printed law (43), rear_law = 'paper' (docs/equations.md 2.6, reconstructed signs).
 
     U_r = B_r*d_r_dot + J_r*(d_r_des_ddot + Phi12*e1_dot - K2*Dd_r - K3*Dw_r) (+ M_Tr_hat),
     Dd_r = d_r - d_r_des, Dw_r = d_r_dot - d_r_des_dot; V2 of eq 37 (the paper's claim (45)
@@ -532,9 +639,9 @@ def paper_backstepping(e1: float, e1_dot: float, d_r: float, d_r_dot: float, ref
 @dataclass(frozen=True)
 class RearSteerParams:
     """
-    Gains, filters, limits and options of the rear-steer FTC (SI units; EQUATIONS.md 2.4-2.6).
+    Gains, filters, limits and options of the rear-steer FTC (SI units; docs/equations.md 2.4-2.6).
 
-    Defaults: the [fix] forms and [proposed] values of EQUATIONS.md 2.4-2.6, plus the yaw-rate
+    Defaults: the [fix] forms and [proposed] values of docs/equations.md 2.4-2.6, plus the yaw-rate
     model-matching term (``yaw_rate_gain``, module docstring; 0 = the paper's outer loop).
     ``angle_limit`` and ``torque_limit`` = 0 mean "the vehicle's" rear_steer_max and
     steer_torque_max.
@@ -606,7 +713,7 @@ class RearSteerOutput:
     travel limit, before the rate limit [rad] (computed when idle too). e1, e1_dot [m, m/s],
     frame: outer-loop error in the frame of this step. lyapunov: Va (corrected) or V2
     (paper) [m^2/s^2], 0 when idle. saturated: the travel limit or the torque limit was
-    active. held: non-finite inputs, the previous output is repeated.
+    active. held: non-finite inputs (or reference values), the previous output is repeated.
     """
 
     active: bool
@@ -768,7 +875,13 @@ class RearSteerController:
         course = math.atan2(y_dot, x_dot)                        # eq 26, atan2 form
         allow_swap = p.frame_swap and graph.supports('YX')
         previous_frame = self._frames.frame
-        frame = self._frames.update(course, allow_swap)
+        # Frame from the PATH heading where the reference has one (2.5, module docstring): the
+        # graph's divisor cos/sin is the path's, so choosing it from the course made the graph
+        # of a path crossing the abscissa axis singular (ZeroDivisionError) whenever course and
+        # path heading differ by ~40 deg or more (large heading error, or a wrong branch).
+        tangent = getattr(graph, 'tangent_heading', None)
+        direction = course if tangent is None else tangent(x, y)
+        frame = self._frames.update(direction, allow_swap)
         if previous_frame is not None and frame != previous_frame:
             self._phi_dot.reset()                                 # Phi12 changes with the frame
             self._ramping = True                                  # bumpless frame transfer
@@ -776,6 +889,12 @@ class RearSteerController:
         exact = p.reference_acceleration == 'exact'
         if speed >= p.min_speed:
             g = graph.graph(frame, x, y)
+            if not (math.isfinite(g[0]) and math.isfinite(g[1]) and math.isfinite(g[2])):
+                # Only a user callable (FunctionGraph) can give this (PathGraph is finite in
+                # any frame): treated like a non-finite input, the last output is held.
+                self.invalid_inputs += 1
+                previous = self._last if self._last is not None else self._idle(0.0, 0.0)
+                return replace(previous, held=True)
             outer = outer_loop(fs, g, d_f, speed, self.wheelbase, p.K0, p.K1, exact,
                                p.min_denominator_ratio * speed)
         else:

@@ -183,7 +183,7 @@ REAR_STEER_PARAMS = {
     "reference_rate_limit": ParamSpec("rate limit of the reference at activation [rad/s]", 0.01, 100.0),
     "actuation": ParamSpec("active output", choices=("torque", "angle")),
     "reference_acceleration": ParamSpec("reference acceleration", choices=("exact", "approx")),
-    "frame_swap": ParamSpec("swap X and Y near +-90 deg course (docs/equations.md 2.5)"),
+    "frame_swap": ParamSpec("swap X and Y near +-90 deg path heading (docs/equations.md 2.5)"),
     "yaw_rate_gain": ParamSpec("yaw-rate model-matching term [s]; 0 = eq 27 as printed", 0.0, 10.0),
 }
 

@@ -1,7 +1,7 @@
 """
 Tests of the active rear-steer FTC of seed 001 (ftc_controller.rear_steer), no ROS.
 
-Equation numbers: EQUATIONS.md section 2 (2.1-2.6), 4.2. Models used here:
+Equation numbers: docs/equations.md section 2 (2.1-2.6), 4.2. Models used here:
 
 * the design model: kinematic 4WS model (eq 4 rows X, Y, psi; eq 6) with V_G constant,
   integrated with RK4, and the torque-driven rear axle of eq 39, J_r*d_r_ddot = U_r -
@@ -128,12 +128,12 @@ def simulate_axle(controller: RearSteerController, reference: Any, s0: np.ndarra
             s[3], s[4] = 0.0, 0.0
         if out.mode == 'torque':
             for _ in range(substeps):
-                s = rk4(lambda _t, x: kinematic_with_axle(speed, front, out.actuator_torque, x),
+                s = rk4(lambda _t, x, front=front, u=out.actuator_torque: kinematic_with_axle(speed, front, u, x),
                         t, s, period / substeps)
         else:
             s[3], s[4] = out.reference_angle, 0.0
             for _ in range(substeps):
-                s = rk4(lambda _t, x: np.append(kinematic(speed, front, x[3], x[2]), [0, 0]),
+                s = rk4(lambda _t, x, front=front: np.append(kinematic(speed, front, x[3], x[2]), [0, 0]),
                         t, s, period / substeps)
         t += period
     return outs, np.array(states)
@@ -331,9 +331,17 @@ def test_frame_swap_full_lap_on_a_circle_is_continuous() -> None:
     frames = [o.frame for o in outs]
     swaps = [k for k in range(1, len(frames)) if frames[k] != frames[k - 1]]
     assert len(swaps) == 4                                  # 50, 140, 230, 320 deg (+-)
-    courses = [math.degrees(states[k, 2]) % 360.0 for k in swaps]
-    for course, nominal in zip(courses, (50.0, 140.0, 230.0, 320.0)):
-        assert abs(course - nominal) < 1.5                 # hysteresis of 5 deg past 45
+    # The frame follows the PATH heading at the foot point (2.5 rule on theta, rear_steer
+    # docstring): each swap is at the first sample past 45 +- 5 deg of tangent, i.e. within
+    # one period of tangent turn (V*DT/R = 0.143 deg on the path, 2 % more 0.8 m inside) of
+    # it, although the car starts 0.8 m off the path and converges with a heading error of
+    # 4.4 deg at the first swap (the course rule swapped there at 53.7 deg of tangent).
+    s_start = 40.0 * math.radians(41.0)
+    tangents = [math.degrees(path.project(states[k, 0], states[k, 1],
+                                          s_hint=s_start + speed * k * DT).heading) % 360.0
+                for k in swaps]
+    for tangent, nominal in zip(tangents, (50.0, 140.0, 230.0, 320.0)):
+        assert 0.0 <= tangent - nominal < 0.15             # hysteresis of 5 deg past 45
     torque = np.array([o.actuator_torque for o in outs])
     ref = np.array([o.reference_angle for o in outs])
     desired = np.array([o.desired_angle for o in outs])

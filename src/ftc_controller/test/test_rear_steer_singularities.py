@@ -22,14 +22,15 @@ the headless drives that crashed.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Optional
 
 from ftc_common.paths import make_path, Path
 from ftc_common.vehicle import load_vehicle_params
-from ftc_controller.rear_steer import (FrameSelector, PATH_SLOPE_FLOOR, PathGraph,
-                                       RearSteerController, RearSteerOutput, RearSteerParams)
+from ftc_controller.rear_steer import (DENOMINATOR_FLOOR, flat_heading, flat_virtual_input,
+                                       frame_state, FrameSelector, FunctionGraph, outer_loop,
+                                       PATH_SLOPE_FLOOR, PathGraph, RearSteerController,
+                                       RearSteerOutput, RearSteerParams)
 import numpy as np
 import pytest
 
@@ -115,7 +116,7 @@ def test_path_graph_on_straights_in_every_direction(heading_deg: float) -> None:
         # the frame rule reads the path heading at the foot point: the line's heading
         assert math.cos(graph.tangent_heading(x, y)) == pytest.approx(c, abs=1e-12)
         assert math.sin(graph.tangent_heading(x, y)) == pytest.approx(sn, abs=1e-12)
-        for frame, a, b, divisor, other in (('XY', x, y, c, sn), ('YX', y, x, sn, c)):
+        for frame, a, _b, divisor, other in (('XY', x, y, c, sn), ('YX', y, x, sn, c)):
             g, g1, g2 = graph.graph(frame, x, y)
             assert all(map(math.isfinite, (g, g1, g2)))          # no division by 0
             assert abs(g1) <= 1.0 / PATH_SLOPE_FLOOR + 1e-9     # |g'| <= 1/floor
@@ -153,6 +154,10 @@ def test_path_graph_around_a_full_circle(offset: float) -> None:
     graph = PathGraph(path)
     frames = FrameSelector(P.swap_hysteresis)
     feet, seen = [], set()
+    # the rule keeps the tangent at the FOOT point within 50 deg of the abscissa; the graph
+    # point (on the vertical or horizontal through the car) is |offset|*|g'| further along,
+    # where the tangent has turned by that arc over R (0.5 deg at 0.3 m)
+    worst = math.pi / 4.0 + P.swap_hysteresis + abs(offset) * MAX_SLOPE / (radius - abs(offset))
     for phi in np.radians(np.arange(0.0, 359.0, 0.5)):
         r = radius - offset                      # centre (0, R): left of the path is inside
         x, y = r * math.sin(phi), radius - r * math.cos(phi)
@@ -161,15 +166,15 @@ def test_path_graph_around_a_full_circle(offset: float) -> None:
         g, g1, g2 = graph.graph(frame, x, y)
         feet.append(graph.foot_s)
         assert all(map(math.isfinite, (g, g1, g2)))
-        assert abs(g1) <= MAX_SLOPE + 1e-9     # the path within 50 deg of the abscissa
+        assert abs(g1) <= math.tan(worst) * (1.0 + 1e-9)
         # (a, g) on the circle x^2 + (y - R)^2 = R^2, and g' its slope there (implicit
         # derivative: dy/dx = -x/(y - R), dx/dy = -(y - R)/x)
         px, py = (x, g) if frame == 'XY' else (g, y)
         assert math.hypot(px, py - radius) == pytest.approx(radius, abs=1e-7)
         slope = -px / (py - radius) if frame == 'XY' else -(py - radius) / px
         assert g1 == pytest.approx(slope, rel=1e-6, abs=1e-9)
-        # g'' = rho/cos^3 (or -rho/sin^3) with the divisor >= cos(50 deg) -> |g''| bounded
-        assert abs(g2) <= (1.0 / radius) / math.cos(math.pi / 4.0 + P.swap_hysteresis) ** 3
+        # g'' = rho/cos^3 (or -rho/sin^3) with the divisor >= cos(worst): bounded
+        assert abs(g2) <= (1.0 / radius) / math.cos(worst) ** 3 * (1.0 + 1e-9)
     assert seen == {'XY', 'YX'}
     assert np.all(np.diff(feet) > 0.0)                     # one branch, followed forwards
     assert feet[-1] == pytest.approx(path.length * 359.0 / 360.0 - 0.5 * math.pi * radius
@@ -203,7 +208,10 @@ def test_controller_on_straights_in_every_direction(heading_deg: float) -> None:
     s0 = np.array([20.0 * c - 0.5 * sn, 20.0 * sn + 0.5 * c, theta + 0.1, 0.0, 0.0])
     outs, states = drive(RearSteerController(P, VEH, DT), path, s0, 10.0, 6.0, d_f=0.02)
     assert all(finite_output(o) for o in outs)
-    assert {o.frame for o in outs} == {expected_frame(theta)}   # no swap on a straight
+    frames = {o.frame for o in outs}
+    assert len(frames) == 1                    # no swap on a straight, whatever the course
+    if abs(abs(c) - abs(sn)) > 1e-9:           # at the diagonals both frames are as good
+        assert frames == {expected_frame(theta)}
     x, y = states[-1, 0], states[-1, 1]
     # normal offset after 6 s: the critically damped outer loop (wn = 2 rad/s) leaves
     # (1 + 2t)*exp(-2t)*0.5 m ~ 4e-5 m; the command filter and the axle add little
@@ -258,70 +266,27 @@ def test_controller_full_turn_from_the_start_of_a_closed_circle_with_noise(activ
     assert 0.0 < ctrl._graph.foot_s < path.length
 
 
-# --- the headless drives that crashed --------------------------------------------------------
-
-def _noisy(scenario_name: str, seed: int, **changes):
-    from ftc_tools.campaign import load_campaign
-    from vehicle_sim.scenario import FrozenDict, load_scenario
-    base = load_scenario(scenario_name)
-    return dataclasses.replace(base, sensor_overrides=FrozenDict(dict(load_campaign().sensors)),
-                               seed=seed, **changes)
-
-
-def _recorded(monkeypatch) -> list[RearSteerOutput]:
-    """Every RearSteerOutput of the next runs (the stage calls RearSteerController.step)."""
-    outs: list[RearSteerOutput] = []
-    step = RearSteerController.step
-
-    def recording(self, *args, **kw):
-        out = step(self, *args, **kw)
-        outs.append(out)
-        return out
-
-    monkeypatch.setattr(RearSteerController, 'step', recording)
-    return outs
-
-
-@pytest.mark.parametrize('configuration', ['active_ftc', 'combined_ftc'])
-@pytest.mark.parametrize('seed', [4, 7, 8])
-def test_noisy_steady_state_circle_does_not_crash(monkeypatch, configuration: str,
-                                                  seed: int) -> None:
-    """The shipped fault-free circle with the campaign's sensor noise: these seeds raised
-    ZeroDivisionError at 3.7 s. Now: no exception, every series and rear-steer output finite,
-    idle all run (no fault, no alarm), and the idle law on the start branch (|e1| small)."""
-    pytest.importorskip('ftc_tools.headless')
-    from ftc_tools.headless import run_headless
-    outs = _recorded(monkeypatch)
-    run = run_headless(_noisy('steady_state_circle', seed), configuration, record=False)
-    assert len(outs) == len(run.t)                          # the law ran every period
-    assert all(finite_output(o) and not o.held for o in outs)
-    for series in (run.rear_steer_ref, run.rear_steer_torque, run.front_steer_cmd,
-                   run.lateral_offset, run.heading_error):
-        assert np.all(np.isfinite(series))
-    assert not np.any(run.rear_steer_active > 0.5)         # fault-free: never activated
-    # fault-free tracking as on the other seeds (0.033-0.048 m measured)
-    assert np.max(np.abs(run.lateral_offset)) < 0.1
-    assert max(abs(o.e1) for o in outs) < 0.3              # 18 m when the end branch was taken
-
-
-def test_stuck_front_steer_at_large_heading_error_does_not_crash(monkeypatch) -> None:
-    """A campaign draw that crashed at 9.49 s (active_ftc, front steer stuck at 4.264 s on the
-    lane change, noise seed 2714667656): the car spins, heading error > 60 deg while the rear
-    steering is active, on a path whose heading is 0 (sin = 0). Now: no exception, finite
-    outputs, the frame the path's ('XY') whatever the course."""
-    pytest.importorskip('ftc_tools.headless')
-    from ftc_tools.headless import run_headless
-    from vehicle_sim.faults import FaultSpec
-    stuck = FaultSpec(kind='steer_stuck', target='front_steer', magnitude=0.0, onset_s=4.264)
-    scenario = _noisy('chen2019_case1_lane_change_nofault', 2714667656, duration_s=10.0,
-                      faults=(stuck,))
-    outs = _recorded(monkeypatch)
-    run = run_headless(scenario, 'active_ftc', record=False)
-    assert all(finite_output(o) for o in outs)
-    active = run.rear_steer_active > 0.5
-    assert active.any()
-    assert np.degrees(np.max(np.abs(run.heading_error[active]))) > 60.0   # the regime
-    for series in (run.rear_steer_ref, run.rear_steer_torque, run.lateral_offset):
-        assert np.all(np.isfinite(series))
-    # after the lane change (x > 170 m, t > 8.5 s) the path runs along X: frame 'XY' only
-    assert {o.frame for o, t in zip(outs, run.t) if t > 9.0} == {'XY'}
+def test_the_other_divisions_through_zero_are_guarded() -> None:
+    """Every other divisor of the module that a state can drive to 0."""
+    # D = a_dot + g'*b_dot is 0 when the car moves perpendicular to the path; with no floor
+    # asked (min_denominator 0, the function's default) the absolute floor still applies
+    across = frame_state('XY', 10.0, -0.5, 0.0, 12.0)        # path along X, car along Y
+    out = outer_loop(across, (0.0, 0.0, 0.0), 0.02, 12.0, L, 4.0, 4.0)
+    assert abs(out.denominator) == DENOMINATOR_FLOOR and math.isfinite(out.rear_angle)
+    # V_G divides the yaw term and the flat maps: refused at rest, and at |psi| = pi/2 for
+    # eq 17 (the singularity the frame swap avoids), instead of ZeroDivisionError
+    with pytest.raises(ValueError, match='V_G > 0'):
+        outer_loop(across, (0.0, 0.0, 0.0), 0.02, 0.0, L, 4.0, 4.0)
+    with pytest.raises(ValueError, match='V_G > 0'):
+        flat_heading(0.0, 0.0)
+    for y_dot, speed in ((12.0, 12.0), (-12.0, 12.0), (0.0, 0.0)):
+        with pytest.raises(ValueError, match='singular'):
+            flat_virtual_input(y_dot, 1.0, speed, L)
+    assert flat_heading(12.0, 12.0) == pytest.approx(0.5 * math.pi)   # clipped, as documented
+    # a user graph that leaves its domain (here 1/x at x = 0) holds the last output
+    ctrl = RearSteerController(P, VEH, DT)
+    ref = FunctionGraph(lambda x: (0.0, 0.0, 1.0 / x if x else math.inf))
+    good = ctrl.step(0.0, 5.0, 0.0, 0.0, 12.0, 0.0, 0.0, 0.0, 0.0, ref)
+    bad = ctrl.step(0.01, 0.0, 0.0, 0.0, 12.0, 0.0, 0.0, 0.0, 0.0, ref)
+    assert bad.held and not good.held and ctrl.invalid_inputs == 1
+    assert bad.desired_angle == good.desired_angle

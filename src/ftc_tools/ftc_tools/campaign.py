@@ -13,10 +13,14 @@ no ROS) over K worker processes, and writes to the output directory:
 * ``series.npz``: the control-rate residuals and the 20 Hz frame features of every run
   (what the detectors see; ``scripts/ftc report`` re-scores them for its threshold sweeps);
 * ``summary.json`` / ``summary.md``: per detector, over the held-out runs: seed 002's FD
-  rate, FD time and loss rate (EQUATIONS.md 3.4, :mod:`fault_monitor.detection`), frame
+  rate, FD time and loss rate (docs/equations.md 3.4, :mod:`fault_monitor.detection`), frame
   false-positive rate, run detection rate, false-alarm rate, median / p95 delay;
 * ``tree.txt``: the trained tree and its feature importances; ``campaign.yaml``: the campaign
-  file used, with the seed and run count (so the directory says how to reproduce it).
+  file used, with the seed and run count (so the directory says how to reproduce it);
+* ``crashes/run-<i>.txt``: the traceback of every run that raised. A crashed run does not end
+  the campaign: it is listed in runs.csv (``crashed`` true, no outcome), counted in
+  summary.json (``runs_crashed``, ``crashes``) and summary.md, and left out of the scoring
+  (no series; the detectors are trained, calibrated and scored on the other runs).
 
 Detectors (all latched, evaluated on the recorded series with the pure code of
 ``fault_monitor``):
@@ -45,6 +49,7 @@ import os
 import signal
 import sys
 import time
+import traceback
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
@@ -397,11 +402,40 @@ def run_spec(spec: RunSpec, config: CampaignConfig) -> dict[str, Any]:
             'wall_s': wall}
 
 
+def crash_record(spec: RunSpec, error: BaseException, wall_s: float = 0.0) -> dict[str, Any]:
+    """What a run that raised leaves: its index, the error line and the traceback text."""
+    return {'index': spec.index, 'crashed': True, 'error': f'{type(error).__name__}: {error}',
+            'traceback': ''.join(traceback.format_exception(type(error), error,
+                                                            error.__traceback__)),
+            'wall_s': wall_s}
+
+
+def is_crashed(result: Mapping[str, Any]) -> bool:
+    """True for a :func:`crash_record`."""
+    return bool(result.get('crashed', False))
+
+
+def run_or_crash(spec: RunSpec, config: CampaignConfig) -> dict[str, Any]:
+    """
+    :func:`run_spec`, or its :func:`crash_record` if it raises: one run's failure (e.g. a
+    controller dividing by zero) is that run's outcome, not the campaign's. Only Exception is
+    caught; KeyboardInterrupt and SystemExit still stop the campaign (Ctrl-C).
+    """
+    start = time.perf_counter()
+    try:
+        return run_spec(spec, config)
+    except Exception as err:    # noqa: BLE001 - recorded with its traceback
+        return crash_record(spec, err, time.perf_counter() - start)
+
+
 # --- the data of a campaign ------------------------------------------------------------------
 
 @dataclass
 class CampaignData:
-    """The runs of a campaign and what the detectors see of each (``results[i]`` of specs[i])."""
+    """
+    The runs of a campaign and what the detectors see of each: ``results`` holds one entry
+    per finished run, :func:`run_spec`'s or a :func:`crash_record` (``crashed``).
+    """
 
     specs: list[RunSpec]
     results: list[dict[str, Any]]
@@ -410,19 +444,33 @@ class CampaignData:
 
     @property
     def complete(self) -> bool:
+        """Every requested run finished (crashed runs included: they were not interrupted)."""
         return len(self.results) == self.requested_runs
 
+    @property
+    def scored_results(self) -> list[dict[str, Any]]:
+        """The results of the runs that did not crash (what the detectors see)."""
+        return [r for r in self.results if not is_crashed(r)]
+
+    @property
+    def crashed(self) -> list[dict[str, Any]]:
+        """The crash records, in run order."""
+        return [r for r in self.results if is_crashed(r)]
+
     def save(self, path: Path) -> None:
-        """``series.npz``: ragged series concatenated, with offsets per run."""
+        """``series.npz``: ragged series concatenated, with offsets per run (crashed runs have
+        none and are not in it)."""
+        results = self.scored_results
+
         def cat(key: str) -> tuple[np.ndarray, np.ndarray]:
-            parts = [r[key] for r in self.results]
+            parts = [r[key] for r in results]
             offsets = np.cumsum([0] + [len(p) for p in parts])
             return (np.concatenate(parts) if parts else np.zeros(0)), offsets
         arrays = {}
         for key in ('abs_residual', 'g_hat_norm', 'features', 'frame_t'):
             arrays[key], arrays[key + '_offsets'] = cat(key)
-        arrays['index'] = np.array([r['index'] for r in self.results], dtype=np.int64)
-        arrays['period'] = np.array([r['period'] for r in self.results])
+        arrays['index'] = np.array([r['index'] for r in results], dtype=np.int64)
+        arrays['period'] = np.array([r['period'] for r in results])
         arrays['feature_names'] = np.array(FEATURES)
         np.savez_compressed(path, **arrays)
 
@@ -664,7 +712,7 @@ def _init_worker(config: CampaignConfig) -> None:
 
 def _worker_run(spec: RunSpec) -> dict[str, Any]:
     assert _WORKER_CONFIG is not None
-    return run_spec(spec, _WORKER_CONFIG)
+    return run_or_crash(spec, _WORKER_CONFIG)     # a raising run returns its crash record
 
 
 def execute(specs: Sequence[RunSpec], config: CampaignConfig, workers: int = 1,
@@ -672,6 +720,7 @@ def execute(specs: Sequence[RunSpec], config: CampaignConfig, workers: int = 1,
     """
     Run ``specs`` over ``workers`` processes (1: in this process). Returns (results in spec
     order, interrupted): on Ctrl-C the finished runs are returned with interrupted = True.
+    A run that raises gives its :func:`crash_record` and the others go on.
     """
     results: dict[int, dict] = {}
     interrupted = False
@@ -679,7 +728,7 @@ def execute(specs: Sequence[RunSpec], config: CampaignConfig, workers: int = 1,
         if workers <= 1:
             _single_threaded_blas()
             for spec in specs:
-                results[spec.index] = run_spec(spec, config)
+                results[spec.index] = run_or_crash(spec, config)
                 if on_result:
                     on_result(len(results))
         else:
@@ -712,11 +761,20 @@ def _fmt(value: Any) -> str:
 
 
 RUN_COLUMNS = ('run', 'split', 'scenario', 'duration_s', 'fault_kind', 'fault_target',
-               'magnitude', 'frequency_hz', 'onset_s', 'noise_seed', 'max_abs_e_m', 'left_lane')
+               'magnitude', 'frequency_hz', 'onset_s', 'noise_seed', 'max_abs_e_m', 'left_lane',
+               'crashed')
+#: Directory of a campaign directory with the traceback of each crashed run.
+CRASH_DIR = 'crashes'
+
+
+def crash_file(index: int) -> str:
+    """Path of run ``index``'s traceback, relative to the campaign directory."""
+    return f'{CRASH_DIR}/run-{index}.txt'
 
 
 def run_rows(data: CampaignData, scored: Scored) -> list[dict[str, str]]:
-    """runs.csv rows: the draw, the outcome, and per detector alarm/delay/false alarm/frames."""
+    """runs.csv rows: the draw, the outcome, and per detector alarm/delay/false alarm/frames
+    (a crashed run: ``crashed`` true, the outcome and detector columns empty)."""
     result_of = {r['index']: r for r in data.results}
     position = {index: j for j, index in enumerate(scored.runs)}
     rows = []
@@ -728,8 +786,8 @@ def run_rows(data: CampaignData, scored: Scored) -> list[dict[str, str]]:
         row = {'run': s.index, 'split': s.split, 'scenario': s.scenario, 'duration_s': s.duration_s,
                'fault_kind': f.kind if f else 'none', 'fault_target': f.target if f else '',
                'magnitude': f.magnitude if f else None, 'frequency_hz': f.frequency_hz if f else None,
-               'onset_s': s.onset_s, 'noise_seed': s.seed, 'max_abs_e_m': r['max_abs_e_m'],
-               'left_lane': r['left_lane']}
+               'onset_s': s.onset_s, 'noise_seed': s.seed, 'max_abs_e_m': r.get('max_abs_e_m'),
+               'left_lane': r.get('left_lane'), 'crashed': is_crashed(r)}
         for name in DETECTORS:
             j = position.get(s.index)
             if name not in scored.outcomes or j is None:
@@ -757,26 +815,62 @@ def summary_table(sums: Mapping[str, detection.DetectorSummary], title: str) -> 
     return '\n'.join(lines)
 
 
+def threshold_text(config, thresholds: dict[str, float]) -> str:
+    """One paragraph: the loop, the thresholds used (calibrated or given), the metrics."""
+    def th(name: str, det, unit: str = '') -> str:
+        value = thresholds.get(name)
+        how = ' (calibrated on the training runs)' if det.threshold is None else ''
+        return '-' if value is None else f'{value:.4g}{unit}{how}'
+    return (f"Loop: {config.configuration}. Alarms: |r| > {th('residual', config.residual, ' m')} on "
+            f"{config.residual.debounce} periods; ||g_hat|| > {th('g_hat', config.g_hat)} on "
+            f"{config.g_hat.debounce} periods; tree P(faulty) > {th('tree', config.tree_threshold)} "
+            f"on {config.tree_threshold.debounce} frames; nothing judged before "
+            f"{config.arm_s:g} s. FD rate, loss rate: seed 002 eqs 15, 17 (pooled 20 Hz frames); "
+            "FD time: the detector's computation per frame (eq 16).")
+
+
 def write_campaign(out: Path, data: CampaignData, config: CampaignConfig, wall_s: float,
                    workers: int) -> dict[str, Any]:
-    """Score ``data`` and write runs.csv, series.npz, summary.json/.md, tree.txt, campaign.yaml."""
+    """
+    Score ``data`` and write runs.csv, series.npz, summary.json/.md, tree.txt, campaign.yaml
+    and crashes/run-<i>.txt (crashed runs: listed and counted, not scored; CampaignError
+    after writing runs.csv and the tracebacks if every run crashed).
+    """
     out.mkdir(parents=True, exist_ok=True)
-    series = {r['index']: r for r in data.results}
+    series = {r['index']: r for r in data.scored_results}
+    crashed = data.crashed
+    spec_of = {s.index: s for s in data.specs}
+    if crashed:
+        (out / CRASH_DIR).mkdir(exist_ok=True)
+        for r in crashed:
+            s = spec_of[r['index']]
+            (out / crash_file(s.index)).write_text(
+                f'run {s.index} ({s.split}): {s.scenario}, {s.duration_s:g} s, noise seed {s.seed}, '
+                f'fault {s.fault!r}, configuration {config.configuration}\n'
+                f'{r["error"]}\n\n{r["traceback"]}')
+    if not series:
+        _write_runs_csv(out, run_rows(data, Scored([], {}, {}, None, {}, [])))
+        raise CampaignError(f'every run crashed (tracebacks in {out / CRASH_DIR}); nothing to score')
     scored_all = score(data.specs, series, config, data.seed)
     held_out = scored_all.only(data.specs, 'test')
-    rows = run_rows(data, scored_all)
-    columns = list(RUN_COLUMNS) + [f'{d}_{k}' for d in DETECTORS for k in (
-        'alarm_s', 'delay_s', 'false_alarm', 'faulty_frames', 'detected_frames')]
-    with open(out / 'runs.csv', 'w', newline='') as fh:
-        writer = csv.DictWriter(fh, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(rows)
+    _write_runs_csv(out, run_rows(data, scored_all))
     data.save(out / 'series.npz')
     sums = summaries(held_out)
     done = len(data.results)
     simulated = sum(s.duration_s for s in data.specs if s.index in series)
+    notes = list(held_out.notes)
+    if crashed:
+        held = sum(1 for r in crashed if spec_of[r['index']].split == 'test')
+        notes.append(f'{len(crashed)} of the {done} finished runs crashed (runs '
+                     f"{', '.join(str(r['index']) for r in crashed)}; tracebacks in {CRASH_DIR}/): "
+                     f'not scored; the detectors were trained, calibrated and scored on the '
+                     f'other runs ({held} of the crashed runs were held out)')
     summary = {
         'seed': data.seed, 'runs_requested': data.requested_runs, 'runs_completed': done,
+        'runs_crashed': len(crashed),
+        'crashes': [{'run': r['index'], 'scenario': spec_of[r['index']].scenario,
+                     'split': spec_of[r['index']].split, 'error': r['error'],
+                     'traceback': crash_file(r['index'])} for r in crashed],
         'complete': data.complete, 'workers': workers, 'configuration': config.configuration,
         'campaign_file': config.source,
         'held_out_runs': len(held_out.runs),
@@ -789,7 +883,7 @@ def write_campaign(out: Path, data: CampaignData, config: CampaignConfig, wall_s
         'calibrated': [name for name, det in (('residual', config.residual), ('g_hat', config.g_hat),
                                               ('tree', config.tree_threshold)) if det.threshold is None],
         'arm_s': config.arm_s, 'tree_params': dataclasses.asdict(config.tree),
-        'notes': held_out.notes,
+        'notes': notes,
     }
     if held_out.tree is not None:
         summary['tree_importances'] = held_out.tree.importances()
@@ -799,17 +893,26 @@ def write_campaign(out: Path, data: CampaignData, config: CampaignConfig, wall_s
             + '\n' + held_out.tree.describe())
     (out / 'summary.json').write_text(json.dumps(summary, indent=2, default=_json_default) + '\n')
     title = (f'Campaign seed {data.seed}: {done}/{data.requested_runs} runs '
-             f'({"complete" if data.complete else "INTERRUPTED, partial"}), detectors scored on '
+             f'({"complete" if data.complete else "INTERRUPTED, partial"}, {len(crashed)} '
+             f'crashed{": not scored" if crashed else ""}), detectors scored on '
              f'{summary["held_out_runs"]} held-out runs ({summary["held_out_faulty_runs"]} faulty)')
-    from ftc_tools.campaign_report import threshold_text
     table = summary_table(sums, title) + '\n\n' + threshold_text(config, held_out.thresholds)
-    notes = ''.join(f'\nnote: {n}' for n in held_out.notes)
-    (out / 'summary.md').write_text(table + '\n' + notes + '\n')
+    notes_text = ''.join(f'\nnote: {n}' for n in notes)
+    (out / 'summary.md').write_text(table + '\n' + notes_text + '\n')
     (out / 'campaign.yaml').write_text(
         f'# scripts/ftc campaign --runs {data.requested_runs} --seed {data.seed} --campaign '
         f'{config.source}\n' + Path(config.source).read_text())
-    summary['table'] = table + notes
+    summary['table'] = table + notes_text
     return summary
+
+
+def _write_runs_csv(out: Path, rows: list[dict[str, str]]) -> None:
+    columns = list(RUN_COLUMNS) + [f'{d}_{k}' for d in DETECTORS for k in (
+        'alarm_s', 'delay_s', 'false_alarm', 'faulty_frames', 'detected_frames')]
+    with open(out / 'runs.csv', 'w', newline='') as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
 
 
 def _json_default(value: Any) -> Any:
@@ -846,6 +949,9 @@ def run_campaign(out: Path, runs: int, workers: int = 1, seed: int = 0,
         raise CampaignError('no run finished; nothing to write')
     data = CampaignData(specs, results, seed, runs)
     summary = write_campaign(out, data, config, wall, workers)
+    if data.crashed:
+        print(f'campaign: {len(data.crashed)} of {len(results)} runs crashed (tracebacks in '
+              f'{out / CRASH_DIR}); the detectors skip them', file=sys.stderr)
     summary['interrupted'] = interrupted
     return summary
 
@@ -858,7 +964,7 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-__all__ = ['CampaignConfig', 'CampaignData', 'CampaignError', 'DETECTORS', 'RunSpec', 'by_kind',
-           'default_campaign_file', 'draw_run', 'draw_runs', 'execute', 'load_campaign',
-           'load_series', 'run_campaign', 'run_spec', 'score', 'summaries', 'train_tree',
-           'write_campaign']
+__all__ = ['CRASH_DIR', 'CampaignConfig', 'CampaignData', 'CampaignError', 'DETECTORS', 'RunSpec',
+           'by_kind', 'crash_file', 'crash_record', 'default_campaign_file', 'draw_run',
+           'draw_runs', 'execute', 'is_crashed', 'load_campaign', 'load_series', 'run_campaign',
+           'run_or_crash', 'run_spec', 'score', 'summaries', 'train_tree', 'write_campaign']

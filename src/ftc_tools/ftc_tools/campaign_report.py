@@ -4,7 +4,8 @@
 Reads what ``scripts/ftc campaign`` wrote (campaign.yaml, runs.csv, series.npz,
 summary.json), re-scores the held-out runs with the same functions
 (:func:`ftc_tools.campaign.score`; the tree is retrained on the same runs with the same
-seed, so it is the campaign's tree) and writes to OUT:
+seed, so it is the campaign's tree; crashed runs, ``crashed`` in runs.csv, have no series and
+are skipped, and the report counts them) and writes to OUT:
 
 * ``report.md``: the summary table (seed 002's FD rate, loss rate and FD time per frame,
   frame false positives, run detection and false-alarm rates, median / p95 delay), the run
@@ -28,8 +29,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ftc_tools.campaign import (CampaignError, DETECTORS, RunSpec, ThresholdDetector, by_kind,
-                                load_campaign, load_series, score, summaries, summary_table)
+from ftc_tools.campaign import (CampaignError, threshold_text, crash_file, DETECTORS, RunSpec, ThresholdDetector,
+                                by_kind, load_campaign, load_series, score, summaries,
+                                summary_table)
 from vehicle_sim.faults import FaultSpec
 
 #: Threshold grids of the sweeps.
@@ -60,6 +62,13 @@ def read_specs(path: Path) -> list[RunSpec]:
     return specs
 
 
+def read_crashed(path: Path) -> list[int]:
+    """Indices of the crashed runs of a runs.csv (none for directories written before the
+    ``crashed`` column existed)."""
+    with open(path, newline='') as fh:
+        return [int(row['run']) for row in csv.DictReader(fh) if row.get('crashed') == 'true']
+
+
 def load_campaign_dir(directory: Path):
     """(config, specs, series, summary) of a campaign directory; CampaignError if incomplete."""
     directory = Path(directory)
@@ -73,13 +82,14 @@ def load_campaign_dir(directory: Path):
     try:
         config = load_campaign(directory / 'campaign.yaml')
         specs = read_specs(directory / 'runs.csv')
+        crashed = set(read_crashed(directory / 'runs.csv'))
         series = load_series(directory / 'series.npz')
         summary = json.loads((directory / 'summary.json').read_text())
     except (KeyError, ValueError, OSError) as err:
         if isinstance(err, CampaignError):
             raise
         raise CampaignError(f'{directory}: unreadable campaign files ({type(err).__name__}: {err})') from None
-    if set(series) != {s.index for s in specs}:
+    if set(series) != {s.index for s in specs} - crashed:     # crashed runs have no series
         raise CampaignError(f'{directory}: runs.csv and series.npz list different runs')
     return config, specs, series, summary
 
@@ -119,7 +129,7 @@ def plot_delays(held_out, path: Path) -> Path:
     ax = fig.add_subplot()
     names = list(held_out.outcomes)
     data = [[o.delay_s for o in held_out.outcomes[n] if o.delay_s is not None] for n in names]
-    for i, (name, d) in enumerate(zip(names, data)):
+    for i, d in enumerate(data):
         if d:
             ax.boxplot([d], positions=[i], widths=0.5, showfliers=True)
             ax.scatter(np.full(len(d), i) + np.random.default_rng(i).uniform(-0.15, 0.15, len(d)),
@@ -172,23 +182,10 @@ def plot_sweep(sweeps: dict[str, list[dict]], operating: dict[str, float], path:
     return _save(fig, path)
 
 
-def threshold_text(config, thresholds: dict[str, float]) -> str:
-    """One paragraph: the loop, the thresholds used (calibrated or given), the metrics."""
-    def th(name: str, det, unit: str = '') -> str:
-        value = thresholds.get(name)
-        how = ' (calibrated on the training runs)' if det.threshold is None else ''
-        return '-' if value is None else f'{value:.4g}{unit}{how}'
-    return (f"Loop: {config.configuration}. Alarms: |r| > {th('residual', config.residual, ' m')} on "
-            f"{config.residual.debounce} periods; ||g_hat|| > {th('g_hat', config.g_hat)} on "
-            f"{config.g_hat.debounce} periods; tree P(faulty) > {th('tree', config.tree_threshold)} "
-            f"on {config.tree_threshold.debounce} frames; nothing judged before "
-            f"{config.arm_s:g} s. FD rate, loss rate: seed 002 eqs 15, 17 (pooled 20 Hz frames); "
-            "FD time: the detector's computation per frame (eq 16).")
-
-
 def write_report(campaign_dir: Path, out: Path) -> list[Path]:
     """Write report.md and the PNGs to ``out``; returns their paths (report.md first)."""
     config, specs, series, summary = load_campaign_dir(campaign_dir)
+    crashed = read_crashed(Path(campaign_dir) / 'runs.csv')
     seed = int(summary['seed'])
     scored = score(specs, series, config, seed)       # trains the tree on the 'train' runs
     held_out = scored.only(specs, 'test')
@@ -198,15 +195,17 @@ def write_report(campaign_dir: Path, out: Path) -> list[Path]:
     rates = by_kind(specs, held_out)
     sweeps = sweep(config, specs, series, seed, scored.tree)
     out.mkdir(parents=True, exist_ok=True)
-    faulty = sum(1 for i in held_out.runs if specs[i].fault is not None)
+    spec_of = {s.index: s for s in specs}     # runs.csv of an interrupted campaign has gaps
+    faulty = sum(1 for i in held_out.runs if spec_of[i].fault is not None)
     lines = [summary_table(sums, f'# Campaign {campaign_dir.name}: seed {seed}, '
-                                 f'{len(specs)} runs, {len(held_out.runs)} held out ({faulty} faulty)'),
+                                 f'{len(specs)} runs, {len(crashed)} crashed (not scored), '
+                                 f'{len(held_out.runs)} held out ({faulty} faulty)'),
              '', threshold_text(config, held_out.thresholds),
              '', '## Run detection rate by fault kind [%]', '',
              '| fault kind | runs | ' + ' | '.join(rates) + ' |', '|---|---|' + '---|' * len(rates)]
     kinds = sorted({k for r in rates.values() for k in r})
-    kind_count = {k: sum(1 for i in held_out.runs if specs[i].fault and specs[i].fault.kind == k)
-                  for k in kinds}
+    kind_count = {k: sum(1 for i in held_out.runs
+                         if spec_of[i].fault and spec_of[i].fault.kind == k) for k in kinds}
     for k in kinds:
         lines.append(f'| {k} | {kind_count[k]} | ' + ' | '.join(
             _cell(rates[n].get(k), '{:.1f}') for n in rates) + ' |')
@@ -223,6 +222,11 @@ def write_report(campaign_dir: Path, out: Path) -> list[Path]:
                          f"{_cell(r['loss_rate_pct'], '{:.2f}')} | {_cell(r['median_delay_s'], '{:.3f}')} |")
         lines.append('')
     notes = held_out.notes + scored.notes
+    if crashed:
+        held = sum(1 for i in crashed if spec_of[i].split == 'test')
+        notes.append(f"crashed runs, skipped by every detector: {', '.join(map(str, crashed))} "
+                     f"({held} of them held out; tracebacks: "
+                     f"{', '.join(crash_file(i) for i in crashed)})")
     lines += [f'note: {n}' for n in notes]
     report = out / 'report.md'
     report.write_text('\n'.join(lines) + '\n')
@@ -232,4 +236,4 @@ def write_report(campaign_dir: Path, out: Path) -> list[Path]:
             plot_sweep(sweeps, held_out.thresholds, out / 'threshold_sweep.png')]
 
 
-__all__ = ['SWEEPS', 'load_campaign_dir', 'read_specs', 'sweep', 'write_report']
+__all__ = ['SWEEPS', 'load_campaign_dir', 'read_crashed', 'read_specs', 'sweep', 'write_report']
