@@ -104,12 +104,12 @@ def test_monitor_never_trips_or_clears_on_nan_or_stale_input_and_says_so(ros_con
     try:
         for k, e in enumerate([0.0, math.nan, math.nan, math.nan, math.nan]):
             send(k, e)
-            spin_until(lambda: len(statuses) == k + 1)
+            spin_until(lambda k=k: len(statuses) == k + 1)
         assert not any(s.alarm for s in statuses)          # NaN residuals never trip it
         spin_until(lambda: any("not used" in d.message for d in diags))
         for k in range(5, 8):                               # 3 samples 0.6 m off: trips (debounce 3)
             send(k, -0.6)
-            spin_until(lambda: len(statuses) == k + 1)
+            spin_until(lambda k=k: len(statuses) == k + 1)
         assert statuses[-1].alarm and statuses[-1].mode == statuses[-1].REAR_STEER_ACTIVE
         spin_until(lambda: any(d.level == b"\x02" and "alarm" in d.message for d in diags))
         send(8, math.nan)

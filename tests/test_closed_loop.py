@@ -44,7 +44,7 @@ def test_bag_holds_every_published_message(lane_change_run):
     _, result, _, out = lane_change_run
     counts = bag_counts(out / "bag")
     published: dict[str, int] = {}
-    for node, per_topic in result.published.items():
+    for per_topic in result.published.values():
         for topic, n in per_topic.items():
             published[topic] = published.get(topic, 0) + n
     steps = published[topics.PATH_MEASUREMENT]
@@ -64,7 +64,7 @@ def test_bag_reads_back_with_mcap_ros2(lane_change_run):
     seen = set()
     with open(mcap_file, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for schema, channel, message, decoded in reader.iter_decoded_messages():
+        for _schema, channel, _message, decoded in reader.iter_decoded_messages():
             seen.add(channel.topic)
             if channel.topic == "/sensors/path_measurement":
                 assert math.isfinite(decoded.lateral_offset)

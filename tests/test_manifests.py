@@ -407,8 +407,15 @@ def test_repo_tests_need_nothing_undeclared():
                 f"tests/ ({', '.join(sorted(files))}) import {mod}: no package declares {dep.key}")
 
 
+#: Tools the project runs but does not import (no rosdep key either), pinned in the pip file.
+PIP_TOOLS = {"ruff"}    # scripts/test's linter
+
+
 def test_pip_file_lists_exactly_the_pip_only_modules_pinned_as_the_lock():
     pins, lock = pip_pins(), _pins(LOCK_FILE)
+    for tool in PIP_TOOLS:
+        assert tool in pins and lock.get(tool) == pins.pop(tool), (
+            f"{PIP_FILE.relative_to(ROOT)} and {LOCK_FILE.relative_to(ROOT)} pin the tool {tool} alike")
     wanted = {normalise(dep_of(m).pip): m
               for m in {m for p in PACKAGE_DIRS for kind in ("runtime", "test") for m in required(p)[kind]}
               | set(repo_test_modules())

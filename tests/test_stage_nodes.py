@@ -93,7 +93,7 @@ def test_observer_holds_its_last_estimate_on_non_finite_input_and_recovers(ros_c
     try:
         for k in range(3):
             feed.period(k)
-            feed.spin_until(lambda: len(feed.outputs) == k + 1)
+            feed.spin_until(lambda k=k: len(feed.outputs) == k + 1)
         feed.period(3, yaw_rate=bad)
         feed.spin_until(lambda: len(feed.outputs) == 4)
         held = feed.outputs[3]
@@ -120,7 +120,7 @@ def test_stale_input_is_not_used(ros_context):
     try:
         for k in range(6):
             feed.period(k)
-            feed.spin_until(lambda: len(feed.outputs) == k + 1)
+            feed.spin_until(lambda k=k: len(feed.outputs) == k + 1)
         feed.period(6, e=5.0, stamp_k=1)     # five periods old: beyond the 3-period limit
         feed.spin_until(lambda: any("stale" in s.message for s in feed.statuses))
         time.sleep(0.1)
@@ -156,7 +156,7 @@ def test_a_run_time_parameter_change_is_applied_from_the_next_period_and_reporte
     try:
         for k in range(3):
             feed.period(k)
-            feed.spin_until(lambda: len(feed.outputs) == k + 1)
+            feed.spin_until(lambda k=k: len(feed.outputs) == k + 1)
         before = node.algorithm
         result = node.set_parameters([Parameter("max_substep", value=0.005)])[0]
         assert result.successful, result.reason

@@ -12,7 +12,7 @@ import math
 
 from fault_monitor.monitor import MonitorOutput, MonitorParams, ResidualMonitor
 from ftc_common import topics
-from ftc_common.params import PERIOD, VEHICLE, ParamSpec, param_specs
+from ftc_common.params import param_specs
 from ftc_common.stage_spec import In, Out, Report, StageSpec, stamp_seconds, time_fields
 
 

@@ -156,7 +156,8 @@ def test_either_channel_tripping_alone() -> None:
 
 def test_residual_sign_and_forms_on_a_straight_path() -> None:
     path = make_path('straight')
-    flat = (lambda x: 0.0)
+    def flat(x):
+        return 0.0
     # car 0.3 m RIGHT of the path: the reference is to its left, r = +0.3 in both forms
     assert residual_from_projection(path.project(10.0, -0.3)) == pytest.approx(0.3)
     assert residual_from_y_ref(10.0, -0.3, flat) == pytest.approx(0.3)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from ftc_common import topics
 from ftc_common.node_config import dataclass_from_params
-from ftc_common.params import PERIOD, VEHICLE, ParamSpec, param_specs
+from ftc_common.params import PERIOD, VEHICLE, param_specs
 from ftc_common.stage_spec import In, Out, StageSpec
 from ftc_common.wheels import wheel_fields
 from ftc_common.validation import finite

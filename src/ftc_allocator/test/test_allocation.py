@@ -166,12 +166,12 @@ def test_load_transfer_signs_eq29():
     static = vertical_loads(VEH, 0.0, 0.0)
     assert fz[RL] > static[RL] and fz[RR] > static[RR] and fz[FL] < static[FL]
     # Magnitudes from eq 29 written out in seed numbering (FR = 1: lr*(... + m*ay*h/(2*bf*l))).
-    ax, ay, l = 1.5, -2.5, VEH.l
+    ax, ay, wheelbase = 1.5, -2.5, VEH.l
     m, h, lf, lr, bf, br = VEH.m, VEH.h, VEH.lf, VEH.lr, VEH.bf, VEH.br
-    expected = [lr * (MG / (2 * l) + m * ay * h / (2 * bf * l)) - m * ax * h / (2 * l),
-                lr * (MG / (2 * l) - m * ay * h / (2 * bf * l)) - m * ax * h / (2 * l),
-                lf * (MG / (2 * l) - m * ay * h / (2 * br * l)) + m * ax * h / (2 * l),
-                lf * (MG / (2 * l) + m * ay * h / (2 * br * l)) + m * ax * h / (2 * l)]
+    expected = [lr * (MG / (2 * wheelbase) + m * ay * h / (2 * bf * wheelbase)) - m * ax * h / (2 * wheelbase),
+                lr * (MG / (2 * wheelbase) - m * ay * h / (2 * bf * wheelbase)) - m * ax * h / (2 * wheelbase),
+                lf * (MG / (2 * wheelbase) - m * ay * h / (2 * br * wheelbase)) + m * ax * h / (2 * wheelbase),
+                lf * (MG / (2 * wheelbase) + m * ay * h / (2 * br * wheelbase)) + m * ax * h / (2 * wheelbase)]
     np.testing.assert_allclose(seed(vertical_loads(VEH, ax, ay)), expected, rtol=1e-12)
 
 

@@ -132,7 +132,7 @@ class BaselineParams:
         """
         radius = getattr(p, 'r', None)
         if radius is None:
-            radius = getattr(p, 'wheel_radius')
+            radius = p.wheel_radius
         factor = float(getattr(p, 'tyre_factor', 1.0))
         values: dict[str, Any] = dict(
             m=float(p.m), Iz=float(p.Iz), lf=float(p.lf), lr=float(p.lr),

@@ -79,7 +79,7 @@ def simulate_linear(rho: float, vx: float, t_end: float,
         if i % per == 0:
             delta = c.step(x[3], x[2], rho, vx, x[1], vx).front_steer
 
-        def f(z: np.ndarray) -> np.ndarray:
+        def f(z: np.ndarray, delta: float = delta) -> np.ndarray:
             beta, r, psi, _ = z
             return np.array([a1 * beta + a2 * r + b1 * delta, a3 * beta + a4 * r + b2 * delta,
                              r - vx * rho, vx * (psi + beta)])

@@ -180,7 +180,8 @@ def test_course_angle_forms() -> None:
 
 
 def test_atan2_fix_steers_correctly_when_driving_towards_minus_x() -> None:
-    ref = (lambda x: (1.0, 0.0, 0.0))  # Y_ref = 1 m, the car at Y = 0 drives towards -X
+    def ref(x):   # Y_ref = 1 m, the car at Y = 0 drives towards -X
+        return (1.0, 0.0, 0.0)
     # Reaching +Y while heading along -X is a right (clockwise) turn: negative steer.
     fixed = FrontNominalController(BARE).step(0.0, 0.0, math.pi, V, 0.0, 0.0, ref)
     literal = FrontNominalController(replace(BARE, heading_form='arctan')).step(
@@ -195,7 +196,7 @@ def test_atan2_fix_steers_correctly_when_driving_towards_minus_x() -> None:
     y, x = [], x0.copy()
     for _ in range(1500):
         out = bad_ctrl.step(x[0], x[1], x[2], V, 0.0, 0.0, ref)
-        x = rk4(lambda s: kinematic(s, out.front_steer), x, DT)
+        x = rk4(lambda s, steer=out.front_steer: kinematic(s, steer), x, DT)
         y.append(x[1])
     assert min(y) < -0.5  # moves away from Y_ref = 1
 
@@ -250,7 +251,8 @@ def test_command_filter_and_torque_form_track_the_angle() -> None:
     no_meas = ctrl.step(0.0, 0.0, 0.0, V, 0.0, 0.0, lambda x: (0.1, 0.0, 0.0))
     assert math.isnan(no_meas.front_steer_torque) and no_meas.front_steer_rate == 0.0
     ctrl.reset()
-    ref = (lambda x: (0.2, 0.0, 0.0))
+    def ref(x):
+        return (0.2, 0.0, 0.0)
     d, d_dot, rates, angles = 0.0, 0.0, [], []
     for _ in range(150):
         out = ctrl.step(0.0, 0.0, 0.0, V, 0.0, 0.0, ref, front_steer_angle=d,

@@ -97,7 +97,7 @@ def simulate_design_model(x0: np.ndarray, g1_of_t: Callable[[float], np.ndarray]
         out = ctl.step(x, VX, rho, g_hat)
         u = np.array([out.front_steer, out.yaw_moment])
 
-        def rhs(z: np.ndarray, t0: float = t) -> np.ndarray:
+        def rhs(z: np.ndarray, t0: float = t, u: np.ndarray = u) -> np.ndarray:
             return f(z, rho, c) + bm @ u + np.concatenate([g1_of_t(t0), np.zeros(2)])
         sub = 10  # RK4 at period/10 with a frozen fault: the fault varies slowly over 1 ms
         for _ in range(sub):
@@ -513,7 +513,7 @@ def test_a_constant_rear_angle_does_not_move_the_closed_loop() -> None:
             out = ctl.step(x, VX, 0.0, np.zeros(4), rear_steer=d_r if tell else 0.0)
             u = np.array([out.front_steer, out.yaw_moment])
             for _ in range(10):
-                x = rk4(lambda z: f(z, 0.0, c) + bm @ u + br * d_r, x, DT / 10)
+                x = rk4(lambda z, u=u, d_r=d_r: f(z, 0.0, c) + bm @ u + br * d_r, x, DT / 10)
             xs.append(x.copy())
         return np.array(xs)
 

@@ -304,9 +304,9 @@ def record_case2() -> dict[str, np.ndarray]:
 
 
 def estimate_case2(rec: dict[str, np.ndarray], observer: Any = None,
-                   params: TdeParams = TdeParams()) -> np.ndarray:
+                   params: TdeParams | None = None) -> np.ndarray:
     """g_hat (n, 4) on the recorded run; observer None = the TRUE state fed to the TDE."""
-    tde = TimeDelayEstimator(P, params, PERIOD)
+    tde = TimeDelayEstimator(P, params or TdeParams(), PERIOD)
     out = []
     for y, vx, rho, u, x in zip(rec['y'], rec['vx'], rec['rho'], rec['u_prev'], rec['x_true']):
         if observer is None:

@@ -695,7 +695,7 @@ def format_matrix(rows: Sequence[tuple[str, str, Mapping[str, Optional[float]]]]
         f'  {h:>9}' for _, h, _ in COLUMNS)
     lines = [head, '-' * len(head)]
     for scen, conf, met in rows:
-        def cell(key: str, fmt: str) -> str:
+        def cell(key: str, fmt: str, met: Mapping[str, Optional[float]] = met) -> str:
             if met.get(key) is None:
                 return '-'
             if isinstance(met[key], bool):

@@ -110,12 +110,12 @@ def test_wheel_loads_follow_eq29():
     ax, ay = 2.0, 3.0
     fz = np.empty(4)
     K.wheel_loads(p, ax, ay, fz)
-    m, h, l, lf, lr, b = PARAMS.m, PARAMS.h, PARAMS.l, PARAMS.lf, PARAMS.lr, PARAMS.bf
+    m, h, wheelbase, lf, lr, b = PARAMS.m, PARAMS.h, PARAMS.l, PARAMS.lf, PARAMS.lr, PARAMS.bf
     # Eq 29 as printed in docs/equations.md 1.8 (seed 000 numbering 1 FR, 2 FL, 3 RL, 4 RR).
-    fz1 = lr * (m * G_ACC / (2 * l) + m * ay * h / (2 * b * l)) - m * ax * h / (2 * l)
-    fz2 = lr * (m * G_ACC / (2 * l) - m * ay * h / (2 * b * l)) - m * ax * h / (2 * l)
-    fz3 = lf * (m * G_ACC / (2 * l) - m * ay * h / (2 * b * l)) + m * ax * h / (2 * l)
-    fz4 = lf * (m * G_ACC / (2 * l) + m * ay * h / (2 * b * l)) + m * ax * h / (2 * l)
+    fz1 = lr * (m * G_ACC / (2 * wheelbase) + m * ay * h / (2 * b * wheelbase)) - m * ax * h / (2 * wheelbase)
+    fz2 = lr * (m * G_ACC / (2 * wheelbase) - m * ay * h / (2 * b * wheelbase)) - m * ax * h / (2 * wheelbase)
+    fz3 = lf * (m * G_ACC / (2 * wheelbase) - m * ay * h / (2 * b * wheelbase)) + m * ax * h / (2 * wheelbase)
+    fz4 = lf * (m * G_ACC / (2 * wheelbase) + m * ay * h / (2 * b * wheelbase)) + m * ax * h / (2 * wheelbase)
     expected = np.empty(4)
     expected[[INDEX["front_right"], INDEX["front_left"], INDEX["rear_left"],
               INDEX["rear_right"]]] = [fz1, fz2, fz3, fz4]

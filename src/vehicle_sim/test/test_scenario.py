@@ -166,7 +166,7 @@ def test_out_of_range_or_wrong_type(tmp_path: pathlib.Path, key: str, value: Any
 
 def test_seed_must_be_a_non_negative_integer(tmp_path: pathlib.Path) -> None:
     for value in (-1, 1.5, True):
-        err = _refused(tmp_path, lambda d: d.__setitem__("seed", value))
+        err = _refused(tmp_path, lambda d, value=value: d.__setitem__("seed", value))
         assert err.field == "seed" and "[0, 4294967295]" in str(err)
 
 
