@@ -62,8 +62,22 @@ def test_yaml_defaults_equal_the_dataclass_defaults_and_fit_their_descriptors(na
             assert value in desc.choices, (key, value, desc.choices)
         if desc.lo is not None and not isinstance(value, bool):
             assert desc.lo <= value <= desc.hi, (key, value, desc.lo, desc.hi)
-    if name != 'rear_steer_controller':
-        assert checked >= 2, f'{name}: its descriptors should come from its dataclass'
+    assert checked >= 2, f'{name}: its descriptors should come from its dataclass'
+
+
+def test_a_yaml_default_that_differs_from_the_dataclass_is_caught(monkeypatch):
+    import ftc_common.node_config as node_config
+    real = node_config.config_defaults
+
+    def drifted(package, filename, node):
+        values = real(package, filename, node)
+        if node == 'smc_controller':
+            values['wn'] = 3.0
+        return values
+
+    monkeypatch.setitem(globals(), 'config_defaults', drifted)
+    with pytest.raises(AssertionError, match='wn = 3.0'):
+        test_yaml_defaults_equal_the_dataclass_defaults_and_fit_their_descriptors('smc_controller')
 
 
 def test_every_descriptor_says_what_the_parameter_is():

@@ -145,6 +145,7 @@ from typing import Any, Callable, NamedTuple, Optional, Protocol
 from ftc_common.paths import Path, Projection
 import numpy as np
 import scipy.linalg
+from ftc_common.params import param
 
 #: Frames of 2.5: 'XY' (paper's OXYZ, control Y) and 'YX' (swapped by T of eq 28, control X).
 FRAMES = ('XY', 'YX')
@@ -647,32 +648,48 @@ class RearSteerParams:
     steer_torque_max.
     """
 
-    K0: float = 4.0                 # [1/s^2] outer loop, eq 19 (wn = 2 rad/s)
-    K1: float = 4.0                 # [1/s] outer loop, eq 21 (zeta = 1)
-    rear_law: str = 'corrected'     # 'corrected' (2.6 [fix]) | 'paper' (eq 43)
-    c1: float = 20.0                # [1/s] corrected: z1 gain
-    K2: float = 1000.0              # [m^2/(s^2 rad^2)] corrected: weight of z1 in Va
-    K3: float = 40.0                # [1/s] corrected: z2 gain
-    K4: float = 2.5                 # [m^2/rad^2] corrected: weight of z2 in Va
+    # [1/s^2] outer loop, eq 19 (wn = 2 rad/s)
+    K0: float = param(4.0, "outer-loop gain K0 [1/s^2]", 0.01, 1000.0)
+    # [1/s] outer loop, eq 21 (zeta = 1)
+    K1: float = param(4.0, "outer-loop gain K1 [1/s]", 0.01, 1000.0)
+    # 'corrected' (2.6 [fix]) | 'paper' (eq 43)
+    rear_law: str = param('corrected', "inner backstepping law", choices=("corrected", "paper"))
+    # [1/s] corrected: z1 gain
+    c1: float = param(20.0, "corrected law z1 gain [1/s]", 0.01, 1000.0)
+    # [m^2/(s^2 rad^2)] corrected: weight of z1 in Va
+    K2: float = param(1000.0, "corrected law weight of z1", 1e-3, 1e7)
+    K3: float = param(40.0, "z2 gain of both laws [1/s]", 0.01, 1000.0)  # [1/s] corrected: z2 gain
+    # [m^2/rad^2] corrected: weight of z2 in Va
+    K4: float = param(2.5, "corrected law weight of z2", 1e-3, 1e7)
     paper_K2: float = 400.0         # [1/s^2] law (43)
     paper_K3: float = 40.0          # [1/s] law (43)
-    filter_wn: float = 40.0         # [rad/s] command filter natural frequency wn_c
+    # [rad/s] command filter natural frequency wn_c
+    filter_wn: float = param(40.0, "command filter natural frequency [rad/s]", 0.1, 1000.0)
     filter_zeta: float = 1.0        # [-] command filter damping
     phi_tau: float = 0.02           # [s] dirty-derivative time constant for Phi12_dot
-    reference_rate_limit: float = 0.5   # [rad/s] on d_r_des (bumpless start, 2.4)
+    # [rad/s] on d_r_des (bumpless start, 2.4)
+    reference_rate_limit: float = param(
+        0.5, "rate limit of the reference at activation [rad/s]", 0.01, 100.0)
     rate_limit_mode: str = 'activation'  # 'activation' (until caught up) | 'always'
     angle_limit: float = 0.0        # [rad] |d_r_des| limit; 0 = vehicle rear_steer_max
     torque_limit: float = 0.0       # [N m] |U_r| limit; 0 = vehicle steer_torque_max
-    actuation: str = 'torque'       # active output: 'torque' (U_r, eq 39) | 'angle' (servo)
+    # active output: 'torque' (U_r, eq 39) | 'angle' (servo)
+    actuation: str = param('torque', "active output", choices=("torque", "angle"))
     idle: str = 'angle'             # before activation: 'angle' (servo to 0) | 'torque' (PD)
     idle_kp: float = 400.0          # [N m/rad] idle PD (idle = 'torque')
     idle_kd: float = 20.0           # [N m s/rad] idle PD (with B_r = 20: double pole -20)
-    reference_acceleration: str = 'exact'   # 'exact' | 'approx' (2.4: Y_ref_ddot ~ Yp''*X_dot^2)
-    frame_swap: bool = True         # 2.5 frame swap (needs a reference with both frames)
+    # 'exact' | 'approx' (2.4: Y_ref_ddot ~ Yp''*X_dot^2)
+    reference_acceleration: str = param(
+        'exact', "reference acceleration", choices=("exact", "approx"))
+    # 2.5 frame swap (needs a reference with both frames)
+    frame_swap: bool = param(
+        True, "swap X and Y near +-90 deg path heading (docs/equations.md 2.5)")
     swap_hysteresis: float = math.radians(5.0)  # [rad] h_sw of 2.5
     min_speed: float = 1.0          # [m/s] below: the law is not evaluated (d_r_des = 0)
     min_denominator_ratio: float = 0.1  # [-] |D| >= ratio*V (|angle to the path| <= 84 deg)
-    yaw_rate_gain: float = 0.5      # [s] k_r of the yaw-rate model-matching term; 0 = paper
+    # [s] k_r of the yaw-rate model-matching term; 0 = paper
+    yaw_rate_gain: float = param(
+        0.5, "yaw-rate model-matching term [s]; 0 = eq 27 as printed", 0.0, 10.0)
 
     def __post_init__(self) -> None:
         choices = (('rear_law', REAR_LAWS), ('actuation', ACTUATIONS), ('idle', IDLE_MODES),

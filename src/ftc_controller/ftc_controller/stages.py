@@ -18,6 +18,7 @@ from ftc_common.validation import finite
 from ftc_common.vehicle import vehicle_params
 from ftc_controller.baseline import BaselineParams
 from ftc_controller.front_nominal import FrontNominalParams
+from ftc_controller.rear_steer import RearSteerParams
 from ftc_controller.smc import SlidingModeController, SmcParams
 
 
@@ -111,8 +112,6 @@ def front_nominal_step(controller, speed_params, path, imu, odom) -> tuple[dict,
              "saturated": bool(out.saturated or (clipped != torque).any())})
 
 
-REAR_FIELDS = ("K0", "K1", "rear_law", "c1", "K2", "K3", "K4", "filter_wn", "reference_rate_limit",
-               "actuation", "reference_acceleration", "frame_swap", "yaw_rate_gain")
 
 
 def rear_steer_from_params(p: dict):
@@ -124,7 +123,7 @@ def rear_steer_from_params(p: dict):
     if not p["scenario"]:
         raise ValueError("parameter scenario (the reference path to follow) is required")
     path = load_scenario(p["scenario"]).make_path()
-    params = dataclass_from_params(RearSteerParams, {k: p[k] for k in REAR_FIELDS})
+    params = dataclass_from_params(RearSteerParams, {k: p[k] for k in param_specs(RearSteerParams)})
     return RearSteerController(params, vehicle_params(p["vehicle"]), period=p["period"]), path
 
 
@@ -169,22 +168,10 @@ FRONT_NOMINAL_PARAMS = {
 }
 
 REAR_STEER_PARAMS = {
+    **param_specs(RearSteerParams),
     "vehicle": VEHICLE,
     "scenario": ParamSpec("scenario whose reference path the car follows (name or YAML path)"),
     "period": PERIOD,
-    "K0": ParamSpec("outer-loop gain K0 [1/s^2]", 0.01, 1000.0),
-    "K1": ParamSpec("outer-loop gain K1 [1/s]", 0.01, 1000.0),
-    "rear_law": ParamSpec("inner backstepping law", choices=("corrected", "paper")),
-    "c1": ParamSpec("corrected law z1 gain [1/s]", 0.01, 1000.0),
-    "K2": ParamSpec("corrected law weight of z1", 1e-3, 1e7),
-    "K3": ParamSpec("z2 gain [1/s]", 0.01, 1000.0),
-    "K4": ParamSpec("corrected law weight of z2", 1e-3, 1e7),
-    "filter_wn": ParamSpec("command filter natural frequency [rad/s]", 0.1, 1000.0),
-    "reference_rate_limit": ParamSpec("rate limit of the reference at activation [rad/s]", 0.01, 100.0),
-    "actuation": ParamSpec("active output", choices=("torque", "angle")),
-    "reference_acceleration": ParamSpec("reference acceleration", choices=("exact", "approx")),
-    "frame_swap": ParamSpec("swap X and Y near +-90 deg path heading (docs/equations.md 2.5)"),
-    "yaw_rate_gain": ParamSpec("yaw-rate model-matching term [s]; 0 = eq 27 as printed", 0.0, 10.0),
 }
 
 
