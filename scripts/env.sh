@@ -24,5 +24,10 @@ source "$_ftc_root/ros2_ws/install/setup.bash"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 # UDP only: killed processes otherwise leave /dev/shm/fastrtps_* segments (measured no slower).
 export FASTDDS_BUILTIN_TRANSPORTS="${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}"
+# One BLAS thread per process: the stack's matrices are 2x2 to 8x8, where OpenBLAS's thread
+# wake-ups cost ~90x the work (scipy expm of an 8x8: 3.1 ms with the default threads, 0.034 ms
+# with one, measured on this 2-core machine; the metrics' Luenberger replay calls it per step).
+export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
+export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
 export FTC_ROOT="$_ftc_root"
 unset _ftc_root _ftc_u
