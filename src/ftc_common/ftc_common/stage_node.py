@@ -14,6 +14,13 @@ The base class does what every such node must do the same way:
   and an input with a NaN/inf where a number is read: the stage then holds its last valid
   output, republished with the new stamp so the loop keeps stepping, and reports ERROR on
   /diagnostics until valid input returns (then OK again);
+* refuse an implausible input: every field the step reads is checked first against its
+  physical range (:mod:`ftc_common.plausibility`, precompiled getters); a value outside it
+  (NaN, +-inf, 1e30, a wrong-length array) is held and reported like a NaN, naming the
+  topic, field, value and range; ``invalid`` counts the refused values (one per field);
+* survive the algorithm: any exception of the step (scipy's included) holds the last output
+  too, reported as ERROR with its type and message once per distinct message (then only
+  counted: ``exceptions``), and the node keeps spinning;
 * declare the node's parameters from its package's config YAML with descriptors and ranges;
 * count what it publishes (the tests compare the counts with the recorded bag).
 
@@ -36,7 +43,7 @@ from collections.abc import Callable, Iterable
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
-from ftc_common import topics
+from ftc_common import plausibility, topics
 from ftc_common.ros_io import (build_message, declare_from_config, message_class,
                                nanoseconds_from_time, qos_for)
 from ftc_common.stage_node_keys import APPLIED_FROM_KEY, PARAMS_CHANGED_KEY
@@ -76,7 +83,10 @@ class StageNode(Node):
         self._ok_since_ns = 0
         self.problem = ""
         self._period_problem = False
-        self.counters = {"steps": 0, "held": 0, "stale": 0, "invalid": 0}
+        self.counters = {"steps": 0, "held": 0, "stale": 0, "invalid": 0, "exceptions": 0}
+        #: distinct exception message -> times seen (the first one is reported, the rest counted)
+        self.exceptions: dict[str, int] = {}
+        self._checks = plausibility.compile_checks(spec, self.p)
         self.algorithm = spec.build(self.p)
         self._out_classes = {}
         for out in spec.outputs:
@@ -132,10 +142,12 @@ class StageNode(Node):
                     f"parameter {name}={value!r}: allowed values are {', '.join(choices)}"))
         try:
             algorithm = self.spec.build(new)
-        except (ValueError, TypeError) as err:
-            return SetParametersResult(successful=False, reason=f"{self.get_name()}: {err}")
+            checks = plausibility.compile_checks(self.spec, new)
+        except Exception as err:   # noqa: BLE001 - any build failure refuses the change
+            return SetParametersResult(successful=False, reason=f"{self.get_name()}: "
+                                       f"{'' if isinstance(err, (ValueError, TypeError)) else type(err).__name__ + ': '}{err}")
         previous_changes = self._pending[2] if self._pending else {}
-        self._pending = (new, algorithm, {**previous_changes, **changed})
+        self._pending = (new, (algorithm, checks), {**previous_changes, **changed})
         return SetParametersResult(successful=True)
 
     def _apply_pending(self, stamp) -> None:
@@ -143,9 +155,9 @@ class StageNode(Node):
         first period it computes (reprocess reads it to reproduce the run)."""
         import json
 
-        new, algorithm, changed = self._pending
+        new, (algorithm, checks), changed = self._pending
         self._pending = None
-        self.p, self.algorithm = new, algorithm
+        self.p, self.algorithm, self._checks = new, algorithm, checks
         stamp_ns = nanoseconds_from_time(stamp)
         text = ", ".join(f"{k}={v!r}" for k, v in changed.items())
         self._diagnose(DiagnosticStatus.OK, f"parameters changed ({text}); applied from "
@@ -156,7 +168,8 @@ class StageNode(Node):
     # ---- the stage ---------------------------------------------------------------------
     def compute(self, stamp, current: dict, previous: dict) -> None:
         """Run the spec's step on this period's inputs and publish its outputs stamped t_k
-        (InvalidInput from the step: hold instead)."""
+        (InvalidInput or any other exception from the step: raised before anything is
+        published, the caller holds instead)."""
         spec = self.spec
         if self._pending is not None:
             self._apply_pending(stamp)
@@ -166,11 +179,12 @@ class StageNode(Node):
             msg = build_message(self._out_classes[out.key], fields[out.key])
             msg.header.stamp, msg.header.frame_id = stamp, out.frame_id
             msgs[out.key] = msg
+        report = spec.report(self.algorithm) if spec.report is not None else None
         self._last = msgs
         for out in spec.outputs:
             self.publish(out.topic, msgs[out.key])
-        if spec.report is not None:
-            self._say(spec.report(self.algorithm), stamp)
+        if report is not None:
+            self._say(report, stamp)
 
     def hold(self, stamp) -> None:
         """Republish the last valid outputs with ``stamp`` (the initial ones before the first
@@ -257,12 +271,25 @@ class StageNode(Node):
     def _run(self, current: dict, previous: dict) -> None:
         stamp = next(iter(current.values())).header.stamp
         self._period_problem = False
+        bad = plausibility.violations(self._checks, {**current, **previous})
+        if bad:
+            self.counters["invalid"] += len(bad)
+            self.counters["held"] += 1
+            self._report_error(f"invalid input: {plausibility.describe(bad)}; input not used, "
+                               "holding the last output", stamp,
+                               (("rejected", ", ".join(f"{v.topic} {v.field}" for v in bad)),))
+            self.hold(stamp)
+            return
         try:
             self.compute(stamp, current, previous)
         except InvalidInput as err:
             self.counters["invalid"] += 1
             self.counters["held"] += 1
             self._report_error(f"invalid input ({err}); holding the last output", stamp)
+            self.hold(stamp)
+            return
+        except Exception as err:   # noqa: BLE001 - no algorithm failure ends the node
+            self._on_exception(err, stamp)
             self.hold(stamp)
             return
         self.counters["steps"] += 1
@@ -275,6 +302,24 @@ class StageNode(Node):
             self._ok_since_ns = stamp_ns
             self._diagnose(*self.periodic_status(), stamp)
 
+    def _on_exception(self, err: Exception, stamp) -> None:
+        """Count an exception of the step; ERROR on /diagnostics (type, message) and the
+        traceback in the log the first time its message is seen, counted afterwards."""
+        import traceback
+
+        self.counters["exceptions"] += 1
+        self.counters["held"] += 1
+        text = f"{type(err).__name__}: {err}"
+        seen = self.exceptions.get(text, 0)
+        self.exceptions[text] = seen + 1
+        message = f"exception in the step ({text}); holding the last output"
+        if seen:
+            self.problem, self._period_problem = message, True
+            return
+        self.get_logger().error("".join(traceback.format_exception(type(err), err, err.__traceback__)))
+        self._report_error(message, stamp, (("exception_type", type(err).__name__),
+                                            ("exception_message", str(err))))
+
     def periodic_status(self) -> tuple[bytes, str]:
         """Level and message of the once-a-second status (ERROR while the spec's report
         latches a message, e.g. the monitor's alarm)."""
@@ -282,11 +327,11 @@ class StageNode(Node):
             return DiagnosticStatus.ERROR, self._latched
         return DiagnosticStatus.OK, "running"
 
-    def _report_error(self, message: str, stamp) -> None:
+    def _report_error(self, message: str, stamp, values: Iterable[tuple[str, object]] = ()) -> None:
         self.problem = message
         self._period_problem = True
         self.get_logger().error(message, throttle_duration_sec=1.0)
-        self._diagnose(DiagnosticStatus.ERROR, message, stamp)
+        self._diagnose(DiagnosticStatus.ERROR, message, stamp, values)
 
     def _diagnose(self, level: bytes, message: str, stamp, values: Iterable[tuple[str, object]] = ()) -> None:
         status = DiagnosticStatus(level=level, name=f"{self.package}: {self.get_name()}",
@@ -309,15 +354,41 @@ def stage_node_class(spec: StageSpec, class_name: str) -> type[StageNode]:
 
 
 def run_stage(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> int:
-    """``main()`` of a stage node process: build it, spin it, report bad parameters in one line."""
+    """``main()`` of a stage node process: build it, spin it, report bad parameters in one line.
+
+    Started by ``scripts/ftc run`` (``FTC_PARENT_PID`` in the environment), the process stops
+    as on SIGTERM once that parent has gone, however it died: the kernel's parent-death
+    signal where there is one (Linux), and a check of the parent pid twice a second."""
+    import os
+    import signal
     import sys
+    import threading
+    import time
 
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
     from ftc_common.ros_io import spin_until
 
+    parent = int(os.environ.get("FTC_PARENT_PID", "0") or 0)
+    if parent and sys.platform.startswith("linux"):
+        import ctypes
+        try:
+            ctypes.CDLL(None).prctl(1, signal.SIGTERM, 0, 0, 0)    # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if parent and os.getppid() != parent:
+        print(f"{name}: the process that started it (pid {parent}) has gone; not starting", file=sys.stderr)
+        return 1
+
+    def watch_parent() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os.kill(os.getpid(), signal.SIGTERM)     # rclpy's handler: shutdown, clean exit
+
     rclpy.init(args=args)
+    if parent:
+        threading.Thread(target=watch_parent, name="parent-watch", daemon=True).start()
     node = None
     try:
         node = factory()

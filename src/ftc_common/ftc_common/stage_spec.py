@@ -17,6 +17,13 @@ fields of each output by output key. Fields are plain values; a nested message (
 Time) is a dict of its fields (:func:`ftc_common.wheels.wheel_fields`, :func:`time_fields`).
 The executors add the header (stamp t_k, the output's frame). A step raises
 :class:`ftc_common.validation.InvalidInput` to hold the last output instead.
+
+Before the step, the ROS and headless executors check every field the step reads (declared
+per stage and input key in :data:`ftc_common.plausibility.READS`, a test traces the steps to
+keep it complete) against its physical range (:data:`ftc_common.plausibility.BOUNDS`): a
+value outside it is held like InvalidInput, and so is any other exception of the step
+(counted apart: ``exceptions``). A new stage (or a step reading a new field) declares its
+reads there.
 """
 from __future__ import annotations
 

@@ -22,6 +22,11 @@ FAULT_EVENTS: Final = "/faults/events"                                 # ftc_msg
 FAULT_INJECT: Final = "/faults/inject"                                 # ftc_msgs/FaultEvent (topic form)
 FAULT_INJECT_SERVICE: Final = "/vehicle_sim/inject_fault"              # ftc_msgs/srv/InjectFault
 SIM_DONE: Final = "/vehicle_sim/done"                                  # std_msgs/Header, transient local
+# transforms (REP 105: map -> odom -> base_link, map -> base_link_truth, base_link -> wheel_*),
+# one geometry_msgs/TransformStamped per transform (no tf2_msgs package in the venv: not /tf,
+# whose type tf2 tools expect to be tf2_msgs/TFMessage); frames: vehicle_sim.sim_io
+TF: Final = "/vehicle_sim/tf"                  # geometry_msgs/TransformStamped, every sample
+TF_STATIC: Final = "/vehicle_sim/tf_static"    # geometry_msgs/TransformStamped, transient local
 
 # estimator / controller outputs
 STATE_ESTIMATE: Final = "/ftc/state_estimate"                          # ftc_msgs/StateEstimate
@@ -47,6 +52,8 @@ TOPIC_TYPES: Final[dict[str, str]] = {
     REFERENCE_PATH: "nav_msgs/msg/Path",
     FAULT_EVENTS: "ftc_msgs/msg/FaultEvent",
     SIM_DONE: "std_msgs/msg/Header",
+    TF: "geometry_msgs/msg/TransformStamped",
+    TF_STATIC: "geometry_msgs/msg/TransformStamped",
     STATE_ESTIMATE: "ftc_msgs/msg/StateEstimate",
     FAULT_ESTIMATE: "ftc_msgs/msg/FaultEstimate",
     UPPER_COMMAND: "ftc_msgs/msg/UpperLayerCommand",
@@ -57,4 +64,4 @@ TOPIC_TYPES: Final[dict[str, str]] = {
 }
 
 #: Topics published once and kept for late joiners (transient local durability).
-LATCHED: Final = frozenset({REFERENCE_PATH, SIM_DONE, FAULT_EVENTS})
+LATCHED: Final = frozenset({REFERENCE_PATH, SIM_DONE, FAULT_EVENTS, TF_STATIC})

@@ -5,7 +5,8 @@ leaves garbage in the middle. rosbags' reader refuses both (the footer) or fails
 (a bad record). :func:`scan_mcap` walks the file's records itself, one pass without decoding
 any message: every chunk (MCAP's unit of messages, about 1 MB in our bags) whose records all
 parse is kept, a chunk cut by the end of the file or holding a malformed record is dropped
-whole (a record after garbage cannot be trusted). :class:`SalvageReader` then reads the kept
+whole (a record after garbage cannot be trusted). Garbage over a chunk boundary stops the walk;
+the chunks after it are then found through the summary's chunk index, if the footer is intact. :class:`SalvageReader` then reads the kept
 chunks with the small part of rosbags' AnyReader interface that replay uses, and
 :meth:`McapScan.damage` says in one sentence what was lost. Chunks without a CRC (rosbags
 writes none) can still hold garbage inside a message's bytes that no structure check sees.
@@ -55,10 +56,12 @@ class McapScan:
     stopped_at: int | None = None     # offset of a malformed top-level record (rest not read)
     loose_messages: int = 0           # messages outside chunks (counted, not salvaged)
     has_footer: bool = False
+    resynced_from: int | None = None  # a malformed record there, the chunks after it found via the summary
 
     @property
     def damaged(self) -> bool:
-        return bool(self.bad_chunks or self.truncated_at is not None or self.stopped_at is not None)
+        return bool(self.bad_chunks or self.truncated_at is not None or self.stopped_at is not None
+                    or self.resynced_from is not None)
 
     @property
     def readable(self) -> int:
@@ -73,6 +76,9 @@ class McapScan:
         elif self.stopped_at is not None or self.truncated_at is not None:
             at = self.stopped_at if self.stopped_at is not None else self.truncated_at
             what = f"is corrupt (a malformed record at byte {at:,}; nothing after it can be read)"
+        elif not self.bad_chunks:
+            what = (f"is corrupt (a malformed record at byte {self.resynced_from:,}, between chunks: "
+                    "every chunk was found through the summary)")
         else:
             offset, reason, _, _ = self.bad_chunks[0]
             what = (f"is corrupt ({len(self.bad_chunks)} of {len(self.bad_chunks) + len(self.chunks)} "
@@ -207,16 +213,63 @@ def scan_mcap(path: str | Path) -> McapScan:
             elif op == OP_MESSAGE:
                 scan.loose_messages += 1
             pos = end
+        if scan.stopped_at is not None and scan.has_footer:
+            _resync_from_summary(scan, f)
     return scan
+
+
+def _resync_from_summary(scan: McapScan, f) -> None:
+    """Past a malformed top-level record (garbage over a chunk boundary), find the chunks after
+    it through the summary's chunk indexes, when the footer and summary are intact: those whose
+    record is whole are read, the others are dropped (with their times from the index)."""
+    size = scan.size
+    f.seek(size - 8 - 29)
+    record = f.read(29)
+    if len(record) < 29 or record[0] != OP_FOOTER:
+        return
+    summary_start, _ = struct.unpack_from("<QQ", record, 9)
+    if not scan.stopped_at < summary_start < size:
+        return
+    f.seek(summary_start)
+    summary = f.read(size - 8 - 29 - summary_start)
+    indexes = []
+    pos = 0
+    try:
+        while pos + 9 <= len(summary):
+            op, length = struct.unpack_from("<BQ", summary, pos)
+            body = summary[pos + 9:pos + 9 + length]
+            if op == 0x08:                                    # chunk index
+                start, end, offset, _ = struct.unpack_from("<QQQQ", body, 0)
+                indexes.append((offset, start, end))
+            elif op in (OP_SCHEMA, OP_CHANNEL):
+                _schema_or_channel(scan, op, body)
+            pos += 9 + length
+    except (struct.error, _Malformed):
+        return                                                # a damaged summary: no resync
+    after = sorted(i for i in indexes if i[0] >= scan.stopped_at)
+    if not after:
+        return
+    for offset, start, end in after:
+        f.seek(offset)
+        header = f.read(9)
+        if len(header) == 9:
+            op, length = struct.unpack("<BQ", header)
+            if op == OP_CHUNK and offset + 9 + length <= summary_start:
+                _read_chunk(scan, f, offset, length)
+                continue
+        scan.bad_chunks.append((offset, "its chunk record is overwritten", start, end))
+    scan.resynced_from = scan.stopped_at
+    scan.stopped_at = None
 
 
 class SalvageReader:
     """The readable chunks of a scanned MCAP file, read like rosbags' AnyReader (the part replay uses)."""
 
-    def __init__(self, scan: McapScan) -> None:
+    def __init__(self, scan: McapScan, typestore=None) -> None:
         from rosbags.rosbag2.storage_mcap import get_qos
 
         self.scan = scan
+        self.typestore = typestore
         counts: dict[int, int] = {}
         for chunk in scan.chunks:
             for cid, n in chunk.counts.items():
@@ -236,6 +289,14 @@ class SalvageReader:
 
     def close(self) -> None:
         self._file.close()
+
+    def deserialize(self, raw: bytes, msgtype: str):
+        """A message object of ``msgtype`` from CDR bytes (types of ``typestore``: default the
+        ROS 2 Jazzy types and ftc_msgs, :func:`ftc_tools.bag_io.make_typestore`)."""
+        if self.typestore is None:
+            from ftc_tools.bag_io import make_typestore
+            self.typestore = make_typestore()
+        return self.typestore.deserialize_cdr(raw, msgtype)
 
     def _chunk_messages(self, chunk: Chunk, wanted: dict, start: int):
         yield chunk.start_ns, -1, None, b""          # a placeholder: read the chunk when it is due

@@ -382,6 +382,8 @@ def run_spec(spec: RunSpec, config: CampaignConfig) -> dict[str, Any]:
     start = time.perf_counter()
     run = run_headless(scenario, config.configuration, record=False, params=_PARAMS_CACHE[key])
     wall = time.perf_counter() - start
+    if run.stage_exceptions:   # a hold that hid an exception is a crash, not a success
+        raise StageException(run.stage_exceptions)
     period = scenario.control_period_s
     stride = frame_stride(period)
     g_norm = np.linalg.norm(run.g_hat, axis=1)
@@ -402,11 +404,28 @@ def run_spec(spec: RunSpec, config: CampaignConfig) -> dict[str, Any]:
             'wall_s': wall}
 
 
+class StageException(RuntimeError):
+    """A run whose stage(s) held their output on an exception of their step (the headless
+    runner survives it as the nodes do; the run counts as crashed): ``records`` is
+    HeadlessRun.stage_exceptions, ``stage_traceback`` the first stage's first traceback."""
+
+    def __init__(self, records: Mapping[str, Mapping[str, Any]]) -> None:
+        self.records = dict(records)
+        parts = [f"{name} x{r['count']} ({next(iter(r['messages']), '')})"
+                 for name, r in self.records.items()]
+        super().__init__('stage exception(s), output held: ' + '; '.join(parts))
+        self.stage_traceback = ''.join(
+            f"--- {name}: first of {r['count']} exception(s) ---\n{r['traceback']}"
+            for name, r in self.records.items())
+
+
 def crash_record(spec: RunSpec, error: BaseException, wall_s: float = 0.0) -> dict[str, Any]:
-    """What a run that raised leaves: its index, the error line and the traceback text."""
+    """What a run that raised leaves: its index, the error line and the traceback text (for
+    a :class:`StageException`, the stage's own traceback follows)."""
     return {'index': spec.index, 'crashed': True, 'error': f'{type(error).__name__}: {error}',
             'traceback': ''.join(traceback.format_exception(type(error), error,
-                                                            error.__traceback__)),
+                                                            error.__traceback__))
+            + getattr(error, 'stage_traceback', ''),
             'wall_s': wall_s}
 
 

@@ -1,6 +1,6 @@
 """``scripts/ftc``: the project's command line.
 
-    scripts/ftc run SCENARIO [--config CONFIG] [--out DIR] [--in-process]
+    scripts/ftc run SCENARIO [--config CONFIG] [--out DIR] [--in-process] [--domain N]
     scripts/ftc scenarios
     scripts/ftc compare [--scenarios S ...] [--configs C ...] [--out DIR]
     scripts/ftc metrics BAG_OR_RUN_DIR
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -35,6 +36,12 @@ def build_parser() -> argparse.ArgumentParser:
                                       "see scripts/ftc scenarios)")
     run.add_argument("--out", type=Path, help="output directory (default: runs/<scenario>-<timestamp>/)")
     run.add_argument("--in-process", action="store_true", help="run every node in this one process")
+    run.add_argument("--domain", type=int, metavar="N",
+                     help="ROS domain id of the run's graph, 0-101 (to let a viewer, a replay or "
+                          "a vehicle's graph join it). Default: ROS_DOMAIN_ID when set in the "
+                          "environment (honoured as if given here), else a domain no participant "
+                          "on this machine uses and no other run holds, which is printed; so runs "
+                          "started side by side never talk to each other")
 
     sub.add_parser("scenarios", help="list the shipped scenarios and the controller configurations")
 
@@ -172,6 +179,11 @@ def cmd_run(args) -> int:
     except ValueError as err:
         print(f"scripts/ftc run: {err}", file=sys.stderr)
         return 2
+    domain = _run_domain(args)
+    if isinstance(domain, str):
+        print(f"scripts/ftc run: {domain}", file=sys.stderr)
+        return 2
+    domain_id, domain_lock, how = domain
     out = args.out or _root() / "runs" / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     if (out / "bag").exists():
         print(f"scripts/ftc run: {out / 'bag'} already exists; choose another --out", file=sys.stderr)
@@ -183,15 +195,33 @@ def cmd_run(args) -> int:
         return 2
     params = write_params(out, scenario, config, out / "bag")
     label = f"{scenario.name} [{config.name}{', in-process' if args.in_process else ''}]"
+    # every node process (and this one's rclpy, in-process) joins this domain
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    print(f"ROS domain {domain_id} ({how})", file=sys.stderr)
     print(f"running {label}: {scenario.duration_s:g} s of sim time -> {out}", file=sys.stderr)
-    if args.in_process:
-        result = run_in_process(config, params, scenario.duration_s, label)
-    else:
-        result = run_multiprocess(config, params, out, scenario.duration_s, label)
+    try:
+        if args.in_process:
+            result = run_in_process(config, params, scenario.duration_s, label)
+        else:
+            result = run_multiprocess(config, params, out, scenario.duration_s, label,
+                                      run_id=f"{out.name}-{os.getpid()}")
+    finally:
+        if domain_lock is not None:
+            domain_lock.release()      # the graph's participants are gone
     if result.status == "failed":
         print(f"scripts/ftc run: the run failed: {result.message}", file=sys.stderr)
+        metrics = {"scenario": scenario.name, "configuration": config.name,
+                   "scenario_file": str(scenario.source)}
+        try:      # the partial bag, as far as it goes
+            metrics.update(metrics_from_bag(out / "bag", scenario, config.name, result.wall_time_s))
+        except Exception as err:      # noqa: BLE001 - no bag, an empty one, ...: keep the reason
+            metrics["metrics_error"] = f"{type(err).__name__}: {err}"
+        metrics.update(status="failed", reason=result.message)
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        print(f"metrics: {out / 'metrics.json'} (status failed)", file=sys.stderr)
         return 1
     metrics = metrics_from_bag(out / "bag", scenario, config.name, result.wall_time_s)
+    metrics["status"] = result.status
     if result.status == "interrupted":
         metrics["interrupted"] = True
         print(f"scripts/ftc run: {result.message}", file=sys.stderr)
@@ -200,6 +230,34 @@ def cmd_run(args) -> int:
     print(format_summary(metrics))
     print(f"bag: {out / 'bag'}\nmetrics: {out / 'metrics.json'}")
     return 130 if result.status == "interrupted" else 0
+
+
+def _run_domain(args):
+    """The run's ROS domain: (id, held DomainLock or None, how it was chosen), or why not (a
+    sentence). --domain, else ROS_DOMAIN_ID, else a free one held by a lock file until the
+    run ends, so two runs choosing at the same moment cannot both take it."""
+    from ftc_common.domains import DomainLock, domain_problem, hold_free_domain
+
+    if args.domain is not None or os.environ.get("ROS_DOMAIN_ID", "").strip():
+        if args.domain is not None:
+            domain, how = args.domain, "--domain"
+        else:
+            text = os.environ["ROS_DOMAIN_ID"].strip()
+            try:
+                domain = int(text)
+            except ValueError:
+                return f"ROS_DOMAIN_ID={text!r} is not a domain id; unset it or pass --domain N (0-101)"
+            how = "from ROS_DOMAIN_ID"
+        problem = domain_problem(domain)
+        if problem:
+            return f"{problem}; choose another with --domain"
+        lock = DomainLock(domain)     # shared with any run already there; keeps free choices off it
+        return domain, (lock if lock.acquire() else None), how
+    try:
+        lock = hold_free_domain()
+    except RuntimeError as err:
+        return str(err)
+    return lock.domain, lock, "free; --domain to choose"
 
 
 def cmd_scenarios(args) -> int:
@@ -246,45 +304,82 @@ def cmd_replay(args) -> int:
     if args.rate <= 0.0 or args.start_offset < 0.0:
         print("scripts/ftc replay: --rate must be > 0 and --start-offset >= 0", file=sys.stderr)
         return 2
+    if _reindex_if_needed(Path(args.bag), "replay") == 2:
+        return 2
     return replay_main(args.bag, ReplayOptions(
         rate=args.rate, loop=args.loop, topics=args.topics, exclude=args.exclude,
         start_offset=args.start_offset, clock=args.clock, start_paused=args.start_paused))
 
 
+def _reindex_if_needed(bag: Path, command: str) -> int | None:
+    """Re-index ``bag`` if it lacks metadata.yaml (a killed recorder's) and say in one line
+    what was lost; 2 after a one-line refusal, None otherwise."""
+    from ftc_tools.bag_io import BadBag, ensure_indexed
+    try:
+        note = ensure_indexed(bag)
+    except (BadBag, OSError) as err:
+        print(f"scripts/ftc {command}: {err}", file=sys.stderr)
+        return 2
+    if note:
+        print(f"scripts/ftc {command}: {note}", file=sys.stderr)
+    return None
+
+
+def _run_and_bag(path: Path) -> tuple[Path, Path]:
+    """(run directory, bag directory) of a run directory (with bag/) or a bag directory."""
+    run_dir = path if (path / "bag").is_dir() else path.parent
+    return run_dir, (run_dir / "bag" if (run_dir / "bag").is_dir() else path)
+
+
+def _old_metrics(run_dir: Path) -> dict:
+    try:
+        return json.loads((run_dir / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return {}
+
+
 def cmd_metrics(args) -> int:
-    from vehicle_sim.scenario import ScenarioError, load_scenario
+    from vehicle_sim.scenario import ScenarioError
 
-    from ftc_tools.run_metrics import metrics_from_bag
+    from ftc_tools.bag_io import BadBag, reindexed
+    from ftc_tools.run_metrics import REQUIRED, metrics_from_bag, run_configuration, run_scenario
 
-    run_dir = args.path if (args.path / "bag").is_dir() else args.path.parent
-    bag = run_dir / "bag" if (run_dir / "bag").is_dir() else args.path
+    run_dir, bag = _run_and_bag(args.path)
+    had_metadata = (bag / "metadata.yaml").exists()
+    if _reindex_if_needed(bag, "metrics") == 2:
+        return 2
     if not (bag / "metadata.yaml").exists():
         print(f"scripts/ftc metrics: {bag} is not a rosbag2 bag (no metadata.yaml)", file=sys.stderr)
         return 2
-    old = {}
-    if (run_dir / "metrics.json").exists():
-        old = json.loads((run_dir / "metrics.json").read_text())
+    if had_metadata and reindexed(bag):     # re-indexed earlier: say again what it lost
+        print(f"scripts/ftc metrics: {reindexed(bag)}", file=sys.stderr)
+    old = _old_metrics(run_dir)
+    # the scenario the bag carries (or DIR/scenario.yaml), else the file metrics.json names
     try:
-        scenario = load_scenario(old.get("scenario_file") or old.get("scenario") or "")
+        scenario, _ = run_scenario(run_dir, bag, old)
     except ScenarioError as err:
         print(f"scripts/ftc metrics: cannot tell the bag's scenario ({err})", file=sys.stderr)
         return 2
-    from ftc_tools.bag_io import BadBag
-    from ftc_tools.run_metrics import REQUIRED
     try:
-        metrics = metrics_from_bag(bag, scenario, old.get("configuration", "unknown"), old.get("wall_time_s"),
+        metrics = metrics_from_bag(bag, scenario, run_configuration(run_dir, old), old.get("wall_time_s"),
                                    required=REQUIRED)
     except BadBag as err:
         print(f"scripts/ftc metrics: {err}", file=sys.stderr)
         return 2
+    # how the run ended is not in the bag: metrics.json's word on it stands
+    metrics.update({k: old[k] for k in ("status", "interrupted", "reason") if k in old})
     from ftc_tools.metrics import format_summary
     print(format_summary(metrics))
     return 0
 
 
 def cmd_plot(args) -> int:
-    from ftc_tools.plots import NotARunDir, plot_runs, resolve_run_dir
+    from ftc_tools.plots import FIGURES, NotARunDir, load_run, make_figures, resolve_run_dir
 
+    for path in args.runs:
+        _, bag = _run_and_bag(path)
+        if _reindex_if_needed(bag, "plot") == 2:
+            return 2
     try:
         run_dirs = [resolve_run_dir(p)[0] for p in args.runs]
     except NotARunDir as err:
@@ -297,7 +392,18 @@ def cmd_plot(args) -> int:
         return 2
     from ftc_tools.bag_io import BadBag
     try:
-        paths = plot_runs(run_dirs, out)
+        # as ftc_tools.plots.plot_runs, with each run's scenario (for the injected fault) and
+        # configuration read as scripts/ftc metrics does: from the bag, DIR/scenario.yaml,
+        # then what metrics.json names
+        runs = [_with_scenario(load_run(d), d) for d in run_dirs]
+        out.mkdir(parents=True, exist_ok=True)
+        paths = []
+        figures = make_figures(runs)
+        for name, fig in figures.items():
+            paths.append(out / f"{name}.png")
+            fig.savefig(paths[-1])
+        for name in FIGURES.keys() - figures.keys():
+            (out / f"{name}.png").unlink(missing_ok=True)
     except BadBag as err:
         print(f"scripts/ftc plot: {err}", file=sys.stderr)
         return 2
@@ -306,10 +412,34 @@ def cmd_plot(args) -> int:
     return 0
 
 
+def _with_scenario(run, run_dir: Path):
+    """``run`` (plots.RunData) with the scenario and configuration the run directory carries."""
+    from vehicle_sim.scenario import ScenarioError
+
+    from ftc_common.vehicle import load_vehicle_params
+    from ftc_tools.plots import resolve_run_dir
+    from ftc_tools.run_metrics import run_configuration, run_scenario
+
+    run_dir, bag = resolve_run_dir(run_dir)
+    try:
+        scenario, _ = run_scenario(run_dir, bag, run.metrics)
+        iz = float(load_vehicle_params(scenario.vehicle, scenario.vehicle_overrides).Iz)
+    except (ScenarioError, ValueError, OSError):
+        return run                      # only the injected-fault curve is lost
+    run.scenario, run.iz = scenario, iz
+    if not run.metrics.get("scenario"):
+        run.scenario_name = scenario.name
+    if run.configuration == "unknown":
+        run.configuration = run_configuration(run_dir, run.metrics)
+    return run
+
+
 def cmd_reprocess(args) -> int:
     from ftc_tools.reprocess import format_result, reprocess, write_reprocessed_bag
 
     bag = args.bag / "bag" if (args.bag / "bag").is_dir() else args.bag
+    if _reindex_if_needed(bag, "reprocess") == 2:
+        return 2
     if not (bag / "metadata.yaml").exists():
         print(f"scripts/ftc reprocess: {args.bag} is not a run directory or rosbag2 bag "
               "(no metadata.yaml)", file=sys.stderr)
@@ -317,8 +447,9 @@ def cmd_reprocess(args) -> int:
     if args.params is not None and not args.params.is_file():
         print(f"scripts/ftc reprocess: --params {args.params}: no such file", file=sys.stderr)
         return 2
+    params = _moved_run_params(bag, args.stage, args.params)
     try:
-        result = reprocess(bag, args.stage, args.params)
+        result = reprocess(bag, args.stage, params)
         print(format_result(result))
         if args.out:
             n = write_reprocessed_bag(bag, args.out, result)
@@ -326,7 +457,49 @@ def cmd_reprocess(args) -> int:
     except ValueError as err:
         print(f"scripts/ftc reprocess: {err}", file=sys.stderr)
         return 2
+    finally:
+        if params is not None and params != args.params:
+            params.unlink(missing_ok=True)
     return 0
+
+
+def _moved_run_params(bag: Path, stage: str, params: Path | None) -> Path | None:
+    """``--params`` for reprocess, plus ``vehicle`` pointed at this run directory's
+    params/vehicle.yaml when the run's parameters name one in the directory the run was
+    recorded in, which is gone (a run directory moved or copied to another machine)."""
+    import tempfile
+
+    import yaml
+
+    from ftc_tools.reprocess import STAGES
+
+    run_params = bag.parent / "params"
+    node = STAGES.get(stage)
+    try:
+        values = yaml.safe_load((run_params / f"{node}.yaml").read_text())[node]["ros__parameters"]
+        vehicle = str(values.get("vehicle", ""))
+    except Exception:   # noqa: BLE001 - no parameter file of the run: nothing to adjust
+        return params
+    here = run_params / "vehicle.yaml"
+    if not vehicle.endswith((".yaml", ".yml")) or Path(vehicle).is_file() or Path(vehicle).name != "vehicle.yaml" \
+            or not here.is_file():
+        return params
+    extra: dict = {}
+    if params is not None:
+        try:
+            data = yaml.safe_load(params.read_text()) or {}
+        except (OSError, yaml.YAMLError):
+            return params               # reprocess itself refuses it in one sentence
+        if isinstance(data, dict) and len(data) == 1 and isinstance(next(iter(data.values())), dict) \
+                and "ros__parameters" in next(iter(data.values())):
+            data = next(iter(data.values()))["ros__parameters"]
+        if not isinstance(data, dict):
+            return params
+        extra = data
+    fd, name = tempfile.mkstemp(prefix="ftc-reprocess-", suffix=".yaml")
+    with open(fd, "w") as f:
+        yaml.safe_dump({"vehicle": str(here), **extra}, f)
+    return Path(name)
 
 
 def cmd_campaign(args) -> int:

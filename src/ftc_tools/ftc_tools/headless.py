@@ -54,8 +54,8 @@ import sys
 import tempfile
 import time
 from collections import defaultdict
-from types import SimpleNamespace
-from typing import Any, Mapping, Optional, Sequence
+from types import MappingProxyType, SimpleNamespace
+from typing import Any, ClassVar, Mapping, Optional, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -190,19 +190,35 @@ def _restamped(msg: Any, stamp: Any) -> Any:
 class HeadlessStage:
     """One stage spec run as its node runs it: ``run(stamp, bus, previous)`` returns its
     outputs (topic -> stand-in) for period k; ``bus`` holds the messages of t_k published so
-    far, ``previous`` those of t_k-1. InvalidInput holds the last outputs (restamped; the
-    spec's initial ones before the first valid period), as ``StageNode.hold`` does."""
+    far, ``previous`` those of t_k-1. As ``StageNode._run``: an input field outside its
+    physical range (:mod:`ftc_common.plausibility`, NaN included), InvalidInput from the step
+    or any other exception of the step holds the last outputs (restamped; the spec's initial
+    ones before the first valid period), as ``StageNode.hold`` does. Counters as the node's:
+    ``invalid`` (refused values, one per field), ``exceptions``; ``exceptions`` also keeps
+    each distinct message with its count and ``first_traceback`` the first one's traceback:
+    a hold that hides an exception is a crash of the run, not a success
+    (``HeadlessRun.stage_exceptions``)."""
 
     def __init__(self, spec: StageSpec, p: dict) -> None:
+        from ftc_common import plausibility
+
         self.spec, self.p = spec, p
         self.name = spec.name
+        self._checks = plausibility.compile_checks(spec, p)
         self.algorithm = spec.build(p)
         self.current = spec.current(p)
         self.previous = spec.previous(p)
         self.last: Optional[dict[str, Any]] = None
-        self.counters = {'steps': 0, 'held': 0}
+        self.counters = {'steps': 0, 'held': 0, 'invalid': 0, 'exceptions': 0}
+        #: distinct exception message -> times seen; the first one's traceback
+        self.exceptions: dict[str, int] = {}
+        self.first_traceback = ''
+        #: the refused values of the last held period (plausibility.Violation list)
+        self.rejected: list = []
 
     def run(self, stamp: Any, bus: dict, previous: dict) -> dict[str, Any]:
+        from ftc_common.plausibility import violations
+
         spec = self.spec
         try:
             inputs = {i.key: bus[i.topic] for i in self.current}
@@ -211,11 +227,23 @@ class HeadlessStage:
             raise RuntimeError(f'{self.name}: inputs {missing} not published before it') from None
         for i in self.previous:
             inputs[i.key] = previous.get(i.topic)
+        bad = violations(self._checks, inputs)
         try:
-            fields = spec.step(self.algorithm, self.p, inputs)
-            out = {o.topic: _stand_in(stamp, o.frame_id, fields[o.key]) for o in spec.outputs}
+            if bad:
+                self.rejected = bad
+                self.counters['invalid'] += len(bad)
+                raise InvalidInput('implausible input')
+            try:
+                fields = spec.step(self.algorithm, self.p, inputs)
+                out = {o.topic: _stand_in(stamp, o.frame_id, fields[o.key]) for o in spec.outputs}
+            except InvalidInput:
+                self.counters['invalid'] += 1
+                raise
+            except Exception as err:   # noqa: BLE001 - as StageNode: held, and recorded
+                self._on_exception(err)
+                raise InvalidInput(f'exception in the step: {type(err).__name__}: {err}') from err
             self.counters['steps'] += 1
-        except InvalidInput:
+        except InvalidInput as err:
             self.counters['held'] += 1
             if self.last is not None:
                 out = {topic: _restamped(msg, stamp) for topic, msg in self.last.items()}
@@ -224,9 +252,23 @@ class HeadlessStage:
                 out = {o.topic: _stand_in(stamp, o.frame_id, initial[o.key]) for o in spec.outputs}
             else:
                 raise RuntimeError(f'{self.name}: invalid first input, nothing to hold '
-                                   '(the graph would stall here)') from None
+                                   f'(the graph would stall here): {err}') from err.__cause__
         self.last = out
         return out
+
+    def _on_exception(self, err: Exception) -> None:
+        import traceback
+
+        self.counters['exceptions'] += 1
+        text = f'{type(err).__name__}: {err}'
+        self.exceptions[text] = self.exceptions.get(text, 0) + 1
+        if not self.first_traceback:
+            self.first_traceback = ''.join(traceback.format_exception(type(err), err, err.__traceback__))
+
+    def exception_record(self) -> dict[str, Any]:
+        """``{'count', 'messages' (distinct message -> count), 'traceback' (the first)}``."""
+        return {'count': self.counters['exceptions'], 'messages': dict(self.exceptions),
+                'traceback': self.first_traceback}
 
 
 def _apply_commands(inputs: PlantInputs, bus: dict) -> None:
@@ -408,6 +450,11 @@ class HeadlessRun:
     alarm_source: str = ''
     wall_time_s: float = 0.0
     notes: list[str] = field(default_factory=list)
+    #: node -> HeadlessStage.exception_record() of every stage whose step raised (held its
+    #: output on an exception): such a run counts as crashed (campaigns record it so). Set
+    #: on the instance by run_headless; a class-level empty default, not a dataclass field
+    #: (the fields are the run's series and its description)
+    stage_exceptions: ClassVar[Mapping[str, dict]] = MappingProxyType({})
 
     @property
     def period(self) -> float:
@@ -509,12 +556,14 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
             metrics = graph_metrics(recorded, scenario, configuration, wall)
         except ValueError as err:   # e.g. a run too short for the lag search of the estimate metrics
             notes.append(f'graph metrics not computed: {err}')
-    return HeadlessRun(
+    result = HeadlessRun(
         scenario=scenario, configuration=configuration, params=params,
         reference_yaw_rate=series['vx'] * series['curvature'], recorded=recorded,
         metrics=metrics, alarm_time_s=None if mon_out is None else mon_out.alarm_time,
         alarm_source='' if mon_out is None else mon_out.alarm_source,
         wall_time_s=wall, notes=notes, **series)
+    result.stage_exceptions = {s.name: s.exception_record() for s in stages if s.counters['exceptions']}
+    return result
 
 
 #: The per-sample series of HeadlessRun (name, columns), in the order _sample() fills them.

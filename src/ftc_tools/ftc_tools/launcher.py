@@ -5,6 +5,12 @@ wired once. The simulator starts last and waits until its subscribers have match
 ends when the simulator has published its last sample and the recorder has closed the bag.
 Ctrl-C stops the graph in order (simulator, controllers, then the recorder, which finalises
 the bag), so nothing recorded is lost.
+
+Node processes never outlive the launching process, however it ends (even SIGKILL): each
+gets SIGTERM from the kernel when its parent dies (Linux ``PR_SET_PDEATHSIG``, set between
+fork and exec), and ``FTC_PARENT_PID`` in its environment, which the nodes' ``main()`` also
+watch (elsewhere). ``FTC_RUN_ID`` in every node's environment names the run it belongs to.
+A node that dies during the run fails the run, named with its signal or exit code.
 """
 from __future__ import annotations
 
@@ -54,12 +60,18 @@ def write_params(out_dir: Path, scenario, config: Configuration,
 
     Nodes get the scenario's vehicle (a merged file when it overrides parameters), control
     period and road friction where they take them, then the scenario's
-    ``controller.params`` overrides (a mapping node name -> parameters).
+    ``controller.params`` overrides (a mapping node name -> parameters). ``DIR/scenario.yaml``
+    is a copy of the scenario file.
     """
     from ftc_tools.configurations import check_node_params
     check_node_params(dict(scenario.controller_params or {}), str(scenario.source))
     params_dir = out_dir / "params"
     params_dir.mkdir(parents=True, exist_ok=True)
+    # The scenario travels with the run: its file's bytes as loaded, DIR/scenario.yaml (the
+    # recorder also puts the text in the bag), so the run can be re-scored anywhere later.
+    copy, source = out_dir / "scenario.yaml", Path(scenario.source)
+    if source.is_file() and not (copy.exists() and copy.samefile(source)):
+        copy.write_bytes(source.read_bytes())
     vehicle = scenario.vehicle
     if scenario.vehicle_overrides:
         from dataclasses import asdict
@@ -110,9 +122,55 @@ def _graph(config: Configuration) -> list[NodeSpec]:
     return [RECORDER, *config.nodes, SIMULATOR]
 
 
+#: environment of every node process: the run it belongs to and the process that started it
+RUN_ID_ENV, PARENT_PID_ENV = "FTC_RUN_ID", "FTC_PARENT_PID"
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent(parent_pid: int):
+    """preexec_fn: in the child, ask the kernel for SIGTERM when the parent dies (Linux; a
+    no-op elsewhere), and exit at once if the parent has already gone (the fork-prctl race)."""
+    libc = None
+    if sys.platform.startswith("linux"):
+        import ctypes
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+        except OSError:
+            libc = None
+
+    def preexec() -> None:
+        if libc is not None:
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+    return preexec
+
+
+def node_environment(run_id: str) -> dict[str, str]:
+    """The environment of a node process of run ``run_id`` (this process's, plus the markers)."""
+    env = os.environ.copy()
+    env[RUN_ID_ENV] = run_id
+    env[PARENT_PID_ENV] = str(os.getpid())
+    return env
+
+
+def describe_exit(returncode: int | None) -> str:
+    """``was killed by SIGKILL`` / ``exited with 3`` / ``is still running``."""
+    if returncode is None:
+        return "is still running"
+    if returncode < 0:
+        try:
+            return f"was killed by {signal.Signals(-returncode).name}"
+        except ValueError:
+            return f"was killed by signal {-returncode}"
+    return f"exited with {returncode}"
+
+
 def run_multiprocess(config: Configuration, params: dict[str, Path], out_dir: Path,
-                     duration_s: float, label: str) -> RunResult:
-    """Each node in its own python process; logs in ``out_dir/logs/``."""
+                     duration_s: float, label: str, run_id: str | None = None) -> RunResult:
+    """Each node in its own python process; logs in ``out_dir/logs/``, pids in
+    ``out_dir/logs/pids.txt``; ``run_id`` (default: from the pid and time) marks the nodes'
+    environment (``FTC_RUN_ID``)."""
     import rclpy
     from rclpy.context import Context
     from diagnostic_msgs.msg import DiagnosticArray
@@ -125,8 +183,7 @@ def run_multiprocess(config: Configuration, params: dict[str, Path], out_dir: Pa
     procs: dict[str, subprocess.Popen] = {}
     wall0 = time.monotonic()
     context = Context()
-    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    watcher = rclpy.create_node("ftc_run_progress", context=context)
+    watcher = watch_exec = None
     sim_t = [0.0]
 
     def on_diagnostics(msg) -> None:
@@ -136,46 +193,78 @@ def run_multiprocess(config: Configuration, params: dict[str, Path], out_dir: Pa
             if status.hardware_id == "vehicle_sim":
                 sim_t[0] = max(sim_t[0], seconds_from_time(msg.header.stamp))
 
-    watcher.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics,
-                                qos_for(topics.DIAGNOSTICS))
-    watch_exec = make_executor(context, "single")
-    watch_exec.add_node(watcher)
     progress = Progress(duration_s, label)
     status, message = "complete", ""
+    run_id = run_id or f"{os.getpid()}-{time.time_ns()}"
+    env = node_environment(run_id)
+    preexec = _die_with_parent(os.getpid())
+
+    def dead_nodes() -> list[str]:
+        # The recorder exits by itself (rc 0) once the simulator has announced the end.
+        return [n for n, p in procs.items() if n != SIMULATOR.name and p.poll() is not None
+                and not (n == RECORDER.name and p.returncode == 0)]
+
+    def died(name: str) -> str:
+        return f"node {name} {describe_exit(procs[name].returncode)}: {_tail(logs / f'{name}.log')}"
+
     try:
-        for spec in _graph(config):
-            log = open(logs / f"{spec.name}.log", "w")
-            # A session of its own: the terminal's Ctrl-C reaches only this process, which
-            # then stops the children in order.
-            procs[spec.name] = subprocess.Popen(
-                [sys.executable, "-m", spec.module, "--ros-args", "--params-file", str(params[spec.name])],
-                stdout=log, stderr=subprocess.STDOUT, start_new_session=True, env=os.environ.copy())
-            log.close()
+        with open(logs / "pids.txt", "w") as pids:
+            for spec in _graph(config):
+                log = open(logs / f"{spec.name}.log", "w")
+                # A session of its own: the terminal's Ctrl-C reaches only this process, which
+                # then stops the children in order; the kernel stops them if this one dies.
+                procs[spec.name] = subprocess.Popen(
+                    [sys.executable, "-m", spec.module, "--ros-args", "--params-file", str(params[spec.name])],
+                    stdout=log, stderr=subprocess.STDOUT, start_new_session=True, env=env,
+                    preexec_fn=preexec)
+                log.close()
+                pids.write(f"{spec.name} {procs[spec.name].pid}\n")
+                pids.flush()
+        # rclpy (and its DDS threads) only once every child has been forked: preexec_fn is
+        # not safe in a process with threads
+        rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        watcher = rclpy.create_node("ftc_run_progress", context=context)
+        watcher.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics,
+                                    qos_for(topics.DIAGNOSTICS))
+        watch_exec = make_executor(context, "single")
+        watch_exec.add_node(watcher)
         sim = procs[SIMULATOR.name]
         while sim.poll() is None:
             watch_exec.spin_once(timeout_sec=0.1)
             progress.update(sim_t[0])
-            # The recorder exits by itself (rc 0) once the simulator has announced the end.
-            dead = [n for n, p in procs.items() if n != SIMULATOR.name and p.poll() is not None
-                    and not (n == RECORDER.name and p.returncode == 0)]
+            dead = dead_nodes()
             if dead:
-                name = dead[0]
-                status, message = "failed", f"node {name} exited early: {_tail(logs / f'{name}.log')}"
+                status, message = "failed", died(dead[0])
                 break
         progress.update(sim_t[0])
         progress.finish()
         if status == "complete" and sim.returncode != 0:
-            status, message = "failed", f"simulator exited with {sim.returncode}: {_tail(logs / 'vehicle_sim.log')}"
+            # a node that died first is the cause (the simulator then stops for want of commands)
+            dead = dead_nodes()
+            status, message = "failed", died(dead[0]) if dead else \
+                f"simulator {describe_exit(sim.returncode)}: {_tail(logs / 'vehicle_sim.log')}"
     except KeyboardInterrupt:
         progress.finish()
         status, message = "interrupted", "stopped by Ctrl-C; the bag holds the run up to here"
     finally:
-        _stop(procs, recorder_wait_s=30.0 if status == "complete" else 10.0)
-        watch_exec.shutdown()
-        watcher.destroy_node()
-        rclpy.shutdown(context=context)
+        # a failed run has no end to wait for: the recorder closes the bag at once
+        try:
+            _stop(procs, recorder_wait_s={"complete": 30.0, "interrupted": 10.0}.get(status, 0.0))
+        except KeyboardInterrupt:       # a second Ctrl-C while stopping: stop at once
+            for proc in procs.values():
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
+            if status == "complete":
+                status, message = "interrupted", "stopped by Ctrl-C while the graph was stopping"
+        if watch_exec is not None:
+            watch_exec.shutdown()
+        if watcher is not None:
+            watcher.destroy_node()
+        if context.ok():
+            rclpy.shutdown(context=context)
     if status == "complete" and procs[RECORDER.name].returncode not in (0, None):
-        status, message = "failed", f"recorder exited with {procs[RECORDER.name].returncode}: " \
+        status, message = "failed", f"recorder {describe_exit(procs[RECORDER.name].returncode)}: " \
                                     f"{_tail(logs / 'recorder.log')}"
     return RunResult(status, time.monotonic() - wall0, message)
 
@@ -192,6 +281,8 @@ def _stop(procs: dict[str, subprocess.Popen], recorder_wait_s: float) -> None:
     rec = procs.get(RECORDER.name)
     if rec is not None and rec.poll() is None:
         try:
+            if recorder_wait_s <= 0.0:
+                raise subprocess.TimeoutExpired(rec.args, 0.0)
             rec.wait(timeout=recorder_wait_s)   # it exits by itself once the run is over
         except subprocess.TimeoutExpired:
             rec.send_signal(signal.SIGINT)      # finalises the bag in its finally block
@@ -241,6 +332,9 @@ def run_in_process(config: Configuration, params: dict[str, Path], duration_s: f
         while not (sim.done and recorder.finished):
             executor.spin_once(timeout_sec=0.05)
             progress.update(sim.sim.t)
+            if getattr(sim, "refusal", ""):      # another graph on this domain (simulator_node)
+                status, message = "failed", f"simulator refused to start: {sim.refusal}"
+                break
         progress.finish()
     except KeyboardInterrupt:
         progress.finish()

@@ -5,6 +5,13 @@ padding) and stamp them with the node clock, i.e. sim time under ``use_sim_time`
 ``ros2 bag record --use-sim-time`` would. Once the simulator announces the end of the run
 (``/vehicle_sim/done``) the recorder keeps reading until the graph has been quiet for
 ``idle_after_done_s`` of wall time, so the last period's outputs are in the bag.
+
+The bag carries the run's scenario: when the run directory (the bag directory's parent) holds
+``scenario.yaml`` (the launcher's copy of the scenario file), its text is the first message,
+latched, on ``/run/scenario`` (``std_msgs/String``), and the original file's path (from the
+simulator's parameter file there) goes into metadata.yaml's ``custom_data``. The writer
+closes a chunk every simulated second and flushes it (:class:`ftc_tools.bag_io.BagWriter`), so
+a SIGKILL loses at most the last second; ``scripts/ftc metrics`` re-indexes such a bag.
 """
 from __future__ import annotations
 
@@ -16,7 +23,7 @@ from rclpy.node import Node
 from ftc_common import topics
 from ftc_common.ros_io import (RECORDER_LATCHED_QOS, RECORDER_QOS, ParamSpec, declare_from_config,
                                message_class, spin_until)
-from ftc_tools.bag_io import BagWriter
+from ftc_tools.bag_io import SCENARIO_FILE_KEY, SCENARIO_TOPIC, SCENARIO_TYPE, BagWriter
 
 PARAMS = {
     "output": ParamSpec("bag directory to create (must not exist)"),
@@ -44,6 +51,26 @@ class Recorder(Node):
             self.create_subscription(
                 message_class(msgtype), topic, self._callback(topic),
                 RECORDER_LATCHED_QOS if latched else RECORDER_QOS, raw=True)
+        self._record_scenario(Path(path).parent)
+
+    def _record_scenario(self, run_dir: Path) -> None:
+        """The run directory's scenario.yaml (text, exactly) on SCENARIO_TOPIC, its source path
+        into custom_data; nothing for a bag written elsewhere."""
+        copy = run_dir / "scenario.yaml"
+        try:
+            text = copy.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            return
+        self.writer.add_topic(SCENARIO_TOPIC, SCENARIO_TYPE, latched=True)
+        self.writer.write_text(SCENARIO_TOPIC, self.get_clock().now().nanoseconds, text)
+        self._last_ns = max(self._last_ns, self.get_clock().now().nanoseconds)
+        try:
+            import yaml
+            sim = yaml.safe_load((run_dir / "params" / "vehicle_sim.yaml").read_text())
+            source = sim["vehicle_sim"]["ros__parameters"]["scenario"]
+        except Exception:   # noqa: BLE001 - no simulator parameter file: the copy stands for it
+            source = str(copy)
+        self.writer.set_custom_data(SCENARIO_FILE_KEY, str(source))
 
     def _callback(self, topic: str):
         def write(data: bytes) -> None:
@@ -68,13 +95,39 @@ class Recorder(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Record until the run is over (or SIGINT/SIGTERM); the bag is finalised either way."""
+    """Record until the run is over (or SIGINT/SIGTERM); the bag is finalised either way.
+
+    Started by ``scripts/ftc run`` (``FTC_PARENT_PID`` in the environment), it stops as on
+    SIGTERM once that parent has gone, however it died (Linux parent-death signal, and a
+    check of the parent pid twice a second), so the bag is finalised then too."""
+    import os
+    import signal
     import sys
+    import threading
 
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
+    parent = int(os.environ.get("FTC_PARENT_PID", "0") or 0)
+    if parent and sys.platform.startswith("linux"):
+        import ctypes
+        try:
+            ctypes.CDLL(None).prctl(1, signal.SIGTERM, 0, 0, 0)    # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if parent and os.getppid() != parent:
+        print(f"recorder: the process that started it (pid {parent}) has gone; not starting",
+              file=sys.stderr)
+        return 1
+
+    def watch_parent() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os.kill(os.getpid(), signal.SIGTERM)     # rclpy's handler: shutdown, bag finalised
+
     rclpy.init(args=args)
+    if parent:
+        threading.Thread(target=watch_parent, name="parent-watch", daemon=True).start()
     node = None
     try:
         node = Recorder()

@@ -259,3 +259,106 @@ def replay_luenberger(run: RecordedRun, vehicle, period: float) -> np.ndarray:
         if ts in cmd:
             u_prev = np.array([cmd[ts].front_steer, cmd[ts].yaw_moment])
     return out
+
+
+# --- the scenario and configuration of a recorded run --------------------------------------------
+
+
+def scenario_from_text(text: str, source: str | Path):
+    """Parse and validate scenario YAML ``text`` as if it were the file ``source``: errors name
+    ``source``, ``scenario.source`` is ``source``, and a vehicle file given relative to the
+    scenario resolves against ``source``'s directory (ScenarioError if it is not there)."""
+    import yaml
+    from vehicle_sim import scenario as sc
+
+    try:
+        data = yaml.load(text, Loader=sc._UniqueKeyLoader)  # noqa: S506 - a SafeLoader
+    except yaml.YAMLError as err:
+        raise sc.ScenarioError(str(source), "<yaml>", f"not valid YAML: {err}") from None
+    # vehicle_sim.scenario parses files only; its parser is given the text and the file's name
+    return sc._Parser(str(source), Path(source).expanduser().parent).scenario(data)
+
+
+def _simulator_scenario_param(run_dir: Path) -> str | None:
+    """The ``scenario`` parameter the run's simulator was given (DIR/params/vehicle_sim.yaml)."""
+    import yaml
+    try:
+        data = yaml.safe_load((run_dir / "params" / "vehicle_sim.yaml").read_text())
+        return str(data["vehicle_sim"]["ros__parameters"]["scenario"]) or None
+    except Exception:   # noqa: BLE001 - no or another parameter file
+        return None
+
+
+def run_scenario(run_dir: str | Path, bag: str | Path, metrics: dict | None = None):
+    """``(scenario, where)`` of a recorded run, ``where`` saying what it was read from.
+
+    In order: the scenario text the bag carries (``/run/scenario``), the run directory's copy
+    (``DIR/scenario.yaml``), then, for older runs, the file and the shipped name that
+    ``metrics.json`` names. ``scenario.source`` is the original file's path where known (so
+    metrics.json's ``scenario_file`` is that of the run). ScenarioError when none gives one.
+    """
+    from vehicle_sim.scenario import ScenarioError, load_scenario
+
+    from ftc_tools.bag_io import SCENARIO_FILE_KEY, bag_scenario, custom_data
+
+    run_dir, bag, metrics = Path(run_dir), Path(bag), dict(metrics or {})
+    copy = run_dir / "scenario.yaml"
+    source = (metrics.get("scenario_file") or custom_data(bag).get(SCENARIO_FILE_KEY)
+              or _simulator_scenario_param(run_dir) or str(copy))
+    texts = []
+    text = bag_scenario(bag)
+    if text is not None:
+        texts.append((text, f"the copy recorded in {bag}"))
+    if copy.is_file():
+        texts.append((copy.read_text(encoding="utf-8"), str(copy)))
+    errors = []
+    for text, where in texts:
+        # the original file's directory first (a vehicle file named relative to it), then the copy's
+        for src in dict.fromkeys((source, str(copy))):
+            try:
+                return scenario_from_text(text, src), where
+            except ScenarioError as err:
+                errors.append(str(err))
+    for ref in (metrics.get("scenario_file"), metrics.get("scenario")):
+        if ref:
+            try:
+                return load_scenario(ref), str(ref)
+            except ScenarioError as err:
+                errors.append(str(err))
+    if not errors:
+        raise ScenarioError(str(run_dir), "scenario", "the bag carries no scenario, and there is "
+                            "no scenario.yaml nor metrics.json naming one")
+    raise ScenarioError(str(run_dir), "scenario", errors[0])
+
+
+def run_configuration(run_dir: str | Path, metrics: dict | None = None) -> str:
+    """The run's controller configuration: metrics.json's, else the configuration whose nodes
+    are those of ``DIR/params/`` with all of its fixed parameters there (the most specific one
+    of several); ``unknown`` otherwise."""
+    import yaml
+
+    from ftc_tools.configurations import CONFIGURATIONS, RECORDER, SIMULATOR
+
+    if (metrics or {}).get("configuration"):
+        return str(metrics["configuration"])
+    params_dir = Path(run_dir) / "params"
+    files = {p.stem: p for p in params_dir.glob("*.yaml")}
+    nodes = set(files) - {SIMULATOR.name, RECORDER.name, "vehicle"}
+    matches = []
+    for config in CONFIGURATIONS.values():
+        if {spec.name for spec in config.nodes} != nodes:
+            continue
+        try:
+            same = all(
+                all(yaml.safe_load(files[spec.name].read_text())[spec.name]["ros__parameters"].get(k) == v
+                    for k, v in spec.params.items())
+                for spec in config.nodes)
+        except Exception:   # noqa: BLE001 - an unreadable parameter file: no match
+            same = False
+        if same:
+            matches.append((sum(len(spec.params) for spec in config.nodes), config.name))
+    # passive_ftc and no_ftc start the same nodes: the one whose fixed parameters all hold wins
+    matches.sort(reverse=True)
+    if not matches or (len(matches) > 1 and matches[0][0] == matches[1][0]):
+        return "unknown"
+    return matches[0][1]

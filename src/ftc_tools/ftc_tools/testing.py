@@ -46,42 +46,8 @@ from typing import Any
 
 __all__ = ["Graph", "Truth", "free_domain_id", "start_graph"]
 
-#: domain ids the harness picks from: 1..100 (0 is everyone's default; above 100 the DDS ports,
-#: 7400 + 250 * id + ..., run into Linux's ephemeral port range)
-DOMAIN_IDS = range(1, 101)
-_claimed: set[int] = set()      # domains of this process's open graphs
-
-
-def _bound_udp_ports() -> set[int] | None:
-    """Local UDP ports bound on this machine (None where /proc/net/udp cannot be read)."""
-    ports: set[int] = set()
-    found = False
-    for table in ("/proc/net/udp", "/proc/net/udp6"):
-        try:
-            lines = Path(table).read_text().splitlines()[1:]
-        except OSError:
-            continue
-        found = True
-        for line in lines:
-            local = line.split()[1]                      # "0100007F:1CE8"
-            ports.add(int(local.rsplit(":", 1)[1], 16))
-    return ports if found else None
-
-
-def free_domain_id(start: int | None = None) -> int:
-    """A ROS domain id of ``DOMAIN_IDS`` no participant on this machine uses (no UDP port of
-    its range 7400 + 250 * id ... + 249 bound), trying from one derived from the pid."""
-    ids = list(DOMAIN_IDS)
-    first = (os.getpid() if start is None else start) % len(ids)
-    ports = _bound_udp_ports()
-    for i in ids[first:] + ids[:first]:
-        if i in _claimed:
-            continue
-        base = 7400 + 250 * i
-        if ports is None or not any(base <= p < base + 250 for p in ports):
-            return i
-    raise RuntimeError(f"every ROS domain id in {DOMAIN_IDS.start}..{DOMAIN_IDS.stop - 1} has a "
-                       "participant on this machine; close some ROS graphs and retry")
+# domain choice (shared with scripts/ftc run): ftc_common.domains
+from ftc_common.domains import DOMAIN_IDS, _bound_udp_ports, _claimed, free_domain_id  # noqa: E402,F401
 
 
 @dataclass(frozen=True)

@@ -6,9 +6,25 @@ runner fills stand-ins of the same shape, so the two publish the same values by
 construction. Every ``fill_*`` sets attributes on a message-shaped object (an rclpy message
 or a ``types.SimpleNamespace`` tree with the same field names) and returns it.
 
-Frames (REP 103/105): path measurements and odometry in ``map`` (odometry's child frame
-``base_link``), IMU and actuator state in ``base_link``. Heading as the quaternion
-z = sin(psi/2), w = cos(psi/2) (planar).
+Frames (REP 103/105): ``map`` -> ``odom`` -> ``base_link``. The path measurements and the
+ground-truth odometry are in ``map``, the sensed odometry in ``odom`` (its child frame
+``base_link``, the transform odom -> base_link it carries is published as TF too), IMU and
+actuator state in ``base_link``. map -> odom is the identity, static: the simulator's sensed
+pose is GNSS-like (noisy but drift-free, no dead reckoning), so the two frames coincide and
+odom -> base_link is that sensed pose. The true pose is a frame of its own, map ->
+``base_link_truth`` (the ground-truth odometry's child frame), so the TF tree stays a tree; and
+static ``base_link`` -> ``wheel_<name>`` frames mark the wheel centres
+(ftc_common.vehicle.wheel_positions; not turned by the steering: four more messages a sample
+measured about twice the cost of the two dynamic ones, and the angles are plotted from
+/sensors/actuator_state anyway). Heading as the quaternion z = sin(psi/2), w = cos(psi/2)
+(planar).
+
+TF goes out as geometry_msgs/TransformStamped messages, one per transform (the dynamic ones
+all stamped t_k, like the sample), on ``topics.TF`` and ``topics.TF_STATIC``, not as
+tf2_msgs/TFMessage on /tf: tf2_msgs has no PyPI package for the venv this project runs in,
+and Foxglove's and Lichtblick's 3D panel take TransformStamped as transforms on any topic.
+Only the simulator node publishes TF (fill_tf, fill_static_tf); the headless runner has no use
+for it.
 """
 from __future__ import annotations
 
@@ -16,6 +32,7 @@ import math
 from typing import Any
 
 from ftc_common import topics
+from ftc_common.wheels import WHEELS
 from vehicle_sim.plant import PlantInputs
 from vehicle_sim.simulation import StepOutputs
 
@@ -26,12 +43,25 @@ REAR_TORQUE_MODE = 1
 #: What the simulator publishes every sample, in publication order (the controllers' inputs
 #: first, so they can compute while the rest goes out), and the header frame of each.
 SAMPLE_TOPICS: tuple[tuple[str, str], ...] = (
-    (topics.PATH_MEASUREMENT, "map"), (topics.IMU, "base_link"), (topics.SENSED_ODOM, "map"),
+    (topics.PATH_MEASUREMENT, "map"), (topics.IMU, "base_link"), (topics.SENSED_ODOM, "odom"),
     (topics.CLOCK, ""), (topics.ACTUATOR_STATE, "base_link"),
     (topics.GROUND_TRUTH_PATH_MEASUREMENT, "map"), (topics.GROUND_TRUTH_ODOM, "map"))
 #: The sample topics a stage may read (the rest is clock and ground truth, for metrics).
 SENSOR_TOPICS: tuple[str, ...] = (topics.PATH_MEASUREMENT, topics.IMU, topics.SENSED_ODOM,
                                   topics.ACTUATOR_STATE)
+#: Frames (see the module docstring).
+MAP, ODOM, BASE_LINK, BASE_LINK_TRUTH = "map", "odom", "base_link", "base_link_truth"
+WHEEL_FRAMES: tuple[str, ...] = tuple(f"wheel_{name}" for name in WHEELS)
+#: child_frame_id of each odometry topic: the sensed one is odom -> base_link, the true one
+#: map -> base_link_truth, as on TF.
+ODOM_CHILD_FRAMES: dict[str, str] = {topics.SENSED_ODOM: BASE_LINK,
+                                     topics.GROUND_TRUTH_ODOM: BASE_LINK_TRUTH}
+#: The transforms published on topics.TF every sample, (parent, child), in fill_tf's order.
+TF_FRAMES: tuple[tuple[str, str], ...] = ((ODOM, BASE_LINK), (MAP, BASE_LINK_TRUTH))
+#: The transforms published once on topics.TF_STATIC (transient local), (parent, child), in
+#: fill_static_tf's order.
+TF_STATIC_FRAMES: tuple[tuple[str, str], ...] = (
+    (MAP, ODOM), *((BASE_LINK, wheel) for wheel in WHEEL_FRAMES))
 #: Command topic -> the simulator's name for it (``required_commands``).
 COMMAND_TOPICS: dict[str, str] = {topics.FRONT_STEER_CMD: "front_steer",
                                   topics.REAR_STEER_CMD: "rear_steer",
@@ -72,6 +102,40 @@ def fill_sensed_odometry(m: Any, meas: Any) -> Any:
     slip = meas.course - meas.heading       # velocity direction in the body frame
     return fill_odometry(m, meas.x, meas.y, meas.heading, meas.speed * math.cos(slip),
                          meas.speed * math.sin(slip), meas.yaw_rate)
+
+
+def fill_transform(m: Any, x: float, y: float, yaw: float) -> Any:
+    """geometry_msgs/TransformStamped's transform: planar translation and yaw (frames and stamp
+    are the caller's)."""
+    t, q = m.transform.translation, m.transform.rotation
+    t.x, t.y = float(x), float(y)
+    q.z, q.w = math.sin(yaw / 2), math.cos(yaw / 2)
+    return m
+
+
+def fill_tf(msgs: Any, out: StepOutputs, stamp: Any) -> Any:
+    """Fill the TransformStamped messages of TF_FRAMES (a sequence in that order, frames set by
+    the caller) with sample ``out``, each stamped ``stamp``: odom -> base_link the sensed pose,
+    map -> base_link_truth the true pose."""
+    meas, truth = out.measurement, out.truth
+    odom, true = msgs
+    fill_transform(odom, meas.x, meas.y, meas.heading)
+    fill_transform(true, truth.x, truth.y, truth.heading)
+    odom.header.stamp = true.header.stamp = stamp
+    return msgs
+
+
+def fill_static_tf(msgs: Any, stamp: Any, wheel_positions: Any) -> Any:
+    """Fill the TransformStamped messages of TF_STATIC_FRAMES (in that order), each stamped
+    ``stamp``: map -> odom the identity, base_link -> each wheel centre of ``wheel_positions``
+    ((x_i, y_i) in WHEELS order, ftc_common.vehicle.wheel_positions)."""
+    identity, *wheels = msgs
+    fill_transform(identity, 0.0, 0.0, 0.0)
+    for m, (x, y) in zip(wheels, wheel_positions, strict=True):
+        fill_transform(m, x, y, 0.0)
+    for m in msgs:
+        m.header.stamp = stamp
+    return msgs
 
 
 def _fill_wheels(w: Any, values: Any) -> None:

@@ -28,6 +28,7 @@ from std_msgs.msg import Header
 from ftc_common import topics
 from ftc_common.ros_io import (ParamSpec, declare_from_config, message_class, nanoseconds_from_time,
                                qos_for, seconds_from_time, spin_until, time_from_seconds)
+from ftc_common.vehicle import wheel_positions
 from vehicle_sim import sim_io
 from vehicle_sim.faults import FaultSpec
 from vehicle_sim.plant import PlantInputs
@@ -65,8 +66,8 @@ class SimulatorNode(Node):
         self.startup_subscribers = p["startup_subscribers"]
         self.startup_timeout_s = p["startup_timeout_s"]
 
-        published = (*(t for t, _ in sim_io.SAMPLE_TOPICS), topics.REFERENCE_PATH,
-                     topics.FAULT_EVENTS, topics.DIAGNOSTICS, topics.SIM_DONE)
+        published = (*(t for t, _ in sim_io.SAMPLE_TOPICS), topics.TF, topics.TF_STATIC,
+                     topics.REFERENCE_PATH, topics.FAULT_EVENTS, topics.DIAGNOSTICS, topics.SIM_DONE)
         self.pub = {name: self.create_publisher(message_class(topics.TOPIC_TYPES[name]), name,
                                                 qos_for(name)) for name in published}
         self.published = {name: 0 for name in self.pub}
@@ -94,6 +95,7 @@ class SimulatorNode(Node):
         if self.mode == "realtime":
             self.create_timer(self.sim.period / p["realtime_rate"], self._realtime_tick, clock=steady)
         self._make_messages()
+        self._publish_static_tf()
         self._publish_reference_path()
         for spec in self.scenario.faults:
             self._publish_fault_event(spec, active=False)
@@ -116,30 +118,96 @@ class SimulatorNode(Node):
         return int(round(self.sim.t * 1e9))
 
     def _graph_ready(self) -> bool:
-        if self.pub[topics.PATH_MEASUREMENT].get_subscription_count() < self.startup_subscribers:
-            return False
+        """True once the graph is there: ``startup_subscribers`` matched on the path
+        measurement, a publisher of every required command, and every endpoint the ROS graph
+        shows on this node's topics matched with it (each publisher with every discovered
+        subscriber of its topic, each command subscription with every discovered publisher,
+        and nothing matched that the graph does not show yet), so no node that reads or writes
+        a topic of the loop misses the first sample. What is missing is kept in
+        ``_startup_gap`` (named if the start times out)."""
+        gaps = []
+        path_subs = self.pub[topics.PATH_MEASUREMENT].get_subscription_count()
+        if path_subs < self.startup_subscribers:
+            gaps.append(f"{path_subs} of {self.startup_subscribers} subscribers on {topics.PATH_MEASUREMENT}")
         wanted = {"front_steer": topics.FRONT_STEER_CMD, "rear_steer": topics.REAR_STEER_CMD,
                   "wheel_torques": topics.WHEEL_TORQUE_CMD}
-        return all(self._cmd_subs[wanted[c]].get_publisher_count() > 0 for c in self.required)
+        gaps += [f"no publisher on {wanted[c]}" for c in self.required
+                 if self._cmd_subs[wanted[c]].get_publisher_count() == 0]
+        # both ways: an endpoint matched but not yet in the ROS graph (its node's discovery
+        # info still on the way) would hide another graph from _other_graph
+        for topic, pub in self.pub.items():
+            seen, matched = self.count_subscribers(topic), pub.get_subscription_count()
+            if matched != seen:
+                gaps.append(f"{topic}: {matched} of {seen} subscribers matched")
+        for topic, sub in self._cmd_subs.items():
+            seen, matched = self.count_publishers(topic), sub.get_publisher_count()
+            if matched != seen:
+                gaps.append(f"{topic}: {matched} of {seen} publishers matched")
+        self._startup_gap = "; ".join(gaps)
+        return not gaps
+
+    def _other_graph(self) -> str:
+        """Why another graph shares this ROS domain (one sentence), or "": a second publisher
+        of this node's sensor topics (another simulator), or a command topic published by
+        more than one node (told apart by DDS participant, as two graphs' nodes share names)."""
+        domain = self.context.get_domain_id()
+        verb = "not starting" if self.state == "starting" else f"stopped at t = {self.sim.t:.2f} s"
+        advice = (f"on ROS domain {domain}; {verb} (stop that graph, or run this one on "
+                  "another domain: scripts/ftc run --domain N)")
+        for topic, _ in sim_io.SAMPLE_TOPICS:
+            if topic.startswith(("/sensors/", "/ground_truth/")) and self.count_publishers(topic) > 1:
+                return f"another simulator already publishes {topic} {advice}"
+        for topic in sim_io.COMMAND_TOPICS:
+            writers = {(tuple(info.endpoint_gid[:12]), info.node_namespace, info.node_name)
+                       for info in self.get_publishers_info_by_topic(topic)}
+            if len(writers) > 1:
+                nodes = ", ".join(sorted(name for _, _, name in writers))
+                return (f"{topic} has publishers in {len(writers)} nodes ({nodes}), so another "
+                        f"graph's controllers are here {advice}")
+        return ""
+
+    #: wall s after the start during which another graph found on the domain still stops the
+    #: run (DDS discovery of a participant can come seconds after the graph's own matched)
+    RECHECK_S = 5.0
 
     def _start(self) -> None:
+        self.refusal = self._other_graph()
+        if self.refusal:
+            self.state = "refused"     # main() reports it and exits 2; nothing was published
+            return
         self.state = "running"
         self.wall_start = time.monotonic()
+        self._recheck_timer = self.create_timer(0.25, self._recheck_other_graph,
+                                                clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_outputs(self.sim.outputs())
+
+    def _recheck_other_graph(self) -> None:
+        """The start check, repeated for RECHECK_S after the start: another graph discovered
+        late stops the run (state refused: commands are ignored, main() exits 2)."""
+        if self.state != "running" or time.monotonic() - self.wall_start > self.RECHECK_S:
+            self._recheck_timer.cancel()
+            return
+        self.refusal = self._other_graph()
+        if self.refusal:
+            self.state = "refused"
+            self._recheck_timer.cancel()
 
     def _watchdog(self) -> None:
         now = time.monotonic()
         if self.state == "starting":
             if self._graph_ready():
-                # Matched on the path measurement and the commands; give the other topics of
-                # the same nodes a moment to match too before the first sample goes out.
+                # Every endpoint seen is matched; give endpoints still being discovered a
+                # moment too before the first sample goes out.
                 if self._ready_since is None:
                     self._ready_since = now
                 elif now - self._ready_since >= 0.2:
                     self._start()
-            elif now - self.wall_start > self.startup_timeout_s:
-                self._diagnose(DiagnosticStatus.WARN, "graph incomplete at startup; starting anyway")
-                self._start()
+            else:
+                self._ready_since = None
+                if now - self.wall_start > self.startup_timeout_s:
+                    self._diagnose(DiagnosticStatus.WARN, f"graph incomplete at startup "
+                                   f"({self._startup_gap}); starting anyway")
+                    self._start()
         elif self.state == "running" and self.mode == "lockstep":
             if now - self.waiting_since > self.command_timeout_s:
                 missing = sorted(set(self.required) - self.received)
@@ -242,9 +310,14 @@ class SimulatorNode(Node):
     def _publish_outputs(self, out: StepOutputs) -> None:
         # Message objects are reused (rclpy serialises on publish), filled by sim_io (the same
         # code fills the headless runner's stand-ins), in sim_io.SAMPLE_TOPICS order.
-        sim_io.fill_sample(self._sample_msgs, out, time_from_seconds(out.t))
+        stamp = time_from_seconds(out.t)
+        sim_io.fill_sample(self._sample_msgs, out, stamp)
         for topic, msg in self._sample_msgs.items():
             self._publish(topic, msg)
+        # TF after the sample (the controllers' inputs are out): for viewers, not the loop
+        sim_io.fill_tf(self._tf_msgs, out, stamp)
+        for msg in self._tf_msgs:
+            self._publish(topics.TF, msg)
         self.waiting_since = time.monotonic()
         if out.k - self._last_diag_k >= 100:  # once a simulated second at 10 ms
             self._diagnose(DiagnosticStatus.OK if not self._problem else DiagnosticStatus.WARN,
@@ -256,9 +329,28 @@ class SimulatorNode(Node):
             msg = message_class(topics.TOPIC_TYPES[topic])()
             if topic != topics.CLOCK:
                 msg.header.frame_id = frame_id
-            if hasattr(msg, "child_frame_id"):
-                msg.child_frame_id = "base_link"
+            if topic in sim_io.ODOM_CHILD_FRAMES:
+                msg.child_frame_id = sim_io.ODOM_CHILD_FRAMES[topic]
             self._sample_msgs[topic] = msg
+        self._tf_msgs = self._transforms(topics.TF, sim_io.TF_FRAMES)
+
+    @staticmethod
+    def _transforms(topic: str, frames) -> list:
+        """One TransformStamped of ``topic``'s type per (parent, child) of ``frames``."""
+        cls = message_class(topics.TOPIC_TYPES[topic])
+        msgs = []
+        for parent, child in frames:
+            msg = cls()
+            msg.header.frame_id, msg.child_frame_id = parent, child
+            msgs.append(msg)
+        return msgs
+
+    def _publish_static_tf(self) -> None:
+        x, y = wheel_positions(self.sim.vehicle)
+        msgs = sim_io.fill_static_tf(self._transforms(topics.TF_STATIC, sim_io.TF_STATIC_FRAMES),
+                                     time_from_seconds(self.sim.t), zip(x.tolist(), y.tolist()))
+        for msg in msgs:
+            self._publish(topics.TF_STATIC, msg)
 
     def _publish_reference_path(self) -> None:
         msg = PathMsg()
@@ -302,11 +394,41 @@ class SimulatorNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Run the simulator node. Refuses (exit 2, one sentence) to start beside another graph on
+    the domain. Started by ``scripts/ftc run`` (``FTC_PARENT_PID`` in the environment), it
+    stops as on SIGTERM once that parent has gone, however it died (Linux parent-death
+    signal, and a check of the parent pid twice a second)."""
+    import os
+    import signal
+    import threading
+
+    parent = int(os.environ.get("FTC_PARENT_PID", "0") or 0)
+    if parent and sys.platform.startswith("linux"):
+        import ctypes
+        try:
+            ctypes.CDLL(None).prctl(1, signal.SIGTERM, 0, 0, 0)    # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if parent and os.getppid() != parent:
+        print(f"vehicle_sim: the process that started it (pid {parent}) has gone; not starting",
+              file=sys.stderr)
+        return 1
+
+    def watch_parent() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os.kill(os.getpid(), signal.SIGTERM)     # rclpy's handler: shutdown, clean exit
+
     rclpy.init(args=args)
+    if parent:
+        threading.Thread(target=watch_parent, name="parent-watch", daemon=True).start()
     node = None
     try:
         node = SimulatorNode()
-        spin_until(node, lambda: node.done, linger_s=0.5)
+        spin_until(node, lambda: node.done or node.state == "refused", linger_s=0.5)
+        if node.state == "refused":
+            print(f"vehicle_sim: {node.refusal}", file=sys.stderr)
+            return 2
         return 0
     except (ScenarioError, ValueError) as err:
         print(f"vehicle_sim: {err}", file=sys.stderr)
