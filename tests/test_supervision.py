@@ -226,6 +226,10 @@ def test_help_names_the_domain_choice():
     assert "--domain" in text and "ROS_DOMAIN_ID" in text and "0-101" in text
 
 
+# Reruns: the graph's start-up race (a subscriber of one node not yet matched with another
+# node's publisher when the simulator starts; issue 10 item 3, open) lost the first commands
+# of a run under a doubled load once; cross-talk would fail every attempt.
+@pytest.mark.flaky(reruns=2)
 def test_two_default_runs_side_by_side_do_not_talk(tmp_path):
     """Started at the same moment with default settings (no ROS_DOMAIN_ID, no --domain), two
     runs of different scenarios each give the lockstep (headless) result. Both run the

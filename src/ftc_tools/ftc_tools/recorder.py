@@ -3,8 +3,12 @@
 Subscriptions take the wire bytes (``raw=True``: no deserialise/serialise round, zeroed CDR
 padding) and stamp them with the node clock, i.e. sim time under ``use_sim_time`` as
 ``ros2 bag record --use-sim-time`` would. Once the simulator announces the end of the run
-(``/vehicle_sim/done``) the recorder keeps reading until the graph has been quiet for
-``idle_after_done_s`` of wall time, so the last period's outputs are in the bag.
+(``/vehicle_sim/done``, stamped with the last sample's time) the recorder keeps reading until
+every per-period topic it has seen has delivered a message stamped with that last sample
+(read from the CDR header without deserialising), then ``idle_after_done_s`` of quiet; a
+topic that never gets there (its node died) is waited for at most ``LAGGING_WAIT_S`` of
+silence. Completeness by content, not by a short silence: under load, deliveries from other
+processes can lag by more than a fraction of a second.
 
 The bag carries the run's scenario: when the run directory (the bag directory's parent) holds
 ``scenario.yaml`` (the launcher's copy of the scenario file), its text is the first message,
@@ -31,6 +35,24 @@ PARAMS = {
 }
 
 
+#: Topics without one message per period (never checked for the final stamp).
+_NOT_PER_PERIOD = frozenset({topics.DIAGNOSTICS, topics.FAULT_EVENTS, topics.REFERENCE_PATH,
+                             topics.SIM_DONE, *topics.LATCHED})
+#: Longest wall silence to wait, after the end, for a topic still short of the last stamp.
+LAGGING_WAIT_S = 5.0
+
+
+def _cdr_stamp_ns(data: bytes) -> int | None:
+    """The stamp of a serialized message that starts with a std_msgs/Header or a
+    builtin_interfaces/Time (/clock): int32 sec, uint32 nanosec after the 4-byte CDR
+    encapsulation header (little-endian encodings only; None otherwise)."""
+    import struct
+    if len(data) < 12 or data[1] not in (1, 3):     # CDR_LE / PL_CDR_LE
+        return None
+    sec, nanosec = struct.unpack_from("<iI", data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
 class Recorder(Node):
     """Write the topics of ``ftc_common.topics.TOPIC_TYPES`` to ``output`` (a new bag directory)."""
 
@@ -43,6 +65,8 @@ class Recorder(Node):
         self.idle_after_done_s = float(p["idle_after_done_s"])
         self.writer = BagWriter(path)
         self.done_seen = False
+        self.done_ns: int | None = None
+        self.newest_ns: dict[str, int] = {}        # per-period topic -> newest header stamp
         self.last_message_wall = time.monotonic()
         self._last_ns = 0
         for topic, msgtype in topics.TOPIC_TYPES.items():
@@ -80,14 +104,31 @@ class Recorder(Node):
             self._last_ns = now
             self.writer.write(topic, now, data)
             self.last_message_wall = time.monotonic()
+            if topic not in _NOT_PER_PERIOD:
+                stamp = _cdr_stamp_ns(bytes(data[:12]))
+                if stamp is not None and stamp > self.newest_ns.get(topic, -1):
+                    self.newest_ns[topic] = stamp
             if topic == topics.SIM_DONE:
                 self.done_seen = True
+                self.done_ns = _cdr_stamp_ns(bytes(data[:12]))
         return write
+
+    def lagging(self) -> list[str]:
+        """Per-period topics whose newest message is older than the run's last sample."""
+        if self.done_ns is None:
+            return []
+        return sorted(t for t, ns in self.newest_ns.items() if ns < self.done_ns)
 
     @property
     def finished(self) -> bool:
-        """True once the run has ended and nothing arrived for ``idle_after_done_s``."""
-        return self.done_seen and time.monotonic() - self.last_message_wall >= self.idle_after_done_s
+        """True once the run has ended, every per-period topic has reached its last sample (or
+        stayed silent for LAGGING_WAIT_S), and nothing arrived for ``idle_after_done_s``."""
+        if not self.done_seen:
+            return False
+        quiet = time.monotonic() - self.last_message_wall
+        if self.lagging():
+            return quiet >= max(LAGGING_WAIT_S, self.idle_after_done_s)
+        return quiet >= self.idle_after_done_s
 
     def close(self) -> None:
         """Finalise the bag (footer + metadata.yaml)."""
