@@ -226,45 +226,41 @@ def test_help_names_the_domain_choice():
     assert "--domain" in text and "ROS_DOMAIN_ID" in text and "0-101" in text
 
 
-# Reruns: the graph's start-up race (a subscriber of one node not yet matched with another
-# node's publisher when the simulator starts; issue 10 item 3, open) lost the first commands
-# of a run under a doubled load once; cross-talk would fail every attempt.
-@pytest.mark.flaky(reruns=2)
 def test_two_default_runs_side_by_side_do_not_talk(tmp_path):
     """Started at the same moment with default settings (no ROS_DOMAIN_ID, no --domain), two
-    runs of different scenarios each give the lockstep (headless) result. Both run the
-    one-stage nominal configuration: the seed-000 chain's own start-up race (a stage's first
-    command can miss period 0 when its inputs from another stage are not matched yet, issue 10
-    item 3, open) would fail this test without any cross-talk."""
-    from ftc_tools.headless import run_headless
+    runs of different scenarios each stay on their own domain and record only their own drive:
+    one path measurement per sample, stamps strictly increasing (a second simulator on the same
+    domain would double every stamp from t = 0), the bag's scenario its own. Metrics equality
+    with the headless run is not asserted here: the graph's start-up race between two stages
+    (issue 10 item 3, open) can cost a run its first commands under this doubled load."""
+    import numpy as np
+
+    from ftc_tools.bag_io import read_bag
 
     env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
     runs = {}
-    for name in ("steady_state_circle", "chen2019_case2_circle_nofault"):
-        scenario = scenario_copy(tmp_path, name, 3.0)
+    for name, duration in (("steady_state_circle", 3.0), ("chen2019_case2_circle_nofault", 2.0)):
+        scenario = scenario_copy(tmp_path, name, duration)
         out = tmp_path / name
-        runs[name] = (scenario, out, subprocess.Popen([*CLI, "run", str(scenario), "--config", "nominal",
-                                                       "--out", str(out)],
-                                                      env=env, stdout=subprocess.PIPE,
-                                                      stderr=subprocess.PIPE, text=True))
+        runs[name] = (scenario, duration, out, subprocess.Popen(
+            [*CLI, "run", str(scenario), "--config", "nominal", "--out", str(out)],
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
     domains = set()
-    for name, (scenario, out, proc) in runs.items():
+    for name, (scenario, duration, out, proc) in runs.items():
         stdout, stderr = proc.communicate(timeout=300)
         assert proc.returncode == 0, stderr[-2000:]
         found = re.search(r"ROS domain (\d+) \(free; --domain to choose\)", stderr)
         assert found, stderr[-2000:]
         domains.add(int(found.group(1)))
         graph = json.loads((out / "metrics.json").read_text())
-        config = graph["configuration"]
-        expected = run_headless(str(scenario), config).metrics
-        for key, value in expected.items():
-            if key in ("wall_time_s", "real_time_factor"):
-                continue
-            if isinstance(value, float) and isinstance(graph[key], float):
-                assert abs(graph[key] - value) <= 1e-9, (name, key, graph[key], value)
-            else:
-                assert graph[key] == value, (name, key, graph[key], value)
-        assert graph["status"] == "complete"
+        assert graph["status"] == "complete" and graph["scenario"] == name
+        n = int(round(duration / 0.01)) + 1
+        assert graph["samples"] == n and graph["missing_samples"] == 0
+        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                  for _, _, m in read_bag(out / "bag", {"/sensors/path_measurement"})]
+        assert len(stamps) == n and np.all(np.diff(stamps) > 0), (name, len(stamps))
+        texts = [m.data for _, _, m in read_bag(out / "bag", {"/run/scenario"})]
+        assert texts == [scenario.read_text()]
     assert len(domains) == 2
 
 
