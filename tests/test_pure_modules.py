@@ -12,7 +12,9 @@ import sys
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
-GLUE = re.compile(r"(node|nodes|ros|ros_io|launch\w*|bag\w*|recorder|replay|cli|graph)$")
+#: module names that are ROS glue by design (nodes, launch, bags, the CLI, the public test
+#: harness ftc_tools.testing, which starts graphs in-process)
+GLUE = re.compile(r"(node|nodes|ros|ros_io|launch\w*|bag\w*|recorder|replay|cli|graph|testing)$")
 
 
 def pure_modules() -> list[str]:
