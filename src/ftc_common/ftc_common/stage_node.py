@@ -359,36 +359,18 @@ def run_stage(factory: Callable[[], Node], name: str, args: list[str] | None = N
     Started by ``scripts/ftc run`` (``FTC_PARENT_PID`` in the environment), the process stops
     as on SIGTERM once that parent has gone, however it died: the kernel's parent-death
     signal where there is one (Linux), and a check of the parent pid twice a second."""
-    import os
-    import signal
     import sys
-    import threading
-    import time
 
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
     from ftc_common.ros_io import spin_until
 
-    parent = int(os.environ.get("FTC_PARENT_PID", "0") or 0)
-    if parent and sys.platform.startswith("linux"):
-        import ctypes
-        try:
-            ctypes.CDLL(None).prctl(1, signal.SIGTERM, 0, 0, 0)    # PR_SET_PDEATHSIG
-        except (OSError, AttributeError):
-            pass
-    if parent and os.getppid() != parent:
-        print(f"{name}: the process that started it (pid {parent}) has gone; not starting", file=sys.stderr)
+    from ftc_common.parent_watch import follow_parent, watch_parent
+    if not follow_parent(name):
         return 1
-
-    def watch_parent() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os.kill(os.getpid(), signal.SIGTERM)     # rclpy's handler: shutdown, clean exit
-
     rclpy.init(args=args)
-    if parent:
-        threading.Thread(target=watch_parent, name="parent-watch", daemon=True).start()
+    watch_parent()
     node = None
     try:
         node = factory()

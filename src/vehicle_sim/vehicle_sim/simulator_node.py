@@ -398,30 +398,12 @@ def main(args: list[str] | None = None) -> int:
     the domain. Started by ``scripts/ftc run`` (``FTC_PARENT_PID`` in the environment), it
     stops as on SIGTERM once that parent has gone, however it died (Linux parent-death
     signal, and a check of the parent pid twice a second)."""
-    import os
-    import signal
-    import threading
 
-    parent = int(os.environ.get("FTC_PARENT_PID", "0") or 0)
-    if parent and sys.platform.startswith("linux"):
-        import ctypes
-        try:
-            ctypes.CDLL(None).prctl(1, signal.SIGTERM, 0, 0, 0)    # PR_SET_PDEATHSIG
-        except (OSError, AttributeError):
-            pass
-    if parent and os.getppid() != parent:
-        print(f"vehicle_sim: the process that started it (pid {parent}) has gone; not starting",
-              file=sys.stderr)
+    from ftc_common.parent_watch import follow_parent, watch_parent
+    if not follow_parent("vehicle_sim"):
         return 1
-
-    def watch_parent() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os.kill(os.getpid(), signal.SIGTERM)     # rclpy's handler: shutdown, clean exit
-
     rclpy.init(args=args)
-    if parent:
-        threading.Thread(target=watch_parent, name="parent-watch", daemon=True).start()
+    watch_parent()
     node = None
     try:
         node = SimulatorNode()
