@@ -16,7 +16,7 @@ GOLDEN = Path(__file__).resolve().parent / 'golden'
 #: metrics that depend on the machine's speed, not on the run
 WALL_CLOCK = frozenset({'wall_time_s', 'real_time_factor', 'wall_s', 'runs_per_s',
                         'simulated_s_per_wall_s', 'fd_time_per_frame_us', 'fd_time_s', 'fd_time_ms',
-                        'workers', 'campaign_file'})
+                        'workers', 'campaign_file', 'timing'})
 #: A small campaign: 16 runs of 6 s (faults drawn with onsets in [3, 12] s, so some land after
 #: the end: fault-free in effect), scored as usual.
 CAMPAIGN_ARGS = ['--runs', '16', '--seed', '11', '--duration', '6', '--workers', '2']

@@ -62,18 +62,29 @@ def test_unknown_configuration_is_refused(tmp_path):
 
 
 def test_multiprocess_run_equals_in_process_run(tmp_path):
-    """Lockstep makes the run deterministic: the same metrics whichever way the graph runs."""
+    """Lockstep makes the run deterministic: the same metrics whichever way the graph runs,
+    the controllers grouped in one process (the default) or each in its own, or in-process.
+    passive_ftc (four stages) on 6 s of the lane change (the fault comes at 5 s)."""
+    from ftc_tools.headless import WALL_CLOCK_METRICS
+
+    data = yaml.safe_load((SCENARIOS / "chen2019_case1_lane_change.yaml").read_text())
+    data["duration_s"] = 6.0
+    scenario = tmp_path / "case1-6s.yaml"
+    scenario.write_text(yaml.safe_dump(data, sort_keys=False))
     runs = {}
-    for mode in ("multi", "in"):
+    for mode, extra in (("grouped", []), ("per-node", ["--processes", "per-node"]),
+                        ("in", ["--in-process"])):
         out = tmp_path / mode
-        extra = ["--in-process"] if mode == "in" else []
-        result = ftc("run", "chen2019_case1_lane_change_nofault", "--config", "nominal", "--out",
-                     str(out), *extra, timeout=300)
+        result = ftc("run", str(scenario), "--config", "passive_ftc", "--out", str(out), *extra,
+                     timeout=300)
         assert result.returncode == 0, result.stderr[-2000:]
-        runs[mode] = json.loads((out / "metrics.json").read_text())
-    for key in ("max_abs_lateral_offset_m", "rms_lateral_offset_m", "max_abs_heading_error_deg",
-                "max_abs_sideslip_deg", "samples"):
-        assert runs["multi"][key] == runs["in"][key], key
+        runs[mode] = {k: v for k, v in json.loads((out / "metrics.json").read_text()).items()
+                      if k not in WALL_CLOCK_METRICS}
+        if mode != "in":
+            assert len(set((out / "logs" / "pids.txt").read_text().split()[1::2])) == \
+                (3 if mode == "grouped" else 7)    # 4 stages, the gate, recorder, simulator
+    assert runs["grouped"] == runs["in"] == runs["per-node"]
+    assert runs["in"]["samples"] == 601 and runs["in"]["fault_onset_s"] == 5.0
     assert "max |lateral offset|" in result.stdout      # the summary is printed
 
 
@@ -137,3 +148,49 @@ def test_default_plot_directory_that_is_a_file_is_refused(tmp_path):
     result = ftc("plot", str(tmp_path / "run"), timeout=60)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "the default output directory" in result.stderr and "plots is a file" in result.stderr
+
+
+def test_realtime_run_counts_what_it_reports(tmp_path):
+    """``--realtime``: the run keeps wall time (about 2 s for 2 s of sim time), and metrics.json
+    ``timing`` counts exactly the missed periods and late commands the simulator reported on
+    /diagnostics (how many depends on the machine's load, so the test asserts their sum, not a
+    number), with every command's latency."""
+    from ftc_tools.bag_io import read_bag
+
+    data = yaml.safe_load((SCENARIOS / "steady_state_circle.yaml").read_text())
+    data["duration_s"] = 2.0
+    scenario = tmp_path / "circle-2s.yaml"
+    scenario.write_text(yaml.safe_dump(data, sort_keys=False))
+    out = tmp_path / "rt"
+    result = ftc("run", str(scenario), "--config", "passive_ftc", "--realtime", "--out", str(out),
+                 timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "realtime x1" in result.stderr and "loop timing" in result.stdout
+    metrics = json.loads((out / "metrics.json").read_text())
+    timing = metrics["timing"]
+    assert timing["mode"] == "realtime" and timing["timeouts"] == 0
+    reported = {"missed": 0, "late": 0}
+    for _, _, msg in read_bag(out / "bag", {"/diagnostics"}):
+        for status in msg.status:
+            if status.hardware_id == "vehicle_sim":
+                reported["missed"] += status.message.startswith("missed period")
+                reported["late"] += status.message.startswith("late ")
+    assert (timing["missed_periods"], timing["late_commands"]) == (reported["missed"], reported["late"])
+    for name in ("front_steer", "wheel_torques"):
+        lat = timing["latency_ms"][name]
+        # one per command that came while the run went on: every sample's of the 200 answered
+        # (the last sample ends the run) but those of a missed period whose late answer came
+        # after the end
+        assert 200 - timing["missed_periods"] <= lat["count"] <= 200
+        assert 0.0 < lat["median"] <= lat["p99"] <= lat["max"]
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--rate", "0"], "--rate 0 is not allowed; allowed: 0.01-100"),
+    (["--rate", "nan"], "--rate nan is not allowed"),
+    (["--rate", "2", "--lockstep"], "--rate is for realtime runs"),
+])
+def test_bad_timing_options_are_refused(tmp_path, args, words):
+    result = ftc("run", "steady_state_circle", "--out", str(tmp_path / "x"), *args)
+    assert result.returncode == 2 and words in result.stderr, result.stderr[-2000:]
+    assert "Traceback" not in result.stderr and not (tmp_path / "x").exists()

@@ -233,7 +233,7 @@ def test_the_3d_panel_topics_are_in_the_bag(bag):
     assert path.header.frame_id == "map" and len(path.poses) > 100
 
 
-def test_tf_is_map_odom_base_link_and_the_truth_every_sample(bag):
+def test_tf_is_map_odom_base_link_and_the_truth_at_the_tf_rate(bag):
     from ftc_common.vehicle import vehicle_params, wheel_positions
     from vehicle_sim import sim_io
 
@@ -257,8 +257,11 @@ def test_tf_is_map_odom_base_link_and_the_truth_every_sample(bag):
         assert stamp_ns(m) not in dynamic[frames], f"{frames} twice at {stamp_ns(m)} ns"
         dynamic[frames][stamp_ns(m)] = m.transform
     assert set(dynamic) == {("odom", "base_link"), ("map", "base_link_truth")}
+    # the simulator's default tf_rate_hz (20) at the scenario's 10 ms period: every 5th
+    # sample, starting with the first
+    every = 5
     for frames, by_stamp in dynamic.items():
-        assert sorted(by_stamp) == samples, f"{frames}: not stamped like the samples"
+        assert sorted(by_stamp) == samples[::every], f"{frames}: not every {every}th sample"
 
     # a tree rooted at map: every frame has one parent, and map -> odom -> base_link
     parent = {}
@@ -272,6 +275,8 @@ def test_tf_is_map_odom_base_link_and_the_truth_every_sample(bag):
                           (topics.GROUND_TRUTH_ODOM, ("map", "base_link_truth"))):
         for _, odom in bag[topic]:
             assert (odom.header.frame_id, odom.child_frame_id) == frames
+            if stamp_ns(odom) not in dynamic[frames]:
+                continue
             tf = dynamic[frames][stamp_ns(odom)]
             pose = odom.pose.pose
             assert (tf.translation.x, tf.translation.y) == (pose.position.x, pose.position.y)

@@ -46,9 +46,9 @@ TARGETS = {topics.PATH_MEASUREMENT: None, topics.IMU: None, topics.ACTUATOR_STAT
            topics.SENSED_ODOM: None, topics.STATE_ESTIMATE: "observer",
            topics.FAULT_ESTIMATE: "fault_estimator", topics.UPPER_COMMAND: "smc_controller",
            topics.MONITOR_STATUS: "fault_monitor"}
-COMMANDS = {topics.FRONT_STEER_CMD: "ftc_msgs/msg/SteeringCommand",
-            topics.REAR_STEER_CMD: "ftc_msgs/msg/RearSteerCommand",
-            topics.WHEEL_TORQUE_CMD: "ftc_msgs/msg/WheelTorques"}
+#: what the plant receives: the vehicle's command topics (the command gate's output) -> type
+COMMANDS = {topics.GATED[t]: topics.TOPIC_TYPES[t] for t in (
+    topics.FRONT_STEER_CMD, topics.REAR_STEER_CMD, topics.WHEEL_TORQUE_CMD)}
 FIRST_K = 3            # corrupt from this sample on (the first ones start the chain)
 
 

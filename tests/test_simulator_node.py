@@ -33,8 +33,10 @@ class Answerer:
         self.k = 0
         self.steer = steer
         self.send_torques = send_torques
-        self.steer_pub = node.create_publisher(SteeringCommand, topics.FRONT_STEER_CMD, qos_for(topics.FRONT_STEER_CMD))
-        self.torque_pub = node.create_publisher(WheelTorques, topics.WHEEL_TORQUE_CMD, qos_for(topics.WHEEL_TORQUE_CMD))
+        self.steer_pub = node.create_publisher(SteeringCommand, topics.VEHICLE_FRONT_STEER_CMD,
+                                               qos_for(topics.VEHICLE_FRONT_STEER_CMD))
+        self.torque_pub = node.create_publisher(WheelTorques, topics.VEHICLE_WHEEL_TORQUE_CMD,
+                                                qos_for(topics.VEHICLE_WHEEL_TORQUE_CMD))
         node.create_subscription(PathMeasurement, topics.PATH_MEASUREMENT, self.on_measurement,
                                  qos_for(topics.PATH_MEASUREMENT))
         self._classes = SteeringCommand, WheelTorques
@@ -118,7 +120,8 @@ def test_missing_command_is_held_after_the_timeout(ros_context, tmp_path):
     from ftc_msgs.msg import WheelTorques
 
     from ftc_common.ros_io import qos_for
-    helper.create_publisher(WheelTorques, topics.WHEEL_TORQUE_CMD, qos_for(topics.WHEEL_TORQUE_CMD))
+    helper.create_publisher(WheelTorques, topics.VEHICLE_WHEEL_TORQUE_CMD,
+                            qos_for(topics.VEHICLE_WHEEL_TORQUE_CMD))
     spin_graph(ros_context, [sim, helper], lambda: sim.done)
     assert sim.counters["timeouts"] == sim.sim.k == 5
     assert any("no wheel_torques command" in s.message for s in statuses)
@@ -249,5 +252,62 @@ def test_refused_topic_injection_is_one_warn_then_the_status_is_ok_again(ros_con
     assert len(periodic) >= 2, [s.message for s in statuses]                   # 3 s of sim time
     assert all(s.level == b"\x00" and s.message == "running, lockstep" for s in periodic)
     assert not sim.sim.plant.faults
+    sim.destroy_node()
+    helper.destroy_node()
+
+
+class LateAnswerer(Answerer):
+    """Answers every sample at once, except sample ``late_k``, whose commands it sends with
+    the next sample's (one period late)."""
+
+    def __init__(self, node, late_k: int) -> None:
+        super().__init__(node, lambda k: 0.01)
+        self.late_k, self._held = late_k, None
+
+    def on_measurement(self, msg) -> None:
+        if self.k == self.late_k:
+            self._held = msg.header
+            self.k += 1
+            return
+        super().on_measurement(msg)
+        if self._held is not None:
+            steering_cls, torques_cls = self._classes
+            cmd, torques = steering_cls(angle=0.01), torques_cls()
+            cmd.header = torques.header = self._held
+            self.steer_pub.publish(cmd)
+            self.torque_pub.publish(torques)
+            self._held = None
+
+
+def test_realtime_counts_a_missed_period_and_its_late_commands(ros_context, tmp_path):
+    """Realtime: the period whose commands come one period late is missed (counted and
+    reported), its commands are late (counted, with their lateness), the others are on time;
+    every command's latency is kept. At rate 0.25 a period is 40 ms of wall time, so an
+    answer straight from the callback (well under 1 ms) is on time even on a loaded machine."""
+    from rclpy.node import Node
+
+    sim = make_sim(ros_context, short_scenario(tmp_path, duration_s=0.5), mode="realtime",
+                   realtime_rate=0.25, realtime_warmup_periods=5)
+    helper = Node("answerer", context=ros_context)
+    LateAnswerer(helper, late_k=20)
+    statuses: list = []
+    diagnostics_collector(helper, statuses)
+    spin_graph(ros_context, [sim, helper], lambda: sim.done, timeout_s=60.0)
+    assert sim.counters["missed_periods"] == 1
+    assert sim.counters["late_commands"] == 2          # its front steer and its wheel torques
+    assert sim.counters["timeouts"] == 0               # no lockstep waits in real time
+    missed = [s for s in statuses if s.message.startswith("missed period")]
+    assert len(missed) == 1 and "t=0.200 s" in missed[0].message
+    late = [s for s in statuses if s.message.startswith("late ")]
+    assert {s.message.split()[1] for s in late} == {"front_steer", "wheel_torques"}
+    for s in late:
+        assert "for t=0.200 s" in s.message
+        lateness = float({kv.key: kv.value for kv in s.values}["lateness_ms"])
+        assert 0.0 <= lateness < 40.0                  # within the next period: one period late
+    # a latency per command of every sample but the last one's (never answered: the run ends)
+    assert len(sim.latencies["front_steer"]) == len(sim.latencies["wheel_torques"]) == sim.sim.k
+    final = dict(sim.latency_values())          # what the last diagnostic of the run carries
+    median, p99, peak, count = final["latency_ms_front_steer"].split()
+    assert int(count) == sim.sim.k and float(peak) >= 40.0     # the late one: over a period
     sim.destroy_node()
     helper.destroy_node()

@@ -103,8 +103,11 @@ def test_sigkill_of_the_cli_leaves_no_node_process(tmp_path):
     run_id = f"{out.name}-{proc.pid}"
     nodes = pids(out)
     assert set(nodes) == {"recorder", "observer", "fault_estimator", "smc_controller",
-                          "torque_allocator", "vehicle_sim"}
-    assert sorted(processes_of_run(run_id)) == sorted(nodes.values())   # the marker finds them
+                          "torque_allocator", "command_gate", "vehicle_sim"}
+    # three processes by default: recorder, the controllers and the gate grouped, the simulator
+    assert len(set(nodes.values())) == 3
+    assert nodes["observer"] == nodes["command_gate"] != nodes["vehicle_sim"]
+    assert sorted(processes_of_run(run_id)) == sorted(set(nodes.values()))   # the marker finds them
     proc.kill()                       # SIGKILL: no handler, no finally of the CLI runs
     proc.communicate(timeout=30)
     deadline = time.monotonic() + 10.0
@@ -124,11 +127,14 @@ def test_a_node_that_dies_fails_the_run_by_name(tmp_path):
     stdout, stderr = proc.communicate(timeout=60)
     took = time.monotonic() - killed
     assert proc.returncode == 1, stderr[-2000:]
-    assert "node observer was killed by SIGKILL" in stderr
+    # the observer shares the controllers' process (the default grouping): all are named
+    said = ("process controllers (nodes observer, fault_estimator, smc_controller, "
+            "torque_allocator, command_gate) was killed by SIGKILL")
+    assert said in stderr
     assert "Traceback" not in stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["status"] == "failed"
-    assert metrics["reason"].startswith("node observer was killed by SIGKILL")
+    assert metrics["reason"].startswith(said)
     assert metrics["scenario"] == "steady_state_circle" and metrics["configuration"] == "passive_ftc"
     assert metrics["samples"] > 0          # computed from the partial bag
     assert (out / "bag" / "metadata.yaml").exists()
@@ -230,12 +236,14 @@ def test_two_default_runs_side_by_side_do_not_talk(tmp_path):
     """Started at the same moment with default settings (no ROS_DOMAIN_ID, no --domain), two
     runs of different scenarios each stay on their own domain and record only their own drive:
     one path measurement per sample, stamps strictly increasing (a second simulator on the same
-    domain would double every stamp from t = 0), the bag's scenario its own. Metrics equality
-    with the headless run is not asserted here: the graph's start-up race between two stages
-    (issue 10 item 3, open) can cost a run its first commands under this doubled load."""
+    domain would double every stamp from t = 0), the bag's scenario its own, and the metrics
+    each run has alone (the headless run's, which equal the graph's: lockstep, and the start-up
+    handshake lets no stage miss a first message, however loaded the machine)."""
     import numpy as np
 
     from ftc_tools.bag_io import read_bag
+    from ftc_tools.headless import WALL_CLOCK_METRICS, run_headless
+    from vehicle_sim.scenario import load_scenario
 
     env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
     runs = {}
@@ -261,6 +269,14 @@ def test_two_default_runs_side_by_side_do_not_talk(tmp_path):
         assert len(stamps) == n and np.all(np.diff(stamps) > 0), (name, len(stamps))
         texts = [m.data for _, _, m in read_bag(out / "bag", {"/run/scenario"})]
         assert texts == [scenario.read_text()]
+        alone = run_headless(load_scenario(str(scenario)), "nominal").metrics
+        for key, value in alone.items():
+            if key in WALL_CLOCK_METRICS:
+                continue
+            if isinstance(value, float):
+                assert abs(graph[key] - value) <= 1e-9, (name, key, graph[key], value)
+            else:
+                assert graph[key] == value, (name, key)
     assert len(domains) == 2
 
 
@@ -302,10 +318,12 @@ def _close(contexts) -> None:
 
 
 @pytest.mark.parametrize("outsiders, words", [
-    # another simulator's sensor stream (and a command publisher, so the graph is ready)
-    ([["/sensors/path_measurement", "/cmd/front_steer"]], "/sensors/path_measurement"),
-    # two graphs' controllers on one command topic
-    ([["/cmd/front_steer"], ["/cmd/front_steer"]], "/cmd/front_steer"),
+    # another simulator's sensor stream (and a vehicle command publisher, so the graph is ready)
+    ([["/sensors/path_measurement", "/vehicle/cmd/front_steer"]], "/sensors/path_measurement"),
+    # two graphs' controllers on one command topic (one graph's gate, so the graph is ready)
+    ([["/cmd/front_steer", "/vehicle/cmd/front_steer"], ["/cmd/front_steer"]], "/cmd/front_steer"),
+    # two graphs' gates on the vehicle's command topic
+    ([["/vehicle/cmd/front_steer"], ["/vehicle/cmd/front_steer"]], "/vehicle/cmd/front_steer"),
 ])
 def test_simulator_refuses_to_start_beside_another_graph(tmp_path, outsiders, words):
     from ftc_common.domains import hold_free_domain
@@ -353,7 +371,8 @@ def test_simulator_waits_until_every_discovered_endpoint_has_matched(tmp_path):
             Parameter("startup_timeout_s", value=2.0)])
         t0 = sim.wall_start
         helper = rclpy.create_node("viewer", context=context)
-        helper.create_publisher(SteeringCommand, names.FRONT_STEER_CMD, qos_for(names.FRONT_STEER_CMD))
+        helper.create_publisher(SteeringCommand, names.VEHICLE_FRONT_STEER_CMD,
+                                qos_for(names.VEHICLE_FRONT_STEER_CMD))
         helper.create_subscription(Clock, names.CLOCK, lambda m: None, QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         executor = make_executor(context, "single")

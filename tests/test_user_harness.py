@@ -94,7 +94,7 @@ def test_a_user_node_replaces_the_smc(ftc_graph):
     assert graph.latest(topics.FRONT_STEER_CMD).angle == ConstantSteer.ANGLE
     # the servo (1 rad/s, 30 ms lag) has reached the constant command well within 0.3 s
     assert graph.latest(topics.ACTUATOR_STATE).front_steer_angle == pytest.approx(0.05, abs=1e-3)
-    assert graph.sim.counters == {"timeouts": 0, "nan_commands": 0, "late_commands": 0}
+    assert graph.sim.counters == {"timeouts": 0, "nan_commands": 0, "late_commands": 0, "missed_periods": 0}
 
 
 def test_a_short_run_to_the_end_gives_its_metrics(ftc_graph, tmp_path):

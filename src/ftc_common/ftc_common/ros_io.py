@@ -173,6 +173,65 @@ def make_executor(context=None, kind: str = "events"):
     return SingleThreadedExecutor(context=context)
 
 
+#: topics a node's match report leaves out: rclpy's own, and the ones no period waits for
+_UNREPORTED = frozenset({"/rosout", "/parameter_events", topics.DIAGNOSTICS, topics.GRAPH_MATCHES,
+                         topics.CLOCK})
+
+
+class MatchReporter:
+    """A node's side of the start-up handshake: every 0.1 s (steady clock) until :meth:`stop`,
+    how many endpoints each of its publishers and subscriptions has matched, as JSON on
+    ``topics.GRAPH_MATCHES`` (latched: one message per node, sent when the counts change)::
+
+        {"node": "observer", "publishers": {"/ftc/state_estimate": 3},
+         "subscriptions": {"/sensors/imu": 1, ...}}
+
+    The simulator starts once every node of the run has reported and every count covers the
+    endpoints the ROS graph shows on that topic (simulator_node._graph_ready), so no stage
+    misses the first sample or a neighbour's first output."""
+
+    def __init__(self, node) -> None:
+        from rclpy.clock import Clock, ClockType
+        from std_msgs.msg import String
+
+        self.node, self._said = node, ""
+        self._msg_cls = String
+        self._pub = node.create_publisher(String, topics.GRAPH_MATCHES, qos_for(topics.GRAPH_MATCHES))
+        self._timer = node.create_timer(0.1, self.report, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def counts(self) -> dict:
+        node = self.node
+        return {"node": node.get_name(),
+                "publishers": {p.topic_name: p.get_subscription_count() for p in node.publishers
+                               if p.topic_name not in _UNREPORTED},
+                "subscriptions": {s.topic_name: s.get_publisher_count() for s in node.subscriptions
+                                  if s.topic_name not in _UNREPORTED}}
+
+    def report(self) -> None:
+        import json
+        text = json.dumps(self.counts(), sort_keys=True)
+        if text != self._said:
+            self._said = text
+            self._pub.publish(self._msg_cls(data=text))
+
+    def stop(self) -> None:
+        """No more reports (the run has started: the node has its first input)."""
+        if self._timer is not None:
+            self._timer.cancel()
+            self.node.destroy_timer(self._timer)
+            self._timer = None
+
+
+def settle_heap() -> None:
+    """Collect once, then freeze what survives (``gc.freeze``): everything built at start-up
+    (modules, numpy/scipy, the node) leaves the collector's generations, so a full collection
+    in the middle of a period walks only what the run allocates (such collections were
+    millisecond latency spikes in realtime runs)."""
+    import gc
+    gc.collect()
+    gc.freeze()
+
+
 def spin_until(node, done=lambda: False, linger_s: float = 0.0, kind: str = "events") -> None:
     """Spin ``node`` on its own executor until ``done()`` is true (or the context shuts down),
     then ``linger_s`` more wall seconds so reliable messages still in flight are delivered."""
@@ -181,6 +240,7 @@ def spin_until(node, done=lambda: False, linger_s: float = 0.0, kind: str = "eve
     import rclpy
     executor = make_executor(node.context, kind)
     executor.add_node(node)
+    settle_heap()
     try:
         while rclpy.ok(context=node.context) and not done():
             executor.spin_once(timeout_sec=0.1)

@@ -103,6 +103,9 @@ class StageNode(Node):
         #: a parameter change accepted by _on_set_parameters, applied at the next period
         self._pending: tuple[dict, object, dict] | None = None
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        from ftc_common.ros_io import MatchReporter
+        #: the start-up handshake with the simulator, until the first period
+        self._matches = MatchReporter(self)
 
     # ---- wiring ------------------------------------------------------------------------
     def _publisher(self, cls, topic: str):
@@ -270,6 +273,9 @@ class StageNode(Node):
 
     def _run(self, current: dict, previous: dict) -> None:
         stamp = next(iter(current.values())).header.stamp
+        if self._matches is not None:
+            self._matches.stop()
+            self._matches = None
         self._period_problem = False
         bad = plausibility.violations(self._checks, {**current, **previous})
         if bad:

@@ -22,6 +22,8 @@ FAULT_EVENTS: Final = "/faults/events"                                 # ftc_msg
 FAULT_INJECT: Final = "/faults/inject"                                 # ftc_msgs/FaultEvent (topic form)
 FAULT_INJECT_SERVICE: Final = "/vehicle_sim/inject_fault"              # ftc_msgs/srv/InjectFault
 SIM_DONE: Final = "/vehicle_sim/done"                                  # std_msgs/Header, transient local
+# start-up: each node's matched endpoints, JSON (ftc_common.ros_io.MatchReporter), transient local
+GRAPH_MATCHES: Final = "/ftc/graph_matches"                            # std_msgs/String
 # transforms (REP 105: map -> odom -> base_link, map -> base_link_truth, base_link -> wheel_*),
 # one geometry_msgs/TransformStamped per transform (no tf2_msgs package in the venv: not /tf,
 # whose type tf2 tools expect to be tf2_msgs/TFMessage); frames: vehicle_sim.sim_io
@@ -34,10 +36,19 @@ FAULT_ESTIMATE: Final = "/ftc/fault_estimate"                          # ftc_msg
 UPPER_COMMAND: Final = "/ftc/upper_command"                            # ftc_msgs/UpperLayerCommand
 MONITOR_STATUS: Final = "/ftc/monitor_status"                          # ftc_msgs/MonitorStatus
 
-# actuator commands (the simulator's inputs; each stamped with the measurement it answers)
+# the controllers' actuator commands (each stamped with the measurement it answers)
 FRONT_STEER_CMD: Final = "/cmd/front_steer"                            # ftc_msgs/SteeringCommand
 REAR_STEER_CMD: Final = "/cmd/rear_steer"                              # ftc_msgs/RearSteerCommand
 WHEEL_TORQUE_CMD: Final = "/cmd/wheel_torques"                         # ftc_msgs/WheelTorques
+# the vehicle's command inputs: what the command gate (ftc_controller.command_gate_node)
+# passes on from the controllers' commands above, or its safe command when they fall silent
+VEHICLE_FRONT_STEER_CMD: Final = "/vehicle/cmd/front_steer"            # ftc_msgs/SteeringCommand
+VEHICLE_REAR_STEER_CMD: Final = "/vehicle/cmd/rear_steer"              # ftc_msgs/RearSteerCommand
+VEHICLE_WHEEL_TORQUE_CMD: Final = "/vehicle/cmd/wheel_torques"         # ftc_msgs/WheelTorques
+#: controller command topic -> the vehicle command topic the gate publishes it on
+GATED: Final[dict[str, str]] = {FRONT_STEER_CMD: VEHICLE_FRONT_STEER_CMD,
+                                REAR_STEER_CMD: VEHICLE_REAR_STEER_CMD,
+                                WHEEL_TORQUE_CMD: VEHICLE_WHEEL_TORQUE_CMD}
 
 #: ROS type name of every topic above (what the recorder subscribes to and replay expects).
 TOPIC_TYPES: Final[dict[str, str]] = {
@@ -52,6 +63,7 @@ TOPIC_TYPES: Final[dict[str, str]] = {
     REFERENCE_PATH: "nav_msgs/msg/Path",
     FAULT_EVENTS: "ftc_msgs/msg/FaultEvent",
     SIM_DONE: "std_msgs/msg/Header",
+    GRAPH_MATCHES: "std_msgs/msg/String",
     TF: "geometry_msgs/msg/TransformStamped",
     TF_STATIC: "geometry_msgs/msg/TransformStamped",
     STATE_ESTIMATE: "ftc_msgs/msg/StateEstimate",
@@ -61,7 +73,10 @@ TOPIC_TYPES: Final[dict[str, str]] = {
     FRONT_STEER_CMD: "ftc_msgs/msg/SteeringCommand",
     REAR_STEER_CMD: "ftc_msgs/msg/RearSteerCommand",
     WHEEL_TORQUE_CMD: "ftc_msgs/msg/WheelTorques",
+    VEHICLE_FRONT_STEER_CMD: "ftc_msgs/msg/SteeringCommand",
+    VEHICLE_REAR_STEER_CMD: "ftc_msgs/msg/RearSteerCommand",
+    VEHICLE_WHEEL_TORQUE_CMD: "ftc_msgs/msg/WheelTorques",
 }
 
 #: Topics published once and kept for late joiners (transient local durability).
-LATCHED: Final = frozenset({REFERENCE_PATH, SIM_DONE, FAULT_EVENTS, TF_STATIC})
+LATCHED: Final = frozenset({REFERENCE_PATH, SIM_DONE, FAULT_EVENTS, TF_STATIC, GRAPH_MATCHES})

@@ -45,8 +45,11 @@ def render() -> str:
                      f"{previous} | {writes} |")
     sensors = ", ".join(short(t) for t in sim_io.SENSOR_TOPICS)
     commands = ", ".join(short(t) for t in sim_io.COMMAND_TOPICS)
+    controllers = ", ".join(short(t) for t in sim_io.CONTROLLER_COMMAND_TOPICS)
     lines += ["", f"The simulator publishes {sensors} (and `/clock` and the ground truth) for "
-              f"each sample t_k and reads {commands}.", "",
+              f"each sample t_k and reads {commands}, which the command gate "
+              f"(`command_gate`, in every graph) publishes: the controllers' {controllers} "
+              "passed on unchanged, or its safe command when they fall silent.", "",
               "| configuration | stages in execution order (each after the topics it reads) |",
               "| --- | --- |"]
     specs = stage_specs()

@@ -36,6 +36,21 @@ def build_parser() -> argparse.ArgumentParser:
                                       "see scripts/ftc scenarios)")
     run.add_argument("--out", type=Path, help="output directory (default: runs/<scenario>-<timestamp>/)")
     run.add_argument("--in-process", action="store_true", help="run every node in this one process")
+    from ftc_tools.launcher import GROUPINGS
+    run.add_argument("--processes", choices=GROUPINGS, default="grouped",
+                     help="without --in-process: 'grouped' (default) runs the controller nodes in "
+                          "one process (each still a node of its own), the simulator and the "
+                          "recorder in theirs; 'per-node' gives every node its own process")
+    timing = run.add_mutually_exclusive_group()
+    timing.add_argument("--realtime", action="store_true",
+                        help="step on the wall clock (the scenario's timing.mode otherwise): "
+                             "missed and late commands are counted and go into metrics.json")
+    timing.add_argument("--lockstep", action="store_true",
+                        help="step when the period's commands are in, as fast as the graph "
+                             "answers (the default unless the scenario says realtime)")
+    run.add_argument("--rate", type=float, metavar="R",
+                     help="realtime: sim seconds per wall second, 0.01-100 (default: the "
+                          "scenario's timing.realtime_rate, 1.0); implies --realtime")
     run.add_argument("--domain", type=int, metavar="N",
                      help="ROS domain id of the run's graph, 0-101 (to let a viewer, a replay or "
                           "a vehicle's graph join it). Default: ROS_DOMAIN_ID when set in the "
@@ -156,6 +171,18 @@ def out_problem(out: Path | None, new: bool = False, label: str | None = None) -
     return None
 
 
+def _with_timing(scenario, args):
+    """The scenario with the timing the command line asks for (--realtime, --rate, --lockstep)."""
+    from dataclasses import replace
+
+    if args.lockstep:
+        return replace(scenario, mode="lockstep")
+    if args.realtime or args.rate is not None:
+        return replace(scenario, mode="realtime",
+                       realtime_rate=scenario.realtime_rate if args.rate is None else args.rate)
+    return scenario
+
+
 def cmd_run(args) -> int:
     from vehicle_sim.scenario import ScenarioError, load_scenario
 
@@ -163,6 +190,13 @@ def cmd_run(args) -> int:
     from ftc_tools.launcher import run_in_process, run_multiprocess, write_params
     from ftc_tools.run_metrics import metrics_from_bag
 
+    if args.rate is not None and not 0.01 <= args.rate <= 100.0:
+        print(f"scripts/ftc run: --rate {args.rate:g} is not allowed; allowed: 0.01-100 sim "
+              "seconds per wall second", file=sys.stderr)
+        return 2
+    if args.rate is not None and args.lockstep:
+        print("scripts/ftc run: --rate is for realtime runs; drop --lockstep or --rate", file=sys.stderr)
+        return 2
     try:
         scenario = load_scenario(args.scenario)
         check_node_params(dict(scenario.controller_params or {}), str(scenario.source))
@@ -193,8 +227,11 @@ def cmd_run(args) -> int:
     except OSError as err:
         print(f"scripts/ftc run: cannot make the output directory {out}: {err.strerror}", file=sys.stderr)
         return 2
+    scenario = _with_timing(scenario, args)
     params = write_params(out, scenario, config, out / "bag")
-    label = f"{scenario.name} [{config.name}{', in-process' if args.in_process else ''}]"
+    where = ", in-process" if args.in_process else f", {args.processes} processes"
+    when = f", realtime x{scenario.realtime_rate:g}" if scenario.mode == "realtime" else ""
+    label = f"{scenario.name} [{config.name}{where}{when}]"
     # every node process (and this one's rclpy, in-process) joins this domain
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
     print(f"ROS domain {domain_id} ({how})", file=sys.stderr)
@@ -204,7 +241,7 @@ def cmd_run(args) -> int:
             result = run_in_process(config, params, scenario.duration_s, label)
         else:
             result = run_multiprocess(config, params, out, scenario.duration_s, label,
-                                      run_id=f"{out.name}-{os.getpid()}")
+                                      run_id=f"{out.name}-{os.getpid()}", grouping=args.processes)
     finally:
         if domain_lock is not None:
             domain_lock.release()      # the graph's participants are gone

@@ -35,6 +35,9 @@ class Configuration:
 SIMULATOR = NodeSpec("vehicle_sim", "vehicle_sim", "simulator.yaml",
                      "vehicle_sim.simulator_node", "SimulatorNode")
 RECORDER = NodeSpec("recorder", "ftc_tools", "recorder.yaml", "ftc_tools.recorder", "Recorder")
+#: between every configuration's controllers and the vehicle (ftc_controller.command_gate_node)
+GATE = NodeSpec("command_gate", "ftc_controller", "command_gate.yaml", "ftc_controller.command_gate_node",
+                "CommandGateNode", scenario_params=("vehicle", "period"))
 
 SEED000 = ("vehicle", "period", "mu_road")
 
@@ -140,23 +143,31 @@ def check_node_params(values: dict, where: str) -> None:
     parameter, or a value outside its descriptor's range or choices."""
     from ftc_common.node_config import config_defaults
 
-    specs = stage_specs()
+    from ftc_common.params import param_specs
+    from ftc_controller.command_gate import GateParams
+
+    specs = {name: (spec.package, spec.config_file, dict(spec.params), None)
+             for name, spec in stage_specs().items()}
+    # the gate's safe-command parameters (what it is wired to is the launcher's)
+    specs[GATE.name] = (GATE.package, GATE.config_file, param_specs(GateParams), set(param_specs(GateParams)))
     for node, params in dict(values or {}).items():
         if node not in specs:
             raise ValueError(f"{where}: controller.params.{node}: unknown node; allowed: "
                              f"{', '.join(sorted(specs))}")
-        spec = specs[node]
+        package, config_file, descriptors, allowed = specs[node]
         if not isinstance(params, dict) and not hasattr(params, "items"):
             raise ValueError(f"{where}: controller.params.{node}: expected a mapping of parameter "
                              f"names to values, got {params!r}")
-        defaults = config_defaults(spec.package, spec.config_file, spec.name)
+        defaults = config_defaults(package, config_file, node)
         defaults.pop("use_sim_time", None)
+        if allowed is not None:
+            defaults = {k: v for k, v in defaults.items() if k in allowed}
         for name, value in dict(params).items():
             key = f"controller.params.{node}.{name}"
             if name not in defaults:
                 raise ValueError(f"{where}: {key}: unknown parameter of {node}; allowed: "
                                  f"{', '.join(sorted(defaults))}")
-            _check_value(where, key, value, defaults[name], spec.params.get(name))
+            _check_value(where, key, value, defaults[name], descriptors.get(name))
 
 
 def _check_value(where: str, key: str, value, default, desc) -> None:

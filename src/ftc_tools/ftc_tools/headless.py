@@ -273,8 +273,10 @@ class HeadlessStage:
 
 def _apply_commands(inputs: PlantInputs, bus: dict) -> None:
     """The simulator node's command callbacks (sim_io.apply_command): finite commands
-    replace the held ones."""
-    for topic in sim_io.COMMAND_TOPICS:
+    replace the held ones. The controllers' commands go to the plant directly: the graph's
+    command gate passes every command of a complete period on unchanged (it acts only when
+    commands go missing, which the headless loop never lets happen)."""
+    for topic in sim_io.CONTROLLER_COMMAND_TOPICS:
         msg = bus.get(topic)
         if msg is not None:
             sim_io.apply_command(inputs, topic, msg)
@@ -371,7 +373,8 @@ def graph_metrics(run: MemoryRun, scenario: Scenario, configuration: str,
 
 
 #: metrics that depend on the wall clock, not on the run
-WALL_CLOCK_METRICS = ('wall_time_s', 'real_time_factor')
+#: metrics about the machine and the middleware, not the drive (a graph run's only: timing)
+WALL_CLOCK_METRICS = ('wall_time_s', 'real_time_factor', 'timing')
 
 
 @dataclass

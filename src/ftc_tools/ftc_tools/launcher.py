@@ -27,7 +27,7 @@ import yaml
 
 from ftc_tools.progress import ProgressLine
 
-from ftc_tools.configurations import RECORDER, SIMULATOR, Configuration, NodeSpec
+from ftc_tools.configurations import GATE, RECORDER, SIMULATOR, Configuration, NodeSpec
 
 
 @dataclass
@@ -43,11 +43,19 @@ class RunResult:
 class Progress(ProgressLine):
     """``label: t = 1.20 / 12.00 s [###   ] 10.3x real time`` (ftc_tools.progress.ProgressLine)."""
 
+    #: wall s between redraws (the run loops call update far more often)
+    REDRAW_S = 0.1
+
     def __init__(self, total_s: float, label: str) -> None:
         super().__init__()
         self.total_s, self.label = total_s, label
+        self._drawn = -1.0
 
     def update(self, t: float) -> None:  # type: ignore[override]
+        now = time.monotonic()
+        if now - self._drawn < self.REDRAW_S and t < self.total_s:
+            return
+        self._drawn = now
         frac = t / self.total_s if self.total_s > 0 else 1.0
         wall = self.elapsed
         super().update(frac, f"{self.label}: t = {t:6.2f} / {self.total_s:.2f} s ",
@@ -59,7 +67,8 @@ def write_params(out_dir: Path, scenario, config: Configuration,
     """Per-node ``--params-file`` YAMLs for this run of ``scenario``; returns node name -> file.
 
     Nodes get the scenario's vehicle (a merged file when it overrides parameters), control
-    period and road friction where they take them, then the scenario's
+    period and road friction where they take them, the simulator the scenario's timing (mode
+    and realtime rate; ``dataclasses.replace`` the scenario to override), then the scenario's
     ``controller.params`` overrides (a mapping node name -> parameters). ``DIR/scenario.yaml``
     is a copy of the scenario file.
     """
@@ -87,10 +96,21 @@ def write_params(out_dir: Path, scenario, config: Configuration,
     per_node = {
         SIMULATOR.name: {"use_sim_time": False, "scenario": str(scenario.source),
                          "required_commands": list(config.required_commands),
-                         "startup_subscribers": subscribers},
+                         "startup_subscribers": subscribers,
+                         # every controller and the gate report their matches before the start
+                         "startup_nodes": [spec.name for spec in (*config.nodes, GATE)],
+                         "mode": scenario.mode, "realtime_rate": float(scenario.realtime_rate)},
         RECORDER.name: {"use_sim_time": True, "output": str(recorder_output)},
     }
+    from ftc_tools.configurations import stage_spec
+    per_node[GATE.name] = {
+        "use_sim_time": True, "vehicle": vehicle, "period": scenario.control_period_s,
+        "required_commands": list(config.required_commands),
+        # each stage's first output is its heartbeat (the gate names the silent ones)
+        "heartbeats": ",".join(f"{spec.name}={stage_spec(spec.name).outputs[0].topic}"
+                               for spec in config.nodes)}
     overrides = dict(scenario.controller_params or {})
+    per_node[GATE.name].update(dict(overrides.get(GATE.name, {})))
     for spec in config.nodes:
         values = {"use_sim_time": True, **{k: from_scenario[k] for k in spec.scenario_params}, **spec.params}
         values.update(dict(overrides.get(spec.name, {})))
@@ -98,7 +118,7 @@ def write_params(out_dir: Path, scenario, config: Configuration,
     # Write each node's complete parameter set (its config defaults, then this run's values),
     # so the run directory documents exactly what ran, whatever the defaults become later.
     from ftc_common.node_config import config_defaults
-    for spec in (SIMULATOR, RECORDER, *config.nodes):
+    for spec in (SIMULATOR, RECORDER, GATE, *config.nodes):
         per_node[spec.name] = {**config_defaults(spec.package, spec.config_file, spec.name),
                                **per_node[spec.name]}
     files = {}
@@ -117,9 +137,52 @@ def _plain(value):
     return value
 
 
-def _graph(config: Configuration) -> list[NodeSpec]:
-    """Start order: recorder, controllers, simulator last."""
-    return [RECORDER, *config.nodes, SIMULATOR]
+def graph_nodes(config: Configuration) -> list[NodeSpec]:
+    """Every node of a run of ``config``, in start order: recorder, controllers, the command
+    gate, simulator last."""
+    return [RECORDER, *config.nodes, GATE, SIMULATOR]
+
+
+#: how ``run_multiprocess`` puts the nodes into processes (``scripts/ftc run --processes``)
+GROUPINGS = ("grouped", "per-node")
+CONTROLLERS = "controllers"
+
+
+@dataclass(frozen=True)
+class Process:
+    """One node process of a run: a node's own ``main()``, or a container of several nodes
+    (:mod:`ftc_common.container`) reading each node's parameter file."""
+
+    name: str
+    nodes: tuple[NodeSpec, ...]
+
+    def command(self, params: dict[str, Path]) -> list[str]:
+        if len(self.nodes) == 1:
+            return [sys.executable, "-m", self.nodes[0].module, "--ros-args",
+                    "--params-file", str(params[self.nodes[0].name])]
+        files = [arg for spec in self.nodes for arg in ("--params-file", str(params[spec.name]))]
+        return [sys.executable, "-m", "ftc_common.container", "--name", self.name,
+                *(f"{spec.module}:{spec.cls}" for spec in self.nodes), "--ros-args", *files]
+
+    def describe(self) -> str:
+        """``node observer`` / ``process controllers (nodes observer, smc_controller)``."""
+        if len(self.nodes) == 1:
+            return f"node {self.nodes[0].name}"
+        return f"process {self.name} (nodes {', '.join(spec.name for spec in self.nodes)})"
+
+
+def processes(config: Configuration, grouping: str = "grouped") -> list[Process]:
+    """The run's processes in start order (recorder, controllers, simulator last): with
+    ``grouped`` the controller stages and the command gate share one process (messages between
+    them stay in it, which is where the latency of a period is spent), with ``per-node`` each
+    node has its own."""
+    if grouping not in GROUPINGS:
+        raise ValueError(f"grouping {grouping!r}: allowed values are {', '.join(GROUPINGS)}")
+    if grouping == "grouped":
+        middle = [Process(CONTROLLERS, (*config.nodes, GATE))]
+    else:
+        middle = [Process(spec.name, (spec,)) for spec in (*config.nodes, GATE)]
+    return [Process(RECORDER.name, (RECORDER,)), *middle, Process(SIMULATOR.name, (SIMULATOR,))]
 
 
 #: environment of every node process: the run it belongs to and the process that started it
@@ -167,10 +230,12 @@ def describe_exit(returncode: int | None) -> str:
 
 
 def run_multiprocess(config: Configuration, params: dict[str, Path], out_dir: Path,
-                     duration_s: float, label: str, run_id: str | None = None) -> RunResult:
-    """Each node in its own python process; logs in ``out_dir/logs/``, pids in
-    ``out_dir/logs/pids.txt``; ``run_id`` (default: from the pid and time) marks the nodes'
-    environment (``FTC_RUN_ID``)."""
+                     duration_s: float, label: str, run_id: str | None = None,
+                     grouping: str = "grouped") -> RunResult:
+    """The graph in separate python processes (:func:`processes`: the controllers in one by
+    default, ``grouping="per-node"`` one per node); a log per process in ``out_dir/logs/``,
+    ``out_dir/logs/pids.txt`` lists ``node pid`` per node; ``run_id`` (default: from the pid
+    and time) marks the processes' environment (``FTC_RUN_ID``)."""
     import rclpy
     from rclpy.context import Context
     from diagnostic_msgs.msg import DiagnosticArray
@@ -199,26 +264,29 @@ def run_multiprocess(config: Configuration, params: dict[str, Path], out_dir: Pa
     env = node_environment(run_id)
     preexec = _die_with_parent(os.getpid())
 
+    groups = {proc.name: proc for proc in processes(config, grouping)}
+
     def dead_nodes() -> list[str]:
         # The recorder exits by itself (rc 0) once the simulator has announced the end.
         return [n for n, p in procs.items() if n != SIMULATOR.name and p.poll() is not None
                 and not (n == RECORDER.name and p.returncode == 0)]
 
     def died(name: str) -> str:
-        return f"node {name} {describe_exit(procs[name].returncode)}: {_tail(logs / f'{name}.log')}"
+        return f"{groups[name].describe()} {describe_exit(procs[name].returncode)}: " \
+               f"{_tail(logs / f'{name}.log')}"
 
     try:
         with open(logs / "pids.txt", "w") as pids:
-            for spec in _graph(config):
-                log = open(logs / f"{spec.name}.log", "w")
+            for group in groups.values():
+                log = open(logs / f"{group.name}.log", "w")
                 # A session of its own: the terminal's Ctrl-C reaches only this process, which
                 # then stops the children in order; the kernel stops them if this one dies.
-                procs[spec.name] = subprocess.Popen(
-                    [sys.executable, "-m", spec.module, "--ros-args", "--params-file", str(params[spec.name])],
-                    stdout=log, stderr=subprocess.STDOUT, start_new_session=True, env=env,
-                    preexec_fn=preexec)
+                procs[group.name] = subprocess.Popen(
+                    group.command(params), stdout=log, stderr=subprocess.STDOUT,
+                    start_new_session=True, env=env, preexec_fn=preexec)
                 log.close()
-                pids.write(f"{spec.name} {procs[spec.name].pid}\n")
+                for spec in group.nodes:
+                    pids.write(f"{spec.name} {procs[group.name].pid}\n")
                 pids.flush()
         # rclpy (and its DDS threads) only once every child has been forked: preexec_fn is
         # not safe in a process with threads
@@ -323,14 +391,16 @@ def run_in_process(config: Configuration, params: dict[str, Path], duration_s: f
     progress = Progress(duration_s, label)
     executor = make_executor(context, executor_kind)
     try:
-        for spec in _graph(config):
+        for spec in graph_nodes(config):
             cls = getattr(importlib.import_module(spec.module), spec.cls)
             nodes[spec.name] = cls(context=context,
                                    parameter_overrides=overrides_from_yaml(params[spec.name], spec.name))
             executor.add_node(nodes[spec.name])
         sim, recorder = nodes[SIMULATOR.name], nodes[RECORDER.name]
+        from rclpy.task import Future
+        _never = Future()
         while not (sim.done and recorder.finished):
-            executor.spin_once(timeout_sec=0.05)
+            executor.spin_until_future_complete(_never, timeout_sec=0.05)
             progress.update(sim.sim.t)
             if getattr(sim, "refusal", ""):      # another graph on this domain (simulator_node)
                 status, message = "failed", f"simulator refused to start: {sim.refusal}"

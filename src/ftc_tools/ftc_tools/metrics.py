@@ -241,13 +241,26 @@ def format_summary(metrics: Mapping[str, object]) -> str:
             rows.append((label, _format_value(key, metrics[key], unit, fmt,
                                               _none_text(key, metrics))))
     for key, value in metrics.items():
-        if key not in _DISPLAY:
+        if key == 'timing' and isinstance(value, Mapping):
+            rows.extend(_timing_rows(value))
+        elif key not in _DISPLAY:
             rows.append((key, _format_value(key, value, _unit_from_name(key), '')))
     width = max((len(label) for label, _ in rows), default=0)
     return '\n'.join(f'{label:<{width}}  {text}'.rstrip() for label, text in rows)
 
 
 # --- helpers -------------------------------------------------------------------------------
+
+def _timing_rows(timing: Mapping[str, object]) -> list[tuple[str, str]]:
+    """``loop timing  lockstep, 0 timeouts, ...`` and one latency line per command (realtime)."""
+    counts = ', '.join(f"{timing[k]} {k.replace('_', ' ')}" for k in
+                       ('timeouts', 'missed_periods', 'late_commands', 'nan_commands') if k in timing)
+    rows = [('loop timing', f"{timing.get('mode', '?')}{': ' + counts if counts else ''}")]
+    for name, lat in dict(timing.get('latency_ms') or {}).items():
+        rows.append((f'{name} latency', f"median {lat['median']:.2f} / p99 {lat['p99']:.2f} / "
+                                        f"max {lat['max']:.2f} ms ({lat['count']} commands)"))
+    return rows
+
 
 def _as_array(x: ArrayLike) -> FloatArray:
     return np.asarray(x, dtype=float).ravel()

@@ -53,11 +53,18 @@ class RecordedRun:
         wanted = {topics.GROUND_TRUTH_PATH_MEASUREMENT, topics.GROUND_TRUTH_ODOM, topics.FAULT_EVENTS,
                   topics.STATE_ESTIMATE, topics.FAULT_ESTIMATE, topics.UPPER_COMMAND,
                   topics.FRONT_STEER_CMD, topics.WHEEL_TORQUE_CMD, topics.PATH_MEASUREMENT,
-                  topics.IMU, topics.ACTUATOR_STATE, topics.MONITOR_STATUS, topics.REAR_STEER_CMD}
+                  topics.IMU, topics.ACTUATOR_STATE, topics.MONITOR_STATUS, topics.REAR_STEER_CMD,
+                  topics.DIAGNOSTICS}
+        #: key/values of the simulator's last status (its counters; see timing_metrics)
+        self.sim_status: dict[str, str] = {}
         for topic, _, msg in read_bag(bag, wanted, needs="the metrics need the whole run",
                                       allow_empty=not required):
             if topic == topics.FAULT_EVENTS:
                 self.fault_events.append(msg)
+            elif topic == topics.DIAGNOSTICS:
+                for status in msg.status:
+                    if status.hardware_id == "vehicle_sim":
+                        self.sim_status = {kv.key: kv.value for kv in status.values}
             else:
                 self.rows[topic][_stamp(msg)] = msg
         absent = [t for t in required if not self.rows.get(t)]
@@ -116,11 +123,39 @@ def metrics_from_run(run, scenario, configuration: str, wall_time_s: float | Non
     metrics.update(command_metrics(run))
     metrics.update(estimate_metrics(run, truth, vehicle, scenario))
     metrics.update(monitor_metrics(run, bool(scenario.faults)))
+    timing = timing_metrics(getattr(run, "sim_status", {}))
+    if timing:
+        metrics["timing"] = timing
     metrics["scenario_file"] = str(scenario.source)
     steps = np.diff(run.t)
     metrics["missing_samples"] = int(round(float(np.sum(steps) / np.median(steps)) - steps.size)) \
         if steps.size else 0
     return metrics
+
+
+#: the simulator's counters that say how the loop kept time (simulator_node module doc)
+TIMING_COUNTERS = ("timeouts", "late_commands", "missed_periods", "nan_commands")
+
+
+def timing_metrics(sim_status: dict[str, str]) -> dict:
+    """How the graph kept time, from the simulator's last status: its mode, its counters and
+    (realtime) each command's latency from its sample's publication to its arrival [ms].
+    Empty for a run without a simulator status (the headless runner's)."""
+    if not sim_status:
+        return {}
+    out: dict = {"mode": sim_status.get("mode", "lockstep")}
+    for key in TIMING_COUNTERS:
+        if key in sim_status:
+            out[key] = int(sim_status[key])
+    latency = {}
+    for key, value in sim_status.items():
+        if key.startswith("latency_ms_"):
+            median, p99, peak, count = value.split()
+            latency[key[len("latency_ms_"):]] = {"median": float(median), "p99": float(p99),
+                                                 "max": float(peak), "count": int(count)}
+    if latency:
+        out["latency_ms"] = latency
+    return out
 
 
 def _max_abs(values: np.ndarray) -> float | None:
@@ -337,13 +372,13 @@ def run_configuration(run_dir: str | Path, metrics: dict | None = None) -> str:
     of several); ``unknown`` otherwise."""
     import yaml
 
-    from ftc_tools.configurations import CONFIGURATIONS, RECORDER, SIMULATOR
+    from ftc_tools.configurations import CONFIGURATIONS, GATE, RECORDER, SIMULATOR
 
     if (metrics or {}).get("configuration"):
         return str(metrics["configuration"])
     params_dir = Path(run_dir) / "params"
     files = {p.stem: p for p in params_dir.glob("*.yaml")}
-    nodes = set(files) - {SIMULATOR.name, RECORDER.name, "vehicle"}
+    nodes = set(files) - {SIMULATOR.name, RECORDER.name, GATE.name, "vehicle"}
     matches = []
     for config in CONFIGURATIONS.values():
         if {spec.name for spec in config.nodes} != nodes:

@@ -26,7 +26,9 @@ Outside pytest: ``with start_graph("steady_state_circle", "passive_ftc", out_dir
 constructed as ours are, ``MyNode(context=..., parameter_overrides=[...])`` (the node's
 parameters from its params file), and must answer each period's inputs with outputs stamped
 like them (the lockstep key), subscribing ``/sensors/path_measurement`` if ours does (the
-simulator starts once its expected subscribers have matched).
+simulator starts once its expected subscribers have matched). A subclass of a stage node (or
+any node with ``self._matches = ftc_common.ros_io.MatchReporter(self)``) also reports its
+matched endpoints, and the simulator then waits for them too (the start-up handshake).
 
 After ``start_graph`` and after every ``step``/``run_until``, the graph has answered the
 current sample: the simulator holds t_k with every required command for t_k received, and
@@ -119,8 +121,8 @@ class Graph:
         from rclpy.parameter import Parameter
 
         from ftc_common.ros_io import make_executor, overrides_from_yaml
-        from ftc_tools.configurations import RECORDER, SIMULATOR
-        from ftc_tools.launcher import write_params
+        from ftc_tools.configurations import SIMULATOR
+        from ftc_tools.launcher import graph_nodes, write_params
 
         params = write_params(self.out_dir, self.scenario, self.configuration, self.bag)
         self.domain_id = free_domain_id()
@@ -138,12 +140,17 @@ class Graph:
                 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = saved
         self._executor = make_executor(self._context)
         self._listener = self._make_listener()
-        for spec in (RECORDER, *self.configuration.nodes, SIMULATOR):
+        for spec in graph_nodes(self.configuration):
             cls = self._replace.get(spec.name) or getattr(importlib.import_module(spec.module), spec.cls)
             overrides = overrides_from_yaml(params[spec.name], spec.name)
             if spec is SIMULATOR:   # the listener subscribes the path measurement too
                 overrides = [Parameter(p.name, value=p.value + 1) if p.name == "startup_subscribers"
                              else p for p in overrides]
+                # a node of yours is waited for at the start only if it reports its matches
+                # (ftc_common.ros_io.MatchReporter), as the stage nodes do
+                silent = {n for n, node in self.nodes.items() if not hasattr(node, "_matches")}
+                overrides = [Parameter(p.name, value=[n for n in p.value if n not in silent] or [""])
+                             if p.name == "startup_nodes" else p for p in overrides]
             self.nodes[spec.name] = cls(context=self._context, parameter_overrides=overrides)
             self._executor.add_node(self.nodes[spec.name])
         self._gate(self.nodes[SIMULATOR.name])
@@ -217,6 +224,8 @@ class Graph:
         expected -= {topics.DIAGNOSTICS, *topics.LATCHED}
         end = time.monotonic() + wait_s
         while time.monotonic() < end and any(self._stamps.get(t, -1) < now for t in expected):
+            if self._held:      # held here: no command timeout
+                self.sim.waiting_since = time.monotonic()
             self._executor.spin_once(timeout_sec=0.01)
 
     # ---- public API --------------------------------------------------------------------

@@ -307,7 +307,9 @@ def test_headless_metrics_equal_the_graphs(tmp_path, monkeypatch):
     assert result.status == 'complete', result.message
     graph = metrics_from_bag(tmp_path / 'bag', scenario, 'combined_ftc', result.wall_time_s)
     run = run_headless(scenario, 'combined_ftc')
-    assert set(graph) == set(run.metrics)
+    assert set(graph) - {'timing'} == set(run.metrics)
+    assert graph['timing'] == {'mode': 'lockstep', 'timeouts': 0, 'late_commands': 0,
+                               'missed_periods': 0, 'nan_commands': 0}
     diffs = {}
     for key, value in graph.items():
         if key in WALL_CLOCK_METRICS:

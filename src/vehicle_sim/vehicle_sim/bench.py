@@ -92,11 +92,11 @@ FIGURES: list[Callable[..., list[Figure]]] = [plant_only]
 
 def format_table(rows: Sequence[Figure]) -> str:
     """Fixed-width table: name, simulated s, wall s, real-time factor, us per plant step."""
-    header = f"{'figure':<46} {'sim s':>7} {'wall s':>8} {'x real time':>12} {'us/step':>8}"
+    header = f"{'figure':<52} {'sim s':>7} {'wall s':>8} {'x real time':>12} {'us/step':>8}"
     lines = [header, "-" * len(header)]
     for f in rows:
-        lines.append(f"{f.name:<46} {f.sim_seconds:>7.1f} {f.wall_seconds:>8.3f} "
-                     f"{f.real_time_factor:>12.0f} {f.us_per_step:>8.2f}")
+        lines.append(f"{f.name:<52} {f.sim_seconds:>7.1f} {f.wall_seconds:>8.3f} "
+                     f"{f.real_time_factor:>12.1f} {f.us_per_step:>8.2f}")
     return "\n".join(lines)
 
 

@@ -35,6 +35,9 @@ File schema (every key below; unknown keys are refused, ``?`` = optional with th
     initial?:                      # offset of the start pose from the path start (s = 0)
       lateral_offset_m?: 0.0       # [-10, 10] m, e > 0 left (docs/equations.md section 0)
       heading_error_rad?: 0.0      # [-pi/2, pi/2] rad, psi > 0 pointing left
+    timing?:                       # how the graph steps (scripts/ftc run --realtime overrides)
+      mode?: lockstep              # lockstep (as fast as the graph answers) | realtime (wall clock)
+      realtime_rate?: 1.0          # [0.01, 100] sim s per wall s in realtime mode
 
 Numbers written like ``1e-3`` or ``1.0e9`` are strings for PyYAML (YAML 1.1): an exponent
 needs a dot in the mantissa and a signed power, ``1.0e-3``, ``1.0e+9``.
@@ -69,7 +72,9 @@ _FAULT_KEYS: Final = ("kind", "target", "magnitude", "onset_s", "end_s", "freque
                       "lateral_force_n")
 _TOP_KEYS: Final = ("name", "description", "reference", "vehicle", "mu", "speed",
                     "lane_width_m", "path", "duration_s", "control_period_s", "plant_dt_s",
-                    "faults", "sensors", "seed", "controller", "initial")
+                    "faults", "sensors", "seed", "controller", "initial", "timing")
+#: how the node graph steps: the simulator's ``mode`` parameter
+TIMING_MODES: Final = ("lockstep", "realtime")
 _REQUIRED: Final = object()
 #: path type -> the ftc_common.paths parameter that lengthens it at its end (for the advice)
 _PATH_EXTENSION: Final = {"straight": "length_m", "clothoid_lane_change": "after_m",
@@ -149,6 +154,8 @@ class Scenario:
     initial_lateral_offset_m: float     # [m] e at t = 0 (> 0 left of the path start)
     initial_heading_error_rad: float    # [rad] psi at t = 0 (> 0 pointing left)
     source: pathlib.Path = field(default=pathlib.Path(), compare=False)  # file it came from
+    mode: str = "lockstep"              # TIMING_MODES: the graph steps in lockstep or on wall time
+    realtime_rate: float = 1.0          # [-] sim s per wall s in realtime mode
 
     @property
     def substeps(self) -> int:
@@ -355,6 +362,7 @@ class _Parser:
         self.check_path_length(path_type, path_params, lane_width, speed, duration)
         config, controller_params = self.controller(top.get("controller"))
         e0, psi0 = self.initial(top.get("initial"))
+        mode, rate = self.timing(top.get("timing"))
         return Scenario(
             name=self.text(top, "", "name", pattern=_NAME_RE),
             description=self.text(top, "", "description"),
@@ -377,6 +385,8 @@ class _Parser:
             initial_lateral_offset_m=e0,
             initial_heading_error_rad=psi0,
             source=pathlib.Path(self.file),
+            mode=mode,
+            realtime_rate=rate,
         )
 
     def check_timing(self, plant_dt: float, period: float, duration: float) -> None:
@@ -510,6 +520,11 @@ class _Parser:
         sec = self.section(data, "controller", ("config", "params"))
         config = self.choice(sec, "controller", "config", CONTROLLER_CONFIGS, default="nominal")
         return config, self.free_mapping(sec.get("params"), "controller.params")
+
+    def timing(self, data: Any) -> tuple[str, float]:
+        sec = self.section(data, "timing", ("mode", "realtime_rate"))
+        mode = self.choice(sec, "timing", "mode", TIMING_MODES, default="lockstep")
+        return mode, self.number(sec, "timing", "realtime_rate", 0.01, 100.0, "", default=1.0)
 
     def initial(self, data: Any) -> tuple[float, float]:
         sec = self.section(data, "initial", ("lateral_offset_m", "heading_error_rad"))

@@ -20,7 +20,9 @@ measured about twice the cost of the two dynamic ones, and the angles are plotte
 (planar).
 
 TF goes out as geometry_msgs/TransformStamped messages, one per transform (the dynamic ones
-all stamped t_k, like the sample), on ``topics.TF`` and ``topics.TF_STATIC``, not as
+stamped t_k, like the sample they come from, at the simulator's ``tf_rate_hz``, 20 Hz by
+default: a viewer needs no more, and at every sample they were a third of the messages),
+on ``topics.TF`` and ``topics.TF_STATIC``, not as
 tf2_msgs/TFMessage on /tf: tf2_msgs has no PyPI package for the venv this project runs in,
 and Foxglove's and Lichtblick's 3D panel take TransformStamped as transforms on any topic.
 Only the simulator node publishes TF (fill_tf, fill_static_tf); the headless runner has no use
@@ -44,7 +46,7 @@ REAR_TORQUE_MODE = 1
 #: first, so they can compute while the rest goes out), and the header frame of each.
 SAMPLE_TOPICS: tuple[tuple[str, str], ...] = (
     (topics.PATH_MEASUREMENT, "map"), (topics.IMU, "base_link"), (topics.SENSED_ODOM, "odom"),
-    (topics.CLOCK, ""), (topics.ACTUATOR_STATE, "base_link"),
+    (topics.ACTUATOR_STATE, "base_link"), (topics.CLOCK, ""),
     (topics.GROUND_TRUTH_PATH_MEASUREMENT, "map"), (topics.GROUND_TRUTH_ODOM, "map"))
 #: The sample topics a stage may read (the rest is clock and ground truth, for metrics).
 SENSOR_TOPICS: tuple[str, ...] = (topics.PATH_MEASUREMENT, topics.IMU, topics.SENSED_ODOM,
@@ -56,16 +58,19 @@ WHEEL_FRAMES: tuple[str, ...] = tuple(f"wheel_{name}" for name in WHEELS)
 #: map -> base_link_truth, as on TF.
 ODOM_CHILD_FRAMES: dict[str, str] = {topics.SENSED_ODOM: BASE_LINK,
                                      topics.GROUND_TRUTH_ODOM: BASE_LINK_TRUTH}
-#: The transforms published on topics.TF every sample, (parent, child), in fill_tf's order.
+#: The transforms published on topics.TF (at tf_rate_hz), (parent, child), in fill_tf's order.
 TF_FRAMES: tuple[tuple[str, str], ...] = ((ODOM, BASE_LINK), (MAP, BASE_LINK_TRUTH))
 #: The transforms published once on topics.TF_STATIC (transient local), (parent, child), in
 #: fill_static_tf's order.
 TF_STATIC_FRAMES: tuple[tuple[str, str], ...] = (
     (MAP, ODOM), *((BASE_LINK, wheel) for wheel in WHEEL_FRAMES))
-#: Command topic -> the simulator's name for it (``required_commands``).
-COMMAND_TOPICS: dict[str, str] = {topics.FRONT_STEER_CMD: "front_steer",
-                                  topics.REAR_STEER_CMD: "rear_steer",
-                                  topics.WHEEL_TORQUE_CMD: "wheel_torques"}
+#: The controllers' command topic -> the simulator's name for the command (``required_commands``).
+CONTROLLER_COMMAND_TOPICS: dict[str, str] = {topics.FRONT_STEER_CMD: "front_steer",
+                                             topics.REAR_STEER_CMD: "rear_steer",
+                                             topics.WHEEL_TORQUE_CMD: "wheel_torques"}
+#: The vehicle's command topic (what the simulator reads: the command gate's output) -> name.
+COMMAND_TOPICS: dict[str, str] = {topics.GATED[t]: name for t, name in CONTROLLER_COMMAND_TOPICS.items()}
+_NAMES = {**CONTROLLER_COMMAND_TOPICS, **COMMAND_TOPICS}
 
 
 def fill_path_measurement(m: Any, proj: Any, speed: float, reference_speed: float) -> Any:
@@ -181,15 +186,17 @@ def fill_sample(msgs: dict[str, Any], out: StepOutputs, stamp: Any) -> dict[str,
 
 
 def command_values(topic: str, msg: Any) -> tuple[float, ...]:
-    """The numbers of a command the plant would take (checked for finiteness first)."""
-    if topic == topics.FRONT_STEER_CMD:
+    """The numbers of a command the plant would take (checked for finiteness first); a
+    controller's command topic or the vehicle's."""
+    name = _NAMES.get(topic)
+    if name == "front_steer":
         return (msg.angle,)
-    if topic == topics.REAR_STEER_CMD:
+    if name == "rear_steer":
         return (msg.reference_angle, msg.actuator_torque)
-    if topic == topics.WHEEL_TORQUE_CMD:
+    if name == "wheel_torques":
         t = msg.torque
         return (t.front_left, t.front_right, t.rear_left, t.rear_right)
-    raise ValueError(f"{topic} is not a command topic; commands: {', '.join(COMMAND_TOPICS)}")
+    raise ValueError(f"{topic} is not a command topic; commands: {', '.join(_NAMES)}")
 
 
 def apply_command(inputs: PlantInputs, topic: str, msg: Any) -> bool:
@@ -198,9 +205,10 @@ def apply_command(inputs: PlantInputs, topic: str, msg: Any) -> bool:
     values = command_values(topic, msg)
     if not all(map(math.isfinite, values)):
         return False
-    if topic == topics.FRONT_STEER_CMD:
+    name = _NAMES[topic]
+    if name == "front_steer":
         inputs.front_steer = float(msg.angle)
-    elif topic == topics.REAR_STEER_CMD:
+    elif name == "rear_steer":
         torque_mode = bool(msg.active and msg.control_mode == REAR_TORQUE_MODE)
         inputs.rear_torque_mode = torque_mode
         inputs.rear_steer = float(msg.reference_angle) if msg.active else 0.0

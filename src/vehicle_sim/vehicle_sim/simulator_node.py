@@ -4,9 +4,21 @@ Lockstep mode (default): publish /clock and every sensor topic for sample t_k, w
 required command stamped t_k has arrived, then integrate [t_k, t_k+1] and publish t_k+1. Runs
 are deterministic and as fast as the graph answers. A command that has not arrived within
 ``command_timeout_s`` of wall time is held at its last value and reported on /diagnostics, as
-is a command with a NaN/inf (never integrated). Real-time mode advances on a wall timer
-instead, with whatever commands arrived. Faults come from the scenario, from the
-InjectFault service and from the /faults/inject topic; each transition is a FaultEvent.
+is a command with a NaN/inf (never integrated).
+
+Real-time mode advances on a wall timer instead (one period per ``period / realtime_rate``
+wall s), with whatever commands arrived, after ``realtime_warmup_periods`` stepped in lockstep
+(the graph's first calls are not a deadline; their latencies are kept all the same). A period whose required commands (stamped t_k) are
+not all in when its tick comes is *missed*: counted, reported on /diagnostics (WARN, naming
+the command) and integrated with the last commands; a command that arrives after its period
+ended is *late*: counted and reported with its lateness, and applied if it is still the newest
+of its kind. Every command's latency, from the publication of its sample to its arrival here
+(wall clock, measured in this process), is kept; the last diagnostic of the run carries the
+counts and each command's latency median, p99 and max (``scripts/ftc run`` puts them in
+metrics.json under ``timing``).
+
+Faults come from the scenario, from the InjectFault service and from the /faults/inject
+topic; each transition is a FaultEvent.
 """
 from __future__ import annotations
 
@@ -47,8 +59,14 @@ PARAMS = {
     "command_timeout_s": ParamSpec("wall s to wait for a period's commands before holding the last ones",
                                    0.001, 600.0),
     "startup_subscribers": ParamSpec("start once this many subscribers match the path measurement", 0, 64),
+    "startup_nodes": ParamSpec("nodes whose match reports (/ftc/graph_matches) must cover the graph "
+                               "before the start; [''] = none"),
     "startup_timeout_s": ParamSpec("wall s to wait for the graph at startup, then start anyway", 0.0, 600.0),
     "realtime_rate": ParamSpec("realtime mode: sim seconds per wall second", 0.01, 1000.0),
+    "realtime_warmup_periods": ParamSpec("realtime mode: periods stepped in lockstep first, while "
+                                         "the graph makes its first calls", 0, 1000),
+    "tf_rate_hz": ParamSpec("sim Hz of the TF transforms (for viewers; 0 = none, >= the control "
+                            "rate = every sample)", 0.0, 10000.0),
 }
 
 
@@ -65,6 +83,14 @@ class SimulatorNode(Node):
         self.command_timeout_s = p["command_timeout_s"]
         self.startup_subscribers = p["startup_subscribers"]
         self.startup_timeout_s = p["startup_timeout_s"]
+        self.startup_nodes = tuple(n for n in p["startup_nodes"] if n)
+        #: node -> its latest match report (ftc_common.ros_io.MatchReporter)
+        self.match_reports: dict[str, dict] = {}
+        from std_msgs.msg import String
+        self.create_subscription(String, topics.GRAPH_MATCHES, self._on_matches, qos_for(topics.GRAPH_MATCHES))
+        # TF is for viewers, not the loop: every n-th sample (0: never)
+        rate = p["tf_rate_hz"]
+        self.tf_every = max(1, round(1.0 / (rate * self.sim.period))) if rate > 0 else 0
 
         published = (*(t for t, _ in sim_io.SAMPLE_TOPICS), topics.TF, topics.TF_STATIC,
                      topics.REFERENCE_PATH, topics.FAULT_EVENTS, topics.DIAGNOSTICS, topics.SIM_DONE)
@@ -81,7 +107,14 @@ class SimulatorNode(Node):
 
         self.inputs = PlantInputs()
         self.received: set[str] = set()
-        self.counters = {"timeouts": 0, "nan_commands": 0, "late_commands": 0}
+        self.counters = {"timeouts": 0, "nan_commands": 0, "late_commands": 0, "missed_periods": 0}
+        #: wall time (time.monotonic) at which each recent sample k went out
+        self._sample_wall: dict[int, float] = {}
+        #: command name -> latencies [s] from its sample's publication to its arrival
+        self.latencies: dict[str, list[float]] = {name: [] for name in COMMANDS}
+        #: command name -> stamp [ns] of the newest one applied (realtime: no going back)
+        self._applied_ns: dict[str, int] = {}
+        self._period_ns = int(round(self.sim.period * 1e9))
         self.state = "starting"
         self.stepping_wall_s = 0.0
         self._ready_since: float | None = None
@@ -92,8 +125,8 @@ class SimulatorNode(Node):
         self._problem = ""
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.02, self._watchdog, clock=steady)
-        if self.mode == "realtime":
-            self.create_timer(self.sim.period / p["realtime_rate"], self._realtime_tick, clock=steady)
+        self._rate = p["realtime_rate"]
+        self.warmup_periods = p["realtime_warmup_periods"] if self.mode == "realtime" else 0
         self._make_messages()
         self._publish_static_tf()
         self._publish_reference_path()
@@ -129,8 +162,7 @@ class SimulatorNode(Node):
         path_subs = self.pub[topics.PATH_MEASUREMENT].get_subscription_count()
         if path_subs < self.startup_subscribers:
             gaps.append(f"{path_subs} of {self.startup_subscribers} subscribers on {topics.PATH_MEASUREMENT}")
-        wanted = {"front_steer": topics.FRONT_STEER_CMD, "rear_steer": topics.REAR_STEER_CMD,
-                  "wheel_torques": topics.WHEEL_TORQUE_CMD}
+        wanted = {name: topic for topic, name in sim_io.COMMAND_TOPICS.items()}
         gaps += [f"no publisher on {wanted[c]}" for c in self.required
                  if self._cmd_subs[wanted[c]].get_publisher_count() == 0]
         # both ways: an endpoint matched but not yet in the ROS graph (its node's discovery
@@ -143,8 +175,37 @@ class SimulatorNode(Node):
             seen, matched = self.count_publishers(topic), sub.get_publisher_count()
             if matched != seen:
                 gaps.append(f"{topic}: {matched} of {seen} publishers matched")
+        gaps += self._nodes_gaps()
         self._startup_gap = "; ".join(gaps)
         return not gaps
+
+    def _on_matches(self, msg) -> None:
+        import json
+        try:
+            report = json.loads(msg.data)
+            self.match_reports[str(report["node"])] = report
+        except (ValueError, KeyError, TypeError):
+            pass                      # not a report of ours: nothing to wait for
+
+    def _nodes_gaps(self) -> list[str]:
+        """What keeps the ``startup_nodes`` from being ready: a node that has not reported, or
+        an endpoint of its that has matched fewer endpoints than the ROS graph shows on its
+        topic (its first message would not reach them all)."""
+        gaps = []
+        for name in self.startup_nodes:
+            report = self.match_reports.get(name)
+            if report is None:
+                gaps.append(f"no match report from {name}")
+                continue
+            for topic, matched in report.get("publishers", {}).items():
+                seen = self.count_subscribers(topic)
+                if matched < seen:
+                    gaps.append(f"{name}: {topic} matched {matched} of {seen} subscribers")
+            for topic, matched in report.get("subscriptions", {}).items():
+                seen = self.count_publishers(topic)
+                if matched < seen:
+                    gaps.append(f"{name}: {topic} matched {matched} of {seen} publishers")
+        return gaps
 
     def _other_graph(self) -> str:
         """Why another graph shares this ROS domain (one sentence), or "": a second publisher
@@ -157,7 +218,9 @@ class SimulatorNode(Node):
         for topic, _ in sim_io.SAMPLE_TOPICS:
             if topic.startswith(("/sensors/", "/ground_truth/")) and self.count_publishers(topic) > 1:
                 return f"another simulator already publishes {topic} {advice}"
-        for topic in sim_io.COMMAND_TOPICS:
+        # the vehicle's command topics (one gate per graph) and the controllers' (one graph's
+        # controllers per topic)
+        for topic in (*sim_io.COMMAND_TOPICS, *sim_io.CONTROLLER_COMMAND_TOPICS):
             writers = {(tuple(info.endpoint_gid[:12]), info.node_namespace, info.node_name)
                        for info in self.get_publishers_info_by_topic(topic)}
             if len(writers) > 1:
@@ -179,7 +242,20 @@ class SimulatorNode(Node):
         self.wall_start = time.monotonic()
         self._recheck_timer = self.create_timer(0.25, self._recheck_other_graph,
                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
+        if self.mode == "realtime" and not self.warmup_periods:
+            self._start_wall_clock()
         self._publish_outputs(self.sim.outputs())
+
+    def _start_wall_clock(self) -> None:
+        """Realtime: from now on a tick ends each period, the first one period from now."""
+        self._realtime_timer = self.create_timer(self.sim.period / self._rate, self._realtime_tick,
+                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    @property
+    def lockstep_now(self) -> bool:
+        """True while the simulator waits for each period's commands: lockstep mode, and the
+        warm-up periods of realtime mode."""
+        return self.mode == "lockstep" or self.sim.k < self.warmup_periods
 
     def _recheck_other_graph(self) -> None:
         """The start check, repeated for RECHECK_S after the start: another graph discovered
@@ -208,7 +284,7 @@ class SimulatorNode(Node):
                     self._diagnose(DiagnosticStatus.WARN, f"graph incomplete at startup "
                                    f"({self._startup_gap}); starting anyway")
                     self._start()
-        elif self.state == "running" and self.mode == "lockstep":
+        elif self.state == "running" and self.lockstep_now:
             if now - self.waiting_since > self.command_timeout_s:
                 missing = sorted(set(self.required) - self.received)
                 self.counters["timeouts"] += 1
@@ -218,8 +294,16 @@ class SimulatorNode(Node):
                 self._advance()
 
     def _realtime_tick(self) -> None:
-        if self.state == "running":
-            self._advance()
+        if self.state != "running":
+            return
+        missing = sorted(set(self.required) - self.received)
+        if missing:
+            self.counters["missed_periods"] += 1
+            self._diagnose(DiagnosticStatus.WARN,
+                           f"missed period t={self.sim.t:.3f} s: no {', '.join(missing)} command by "
+                           f"its end ({self.sim.period / self._rate * 1e3:.1f} ms wall after the "
+                           "sample); integrating with the last one", persists=False)
+        self._advance()
 
     def _advance(self) -> None:
         for transition in self.sim.step(self.inputs):
@@ -231,7 +315,8 @@ class SimulatorNode(Node):
             self.stepping_wall_s = time.monotonic() - self.wall_start
             self._diagnose(DiagnosticStatus.OK,
                            f"run complete: {self.sim.k} steps in {self.stepping_wall_s:.2f} s wall "
-                           f"({self.sim.t / max(self.stepping_wall_s, 1e-9):.1f}x real time)")
+                           f"({self.sim.t / max(self.stepping_wall_s, 1e-9):.1f}x real time)",
+                           values=self.latency_values())
             self.get_logger().info(self._last_message)
             self._publish(topics.SIM_DONE, Header(stamp=time_from_seconds(self.sim.t), frame_id="map"))
 
@@ -251,15 +336,43 @@ class SimulatorNode(Node):
         if self.state != "running":
             return False
         stamp_ns = nanoseconds_from_time(stamp)
-        if name in self.required and self.mode == "lockstep" and stamp_ns != self.t_ns:
+        if self.mode == "realtime":
+            k = round(stamp_ns / self._period_ns)
+            if k in self._sample_wall:
+                self.latencies[name].append(time.monotonic() - self._sample_wall[k])
+        if not self.lockstep_now:
+            return self._accept_realtime(name, stamp_ns)
+        if name in self.required and stamp_ns != self.t_ns:
             self.counters["late_commands"] += 1
             return False
         self.received.add(name)
         return True
 
+    def _accept_realtime(self, name: str, stamp_ns: int) -> bool:
+        """Realtime: count and report a command of an ended period (late); apply only the
+        newest command of each kind."""
+        now = time.monotonic()
+        k = round(stamp_ns / self._period_ns)
+        if stamp_ns < self.t_ns:
+            self.counters["late_commands"] += 1
+            end = self._sample_wall.get(k + 1)
+            lateness_ms = (now - end) * 1e3 if end is not None else math.nan
+            said = f"{lateness_ms:.2f} ms" if end is not None else "more than a period"
+            self._diagnose(DiagnosticStatus.WARN, f"late {name} command for t={stamp_ns * 1e-9:.3f} s: "
+                           f"arrived {said} after its period ended", persists=False,
+                           values=(("late_command", name), ("lateness_ms", f"{lateness_ms:.3f}")))
+        elif stamp_ns == self.t_ns:
+            self.received.add(name)
+        if stamp_ns <= self._applied_ns.get(name, -1):
+            return False
+        self._applied_ns[name] = stamp_ns
+        return True
+
     def _maybe_advance(self) -> None:
-        if self.mode == "lockstep" and self.state == "running" and self.received.issuperset(self.required):
+        if self.lockstep_now and self.state == "running" and self.received.issuperset(self.required):
             self._advance()
+            if self.mode == "realtime" and self.sim.k == self.warmup_periods:
+                self._start_wall_clock()
 
     # ---- faults ------------------------------------------------------------------------
     def _inject(self, kind: str, target: str, magnitude: float, frequency: float,
@@ -314,10 +427,15 @@ class SimulatorNode(Node):
         sim_io.fill_sample(self._sample_msgs, out, stamp)
         for topic, msg in self._sample_msgs.items():
             self._publish(topic, msg)
+        if self.mode == "realtime":
+            # (the lockstep warm-up's too: the first wall-clock period's late commands need it)
+            self._sample_wall[out.k] = time.monotonic()
+            self._sample_wall.pop(out.k - 100, None)
         # TF after the sample (the controllers' inputs are out): for viewers, not the loop
-        sim_io.fill_tf(self._tf_msgs, out, stamp)
-        for msg in self._tf_msgs:
-            self._publish(topics.TF, msg)
+        if self.tf_every and out.k % self.tf_every == 0:
+            sim_io.fill_tf(self._tf_msgs, out, stamp)
+            for msg in self._tf_msgs:
+                self._publish(topics.TF, msg)
         self.waiting_since = time.monotonic()
         if out.k - self._last_diag_k >= 100:  # once a simulated second at 10 ms
             self._diagnose(DiagnosticStatus.OK if not self._problem else DiagnosticStatus.WARN,
@@ -372,7 +490,21 @@ class SimulatorNode(Node):
         msg.end = time_from_seconds(spec.end_s) if spec.end_s is not None else time_from_seconds(0.0)
         self._publish(topics.FAULT_EVENTS, msg)
 
-    def _diagnose(self, level: bytes, message: str, persists: bool = True) -> None:
+    def latency_values(self) -> list[tuple[str, str]]:
+        """``latency_ms_<command>``: "median p99 max count" of the run's command latencies
+        (realtime mode; nothing in lockstep, where latency is not what the run is about)."""
+        import numpy as np
+
+        out = []
+        for name, values in self.latencies.items():
+            if values:
+                ms = np.asarray(values) * 1e3
+                out.append((f"latency_ms_{name}", f"{np.median(ms):.3f} {np.percentile(ms, 99):.3f} "
+                                                  f"{ms.max():.3f} {ms.size}"))
+        return out
+
+    def _diagnose(self, level: bytes, message: str, persists: bool = True,
+                  values: tuple | list = ()) -> None:
         """Publish one status. A WARN that ``persists`` (a held command: the plant runs on an
         old input) becomes the periodic status until the end of the run; one that does not (a
         refused injection, nothing changed) is reported once and the periodic status stays
@@ -386,7 +518,7 @@ class SimulatorNode(Node):
         status.values = [KeyValue(key=k, value=str(v)) for k, v in (
             ("t", f"{self.sim.t:.3f}"), ("step", self.sim.k), ("mode", self.mode),
             ("active_faults", ",".join(f.kind for f in self.sim.plant.active_faults()) or "none"),
-            ("stepping_wall_s", f"{self.stepping_wall_s:.4f}"), *self.counters.items())]
+            ("stepping_wall_s", f"{self.stepping_wall_s:.4f}"), *self.counters.items(), *values)]
         array = DiagnosticArray(status=[status])
         array.header.stamp = time_from_seconds(self.sim.t)
         self._publish(topics.DIAGNOSTICS, array)
