@@ -112,12 +112,17 @@ def test_monitor_never_trips_or_clears_on_nan_or_stale_input_and_says_so(ros_con
             spin_until(lambda k=k: len(statuses) == k + 1)
         assert statuses[-1].alarm and statuses[-1].mode == statuses[-1].REAR_STEER_ACTIVE
         spin_until(lambda: any(d.level == b"\x02" and "alarm" in d.message for d in diags))
-        send(8, math.nan)
-        send(8, 0.0, stamp_k=2)                              # stale: 6 periods old
-        spin_until(lambda: len(statuses) == 9)
+        from ftc_common.stage_node import STALE_PERIODS
+        last = 8 + STALE_PERIODS
+        for k in range(8, last):                            # on the path again: the alarm stays
+            send(k, 0.0)
+            spin_until(lambda k=k: len(statuses) == k + 1)
+        send(last, math.nan)
+        send(last, 0.0, stamp_k=2)                          # stale: beyond STALE_PERIODS old
+        spin_until(lambda: len(statuses) == last + 1)
         spin_until(lambda: any("stale" in d.message for d in diags))
-        send(9, 0.0)
-        spin_until(lambda: len(statuses) == 10)
+        send(last + 1, 0.0)
+        spin_until(lambda: len(statuses) == last + 2)
         assert all(s.alarm for s in statuses[7:])           # latched: never cleared
     finally:
         executor.shutdown()

@@ -118,14 +118,17 @@ def test_stale_input_is_not_used(ros_context):
 
     feed = Feeder(ros_context, ObserverNode(context=ros_context), topics.STATE_ESTIMATE, StateEstimate)
     try:
-        for k in range(6):
+        from ftc_common.stage_node import STALE_PERIODS
+
+        n = STALE_PERIODS + 3
+        for k in range(n):
             feed.period(k)
             feed.spin_until(lambda k=k: len(feed.outputs) == k + 1)
-        feed.period(6, e=5.0, stamp_k=1)     # five periods old: beyond the 3-period limit
+        feed.period(n, e=5.0, stamp_k=1)     # n - 1 periods old: beyond the limit
         feed.spin_until(lambda: any("stale" in s.message for s in feed.statuses))
         time.sleep(0.1)
         feed.executor.spin_once(timeout_sec=0.05)
-        assert len(feed.outputs) == 6        # nothing was computed from it
+        assert len(feed.outputs) == n        # nothing was computed from it
         assert feed.node.counters["stale"] >= 1
     finally:
         feed.close()

@@ -50,7 +50,12 @@ from ftc_common.stage_node_keys import APPLIED_FROM_KEY, PARAMS_CHANGED_KEY
 from ftc_common.stage_spec import Report, StageSpec
 from ftc_common.validation import InvalidInput
 
-STALE_PERIODS = 3
+#: An input this many periods behind the newest stamp seen is stale (refused). In lockstep
+#: nothing lags; fed by a vehicle or a replay (``scripts/ftc run --no-sim``) a chain of stages
+#: falls behind the sensors for a while after a stall (first calls, a loaded machine: 120 ms
+#: seen) and catches up by computing every period in order, so only a lag beyond 0.25 s at
+#: 10 ms (an input that old is no longer about the present) is refused.
+STALE_PERIODS = 25
 
 
 def _plain(values: dict) -> dict:
@@ -78,6 +83,7 @@ class StageNode(Node):
         self._slots: dict[int, dict[str, object]] = {}
         self._prev_msgs: dict[str, dict[int, object]] = {}
         self._newest_ns = -1
+        self._stale_said_ns = -(1 << 62)
         self._period_ns: int | None = None
         self._done_ns = -1
         self._ok_since_ns = 0
@@ -220,8 +226,12 @@ class StageNode(Node):
         stamp_ns = nanoseconds_from_time(msg.header.stamp)
         if self._period_ns and stamp_ns < self._newest_ns - STALE_PERIODS * self._period_ns:
             self.counters["stale"] += 1
-            self._report_error(f"stale {key} input (stamp {stamp_ns * 1e-9:.3f} s, newest "
-                               f"{self._newest_ns * 1e-9:.3f} s) ignored", msg.header.stamp)
+            # reported once a simulated second at most (a backlog is thousands of them)
+            if stamp_ns - self._stale_said_ns >= 100 * self._period_ns or stamp_ns < self._stale_said_ns:
+                self._stale_said_ns = stamp_ns
+                self._report_error(f"stale {key} input (stamp {stamp_ns * 1e-9:.3f} s, newest "
+                                   f"{self._newest_ns * 1e-9:.3f} s) ignored ({self.counters['stale']} "
+                                   "so far)", msg.header.stamp)
             return
         if stamp_ns > self._newest_ns:
             if self._newest_ns >= 0 and self._period_ns is None:
@@ -231,26 +241,33 @@ class StageNode(Node):
             self._prev_msgs[key][stamp_ns] = msg
             for old in [s for s in self._prev_msgs[key] if s < stamp_ns - 8 * (self._period_ns or 1)]:
                 del self._prev_msgs[key][old]
+            if self._period_ns is not None:      # the period it completes, if any
+                self._try_compute(stamp_ns + self._period_ns)
         else:
             self._slots.setdefault(stamp_ns, {})[key] = msg
-        self._try_compute()
+            self._try_compute(stamp_ns)
 
-    def _try_compute(self) -> None:
-        for stamp_ns in sorted(self._slots):
-            slot = self._slots[stamp_ns]
-            if stamp_ns <= self._done_ns:
-                del self._slots[stamp_ns]
-                continue
-            if not set(self._current).issubset(slot):
-                continue
-            previous = self._previous_for(stamp_ns)
-            if previous is None:
-                continue   # the previous period's output is still on its way
+    def _try_compute(self, stamp_ns: int) -> None:
+        """Compute the period ``stamp_ns`` if it is complete (every current input, and the
+        previous period's outputs it needs); periods older than it that are still incomplete
+        are dropped then (lockstep: they will not be completed). Only the period an input
+        belongs to can complete on its arrival, so a backlog costs no rescan of every slot."""
+        slot = self._slots.get(stamp_ns)
+        if slot is None:
+            return
+        if stamp_ns <= self._done_ns:
             del self._slots[stamp_ns]
-            for older in [s for s in self._slots if s < stamp_ns]:
-                del self._slots[older]
-            self._done_ns = stamp_ns
-            self._run(slot, previous)
+            return
+        if len(slot) < len(self._current):
+            return
+        previous = self._previous_for(stamp_ns)
+        if previous is None:
+            return   # the previous period's output is still on its way
+        del self._slots[stamp_ns]
+        for older in [s for s in self._slots if s < stamp_ns]:
+            del self._slots[older]
+        self._done_ns = stamp_ns
+        self._run(slot, previous)
 
     def _previous_for(self, stamp_ns: int) -> dict | None:
         if not self._previous:
@@ -263,6 +280,11 @@ class StageNode(Node):
                 out[key] = msgs[stamp_ns - self._period_ns]
             elif self._period_ns is not None and self._done_ns >= stamp_ns - self._period_ns:
                 return None   # this node answered t_k-1, so the output of t_k-1 is on its way
+            elif self._period_ns is not None and len(
+                    self._slots.get(stamp_ns - self._period_ns, ())) >= len(self._current):
+                # t_k-1 has all its inputs and waits for its own previous input (a backlog:
+                # fed faster than it answers): it is computed first, then this one
+                return None
             else:
                 # This node did not answer t_k-1 (it joined late, or an input of that period
                 # was missed), so no output of t_k-1 will come: use the newest earlier one

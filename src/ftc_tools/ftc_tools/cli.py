@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -48,6 +49,12 @@ def build_parser() -> argparse.ArgumentParser:
     timing.add_argument("--lockstep", action="store_true",
                         help="step when the period's commands are in, as fast as the graph "
                              "answers (the default unless the scenario says realtime)")
+    run.add_argument("--no-sim", action="store_true",
+                     help="start only the controller graph (the configuration's controllers, the "
+                          "command gate, the recorder; parameters from the scenario) for a vehicle, "
+                          "another simulator or a replayed bag on --domain N: it reads the vehicle's "
+                          "topics and publishes /vehicle/cmd/*; ends on the vehicle's "
+                          "/vehicle_sim/done or Ctrl-C; no metrics (no ground truth)")
     run.add_argument("--rate", type=float, metavar="R",
                      help="realtime: sim seconds per wall second, 0.01-100 (default: the "
                           "scenario's timing.realtime_rate, 1.0); implies --realtime")
@@ -197,6 +204,14 @@ def cmd_run(args) -> int:
     if args.rate is not None and args.lockstep:
         print("scripts/ftc run: --rate is for realtime runs; drop --lockstep or --rate", file=sys.stderr)
         return 2
+    if args.no_sim and (args.realtime or args.lockstep or args.rate is not None or args.in_process):
+        print("scripts/ftc run: --no-sim runs no simulator, so --realtime, --lockstep, --rate and "
+              "--in-process do not apply (the vehicle sets the pace)", file=sys.stderr)
+        return 2
+    if args.no_sim and args.domain is None and not os.environ.get("ROS_DOMAIN_ID", "").strip():
+        print("scripts/ftc run: --no-sim joins a vehicle's ROS graph: say which with --domain N "
+              "(or ROS_DOMAIN_ID)", file=sys.stderr)
+        return 2
     try:
         scenario = load_scenario(args.scenario)
         check_node_params(dict(scenario.controller_params or {}), str(scenario.source))
@@ -235,6 +250,8 @@ def cmd_run(args) -> int:
     # every node process (and this one's rclpy, in-process) joins this domain
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
     print(f"ROS domain {domain_id} ({how})", file=sys.stderr)
+    if args.no_sim:
+        return _run_no_sim(config, params, out, label, args)
     print(f"running {label}: {scenario.duration_s:g} s of sim time -> {out}", file=sys.stderr)
     try:
         if args.in_process:
@@ -266,6 +283,25 @@ def cmd_run(args) -> int:
     from ftc_tools.metrics import format_summary
     print(format_summary(metrics))
     print(f"bag: {out / 'bag'}\nmetrics: {out / 'metrics.json'}")
+    return 130 if result.status == "interrupted" else 0
+
+
+def _run_no_sim(config, params, out: Path, label: str, args) -> int:
+    """``scripts/ftc run --no-sim``: the controller graph alone, until the vehicle's end or Ctrl-C."""
+    from ftc_tools.launcher import run_multiprocess
+
+    print(f"controller graph {label} without a simulator -> {out}; it reads "
+          "/sensors/path_measurement, /sensors/imu, /sensors/odom, /sensors/actuator_state and "
+          "/clock, and publishes /vehicle/cmd/*; Ctrl-C stops it", file=sys.stderr)
+    result = run_multiprocess(config, params, out, math.inf, f"{label} (no simulator)",
+                              run_id=f"{out.name}-{os.getpid()}", grouping=args.processes,
+                              simulator=False)
+    if result.status == "failed":
+        print(f"scripts/ftc run: the controller graph failed: {result.message}", file=sys.stderr)
+        return 1
+    if result.status == "interrupted":
+        print(f"scripts/ftc run: {result.message}", file=sys.stderr)
+    print(f"bag: {out / 'bag'} (no metrics: without a simulator there is no ground truth)")
     return 130 if result.status == "interrupted" else 0
 
 

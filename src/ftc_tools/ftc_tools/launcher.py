@@ -15,6 +15,7 @@ A node that dies during the run fails the run, named with its signal or exit cod
 from __future__ import annotations
 
 import importlib
+import math
 import os
 import signal
 import subprocess
@@ -56,8 +57,11 @@ class Progress(ProgressLine):
         if now - self._drawn < self.REDRAW_S and t < self.total_s:
             return
         self._drawn = now
-        frac = t / self.total_s if self.total_s > 0 else 1.0
         wall = self.elapsed
+        if not math.isfinite(self.total_s):      # no end known (the vehicle's time, --no-sim)
+            super().update(0.0, f"{self.label}: vehicle time t = {t:6.2f} s ", "")
+            return
+        frac = t / self.total_s if self.total_s > 0 else 1.0
         super().update(frac, f"{self.label}: t = {t:6.2f} / {self.total_s:.2f} s ",
                        f" {t / wall if wall > 0 else 0.0:5.1f}x real time")
 
@@ -171,7 +175,7 @@ class Process:
         return f"process {self.name} (nodes {', '.join(spec.name for spec in self.nodes)})"
 
 
-def processes(config: Configuration, grouping: str = "grouped") -> list[Process]:
+def processes(config: Configuration, grouping: str = "grouped", simulator: bool = True) -> list[Process]:
     """The run's processes in start order (recorder, controllers, simulator last): with
     ``grouped`` the controller stages and the command gate share one process (messages between
     them stay in it, which is where the latency of a period is spent), with ``per-node`` each
@@ -182,7 +186,8 @@ def processes(config: Configuration, grouping: str = "grouped") -> list[Process]
         middle = [Process(CONTROLLERS, (*config.nodes, GATE))]
     else:
         middle = [Process(spec.name, (spec,)) for spec in (*config.nodes, GATE)]
-    return [Process(RECORDER.name, (RECORDER,)), *middle, Process(SIMULATOR.name, (SIMULATOR,))]
+    sim = [Process(SIMULATOR.name, (SIMULATOR,))] if simulator else []
+    return [Process(RECORDER.name, (RECORDER,)), *middle, *sim]
 
 
 #: environment of every node process: the run it belongs to and the process that started it
@@ -231,11 +236,16 @@ def describe_exit(returncode: int | None) -> str:
 
 def run_multiprocess(config: Configuration, params: dict[str, Path], out_dir: Path,
                      duration_s: float, label: str, run_id: str | None = None,
-                     grouping: str = "grouped") -> RunResult:
+                     grouping: str = "grouped", simulator: bool = True) -> RunResult:
     """The graph in separate python processes (:func:`processes`: the controllers in one by
     default, ``grouping="per-node"`` one per node); a log per process in ``out_dir/logs/``,
     ``out_dir/logs/pids.txt`` lists ``node pid`` per node; ``run_id`` (default: from the pid
-    and time) marks the processes' environment (``FTC_RUN_ID``)."""
+    and time) marks the processes' environment (``FTC_RUN_ID``).
+
+    ``simulator=False`` (``scripts/ftc run --no-sim``) starts the controller graph and the
+    recorder only, for a vehicle (or another simulator, or a replayed bag) on the domain: the
+    run ends when the vehicle announces its end (``/vehicle_sim/done``) and the recorder has
+    every topic up to it, or on Ctrl-C."""
     import rclpy
     from rclpy.context import Context
     from diagnostic_msgs.msg import DiagnosticArray
@@ -253,9 +263,10 @@ def run_multiprocess(config: Configuration, params: dict[str, Path], out_dir: Pa
 
     def on_diagnostics(msg) -> None:
         # The simulator reports its time once a simulated second; listening there instead of
-        # on /clock keeps this process off the per-step critical path.
+        # on /clock keeps this process off the per-step critical path. Without one, the
+        # stages' periodic statuses (also once a simulated second) tell the vehicle's time.
         for status in msg.status:
-            if status.hardware_id == "vehicle_sim":
+            if status.hardware_id == "vehicle_sim" or not simulator:
                 sim_t[0] = max(sim_t[0], seconds_from_time(msg.header.stamp))
 
     progress = Progress(duration_s, label)
@@ -264,12 +275,17 @@ def run_multiprocess(config: Configuration, params: dict[str, Path], out_dir: Pa
     env = node_environment(run_id)
     preexec = _die_with_parent(os.getpid())
 
-    groups = {proc.name: proc for proc in processes(config, grouping)}
+    groups = {proc.name: proc for proc in processes(config, grouping, simulator)}
 
     def dead_nodes() -> list[str]:
         # The recorder exits by itself (rc 0) once the simulator has announced the end.
         return [n for n, p in procs.items() if n != SIMULATOR.name and p.poll() is not None
                 and not (n == RECORDER.name and p.returncode == 0)]
+
+    def ended() -> bool:
+        if simulator:
+            return procs[SIMULATOR.name].poll() is not None
+        return procs[RECORDER.name].poll() is not None     # it had the vehicle's whole run
 
     def died(name: str) -> str:
         return f"{groups[name].describe()} {describe_exit(procs[name].returncode)}: " \
@@ -296,8 +312,8 @@ def run_multiprocess(config: Configuration, params: dict[str, Path], out_dir: Pa
                                     qos_for(topics.DIAGNOSTICS))
         watch_exec = make_executor(context, "single")
         watch_exec.add_node(watcher)
-        sim = procs[SIMULATOR.name]
-        while sim.poll() is None:
+        sim = procs[SIMULATOR.name] if simulator else procs[RECORDER.name]
+        while not ended():
             watch_exec.spin_once(timeout_sec=0.1)
             progress.update(sim_t[0])
             dead = dead_nodes()
