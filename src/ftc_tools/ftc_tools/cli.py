@@ -1,6 +1,7 @@
 """``scripts/ftc``: the project's command line.
 
-    scripts/ftc run SCENARIO [--config CONFIG] [--out DIR] [--in-process] [--domain N]
+    scripts/ftc run SCENARIO [--config CONFIG] [--out DIR] [--in-process | --processes P]
+                    [--realtime [--rate R] | --lockstep] [--no-sim] [--domain N]
     scripts/ftc scenarios
     scripts/ftc compare [--scenarios S ...] [--configs C ...] [--out DIR]
     scripts/ftc metrics BAG_OR_RUN_DIR
@@ -9,6 +10,7 @@
     scripts/ftc reprocess BAG --stage STAGE [--params FILE] [--out BAG2]
     scripts/ftc campaign [--runs N] [--workers K] [--seed S] [--campaign FILE] [--out DIR]
     scripts/ftc report CAMPAIGN_DIR [--out DIR]
+    scripts/ftc check-interface [--duration S] [--config C] [--period T] [--domain N]
 """
 from __future__ import annotations
 
@@ -141,6 +143,9 @@ def build_parser() -> argparse.ArgumentParser:
                           help="cut every run at S seconds (default: each scenario's duration)")
     campaign.add_argument("--out", type=Path, metavar="DIR", help="default: runs/campaign-<timestamp>/")
 
+    from ftc_tools.check_interface import DESCRIPTION, add_arguments
+    add_arguments(sub.add_parser("check-interface", description=DESCRIPTION,
+                                 help="check a live vehicle's topics against what the controllers read"))
     report = sub.add_parser(
         "report", help="tables and PNG plots of a campaign directory",
         description="Re-score a campaign directory's recorded series and write OUT/report.md (the "
@@ -638,7 +643,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     return {"run": cmd_run, "scenarios": cmd_scenarios, "metrics": cmd_metrics, "compare": cmd_compare,
             "replay": cmd_replay, "plot": cmd_plot, "reprocess": cmd_reprocess,
-            "campaign": cmd_campaign, "report": cmd_report}[args.command](args)
+            "campaign": cmd_campaign, "report": cmd_report,
+            "check-interface": cmd_check_interface}[args.command](args)
+
+
+def cmd_check_interface(args) -> int:
+    from ftc_tools.check_interface import run
+    return run(args.duration, args.config, args.period, args.domain)
 
 
 if __name__ == "__main__":
