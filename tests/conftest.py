@@ -49,3 +49,22 @@ def recorded_run(tmp_path_factory):
         return cache[key]
 
     return run
+
+
+@pytest.fixture(scope="session")
+def scored_run():
+    """``scored_run(scenario, configuration)`` -> metrics.json content of the run, by the
+    headless runner (each once per session). For acceptance figures, which are the algorithms'
+    and the plant's: the headless run equals the node graph's to 1e-9
+    (src/ftc_tools/test/test_headless.py, tests/test_golden.py) at a tenth of its cost; tests
+    that need the graph's bag use ``recorded_run``."""
+    cache: dict[tuple[str, str], dict] = {}
+
+    def run(scenario_name: str, configuration_name: str) -> dict:
+        key = (scenario_name, configuration_name)
+        if key not in cache:
+            from ftc_tools.headless import run_headless
+            cache[key] = run_headless(scenario_name, configuration_name).metrics
+        return cache[key]
+
+    return run

@@ -1,4 +1,5 @@
-"""Seed 001 (Haddad et al. 2014) through the node graph, in process: issue 5's figures.
+"""Seed 001 (Haddad et al. 2014): issue 5's figures (scored headless, which equals the node
+graph; the monitor node itself is tested on the middleware below).
 
 Asserted as stated; a figure not reached yet is an ``xfail(strict=True)`` naming the measured
 value (it turns red, to be promoted, once reached).
@@ -15,8 +16,8 @@ FAULT_FREE = ["haddad2014_double_lane_change_nofault", "chen2019_case1_lane_chan
               "chen2019_case2_circle_nofault", "steady_state_circle"]
 
 
-def test_active_ftc_keeps_the_double_lane_change_in_the_lane(recorded_run):
-    _, m, _ = recorded_run(DLC, "active_ftc")
+def test_active_ftc_keeps_the_double_lane_change_in_the_lane(scored_run):
+    m = scored_run(DLC, "active_ftc")
     assert not m["left_lane"]
     # the lane margin of docs/equations.md 2.2: (3.5 - 1.7)/2 m
     assert m["max_abs_lateral_offset_m"] < 0.9
@@ -27,34 +28,34 @@ def test_active_ftc_keeps_the_double_lane_change_in_the_lane(recorded_run):
     "(max 0.35 m): the nominal front controller's feedback doubles its command and so compensates "
     "the 50 % steering efficiency (the car never drifts; the paper's front controller lost the lane "
     "at 4.58 s). combined_ftc's ||g_hat|| residual trips 0.16 s after onset."))
-def test_active_ftc_alarm_comes_within_0_3_s_of_the_fault(recorded_run):
-    _, m, _ = recorded_run(DLC, "active_ftc")
+def test_active_ftc_alarm_comes_within_0_3_s_of_the_fault(scored_run):
+    m = scored_run(DLC, "active_ftc")
     assert m["detection_delay_s"] is not None and 0.0 <= m["detection_delay_s"] <= 0.3
 
 
-def test_combined_ftc_alarm_comes_within_0_3_s_of_the_fault(recorded_run):
-    _, m, _ = recorded_run(DLC, "combined_ftc")
+def test_combined_ftc_alarm_comes_within_0_3_s_of_the_fault(scored_run):
+    m = scored_run(DLC, "combined_ftc")
     assert m["detection_delay_s"] is not None and 0.0 <= m["detection_delay_s"] <= 0.3   # the paper: 0.56 s
 
 
 @pytest.mark.parametrize("config", ["active_ftc", "combined_ftc"])
 @pytest.mark.parametrize("scenario", FAULT_FREE)
-def test_no_false_alarm_on_fault_free_scenarios(recorded_run, scenario, config):
-    _, m, _ = recorded_run(scenario, config)
+def test_no_false_alarm_on_fault_free_scenarios(scored_run, scenario, config):
+    m = scored_run(scenario, config)
     assert m["false_alarm"] is False
     assert m["first_alarm_time_s"] is None and m["rear_steer_active_time_s"] == 0.0
     assert m["max_abs_rear_steer_deg"] == pytest.approx(0.0, abs=1e-6)   # idle: held at 0
 
 
-def test_combined_ftc_at_least_as_good_as_the_better_of_passive_and_active(recorded_run):
-    best = min(recorded_run(DLC, c)[1]["max_abs_lateral_offset_m"] for c in ("passive_ftc", "active_ftc"))
-    _, m, _ = recorded_run(DLC, "combined_ftc")
+def test_combined_ftc_at_least_as_good_as_the_better_of_passive_and_active(scored_run):
+    best = min(scored_run(DLC, c)["max_abs_lateral_offset_m"] for c in ("passive_ftc", "active_ftc"))
+    m = scored_run(DLC, "combined_ftc")
     assert not m["left_lane"]
     assert m["max_abs_lateral_offset_m"] <= best + 1e-9
 
 
-def test_rear_steering_after_activation_stays_in_travel_without_chatter(recorded_run):
-    _, m, _ = recorded_run(DLC, "combined_ftc")
+def test_rear_steering_after_activation_stays_in_travel_without_chatter(scored_run):
+    m = scored_run(DLC, "combined_ftc")
     assert m["rear_steer_active_time_s"] > 1.0
     assert m["max_abs_rear_steer_deg"] <= 10.0 + 1e-6        # 0.1745 rad travel (docs/equations.md 2.4)
     # no chattering: a steady rate RMS well below the 0.5 rad/s rate scale of the actuator

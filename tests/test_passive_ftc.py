@@ -1,4 +1,5 @@
-"""Seed 000 (Chen et al. 2019) through the node graph, in process: the acceptance figures.
+"""Seed 000 (Chen et al. 2019): the acceptance figures (scored headless, which equals the node
+graph to 1e-9: src/ftc_tools/test/test_headless.py).
 
 The figures are issue 4's (docs/equations.md 1.10 for the cases). They are asserted as stated;
 where the chain does not reach one yet, the test is an ``xfail(strict=True)`` naming the
@@ -17,9 +18,9 @@ RUNS = {
 
 
 @pytest.fixture(scope="module")
-def runs(recorded_run):
+def runs(scored_run):
     """metrics.json content of each (scenario, configuration), run once per session."""
-    return {key: recorded_run(*key)[1] for key in sorted(RUNS)}
+    return {key: scored_run(*key) for key in sorted(RUNS)}
 
 
 def test_case1_passive_ftc_keeps_the_lane_change(runs):

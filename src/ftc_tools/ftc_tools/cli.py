@@ -80,7 +80,11 @@ def build_parser() -> argparse.ArgumentParser:
                          help="default: nominal no_ftc passive_ftc active_ftc combined_ftc")
     compare.add_argument("--out", type=Path, help="default: runs/compare-<timestamp>/")
     compare.add_argument("--multi-process", action="store_true",
-                         help="each node in its own process (slower; same results in lockstep)")
+                         help="the graph in separate processes, as scripts/ftc run (slower; same "
+                              "results in lockstep)")
+    compare.add_argument("--domain", type=int, metavar="N",
+                         help="ROS domain of the runs (default: ROS_DOMAIN_ID, else a free one, "
+                              "held for the comparison, as scripts/ftc run does)")
 
     replay = sub.add_parser(
         "replay", help="republish a recorded bag into the live graph (as ros2 bag play)",
@@ -361,6 +365,13 @@ def cmd_compare(args) -> int:
     from ftc_tools.compare import run_matrix, write_tables
 
     out = args.out or _root() / "runs" / f"compare-{time.strftime('%Y%m%d-%H%M%S')}"
+    domain = _run_domain(args)      # its graphs keep to a domain of their own, as runs do
+    if isinstance(domain, str):
+        print(f"scripts/ftc compare: {domain}", file=sys.stderr)
+        return 2
+    domain_id, domain_lock, how = domain
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    print(f"ROS domain {domain_id} ({how})", file=sys.stderr)
     try:
         rows = run_matrix(args.scenarios or list_scenarios(), args.configs, out,
                           in_process=not args.multi_process)
@@ -370,6 +381,9 @@ def cmd_compare(args) -> int:
     except KeyboardInterrupt:
         print("scripts/ftc compare: interrupted; finished runs are in " + str(out), file=sys.stderr)
         return 130
+    finally:
+        if domain_lock is not None:
+            domain_lock.release()
     md, csv_path = write_tables(rows, out)
     print(md.read_text())
     print(f"tables: {md} and {csv_path}")

@@ -221,7 +221,8 @@ class Graph:
         expected = {t for t, _ in sim_io.SAMPLE_TOPICS} | {
             t for t, name in sim_io.COMMAND_TOPICS.items() if name in self.sim.required}
         expected |= {t for t, s in self._stamps.items() if s >= previous}
-        expected -= {topics.DIAGNOSTICS, *topics.LATCHED}
+        # not every period: statuses, latched topics, TF (at the simulator's tf_rate_hz)
+        expected -= {topics.DIAGNOSTICS, topics.TF, *topics.LATCHED}
         end = time.monotonic() + wait_s
         while time.monotonic() < end and any(self._stamps.get(t, -1) < now for t in expected):
             if self._held:      # held here: no command timeout
