@@ -24,7 +24,8 @@ from ftc_common.wheels import WHEELS
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
-#: Published-once data (reference path, done marker, fault events): late joiners get it.
+#: Published-once data (topics.LATCHED: reference path, done marker, fault events, static TF,
+#: match reports): late joiners get it.
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -125,8 +125,10 @@ class CommandGateNode(Node):
             (msg.torque.front_left, msg.torque.front_right,
              msg.torque.rear_left, msg.torque.rear_right) = (float(v) for v in values)
             msg.header.frame_id = "base_link"
-        else:
+        else:                  # held as it came; straight ahead if none came yet
             msg = values if values is not None else self._safe_msgs[name]
+            if values is None:
+                msg.header.frame_id = "base_link"
         msg.header.stamp = stamp
         return msg
 
