@@ -31,9 +31,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser(
         "run", help="run a closed-loop scenario through the node graph, record a bag, print metrics",
-        description="Run SCENARIO through the node graph (simulator, controller nodes, recorder), "
-                    "each node in its own process unless --in-process, and write DIR/bag "
-                    "(rosbag2 MCAP), DIR/metrics.json and DIR/logs/.")
+        description="Run SCENARIO through the node graph (simulator, the configuration's "
+                    "controller nodes and the command gate, recorder): by default the controllers "
+                    "and the gate in one process, the simulator and the recorder in theirs "
+                    "(--processes per-node: one process per node; --in-process: all in this one), "
+                    "in lockstep unless --realtime, and write DIR/bag (rosbag2 MCAP), "
+                    "DIR/metrics.json and DIR/logs/.")
     run.add_argument("scenario", help="a shipped scenario name (see: scripts/ftc scenarios) or a YAML path")
     run.add_argument("--config", help="controller configuration (default: the scenario's own; "
                                       "see scripts/ftc scenarios)")
@@ -41,9 +44,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--in-process", action="store_true", help="run every node in this one process")
     from ftc_tools.launcher import GROUPINGS
     run.add_argument("--processes", choices=GROUPINGS, default="grouped",
-                     help="without --in-process: 'grouped' (default) runs the controller nodes in "
-                          "one process (each still a node of its own), the simulator and the "
-                          "recorder in theirs; 'per-node' gives every node its own process")
+                     help="without --in-process: 'grouped' (default) runs the controller nodes and "
+                          "the command gate in one process (each still a node of its own), the "
+                          "simulator and the recorder in theirs; 'per-node' gives every node its "
+                          "own process")
     timing = run.add_mutually_exclusive_group()
     timing.add_argument("--realtime", action="store_true",
                         help="step on the wall clock (the scenario's timing.mode otherwise): "
