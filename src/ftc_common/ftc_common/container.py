@@ -1,4 +1,5 @@
 """Several nodes in one process, on one executor (what a ROS 2 component container does).
+ROS glue (rclpy), no algorithm.
 
 Each node stays a separate rclpy node with its own name, parameters and topics; only the
 process is shared, so messages between them skip a cross-process hop. ``scripts/ftc run``

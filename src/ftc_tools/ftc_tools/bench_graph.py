@@ -20,7 +20,7 @@ from vehicle_sim.scenario import load_scenario
 
 from ftc_tools.bag_io import read_bag
 from ftc_tools.configurations import configuration
-from ftc_tools.launcher import run_in_process, run_multiprocess, write_params
+from ftc_tools.launcher import run_graph
 from ftc_tools.run_metrics import metrics_from_bag
 
 SCENARIO = "chen2019_case1_lane_change"
@@ -45,11 +45,7 @@ def _one_run(config, scenario, in_process: bool, label: str) -> tuple[float, flo
     out = Path(tempfile.mkdtemp(prefix="ftc-bench-"))
     try:
         start = time.perf_counter()
-        params = write_params(out, scenario, config, out / "bag")
-        if in_process:
-            result = run_in_process(config, params, scenario.duration_s, label)
-        else:
-            result = run_multiprocess(config, params, out, scenario.duration_s, label)
+        result = run_graph(scenario, config, out, label, in_process)
         if result.status != "complete":
             raise RuntimeError(f"benchmark run failed: {result.message}")
         metrics_from_bag(out / "bag", scenario, config.name, result.wall_time_s)

@@ -34,6 +34,8 @@ def long_scenario(out: Path, duration_s: float) -> Path:
     data["duration_s"] = duration_s
     data["path"]["params"]["after_m"] = float(data["path"]["params"]["after_m"]) + base.speed * duration_s
     data["timing"] = {"mode": "realtime", "realtime_rate": 1.0}
+    # a run shorter than the fault's onset (5 s) drives without it
+    data["faults"] = [f for f in data.get("faults") or [] if f["onset_s"] < duration_s]
     path = out / f"{SCENARIO}-{duration_s:g}s-realtime.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path
@@ -45,7 +47,7 @@ def one_run(scenario_file: Path, configuration: str, grouping: str, out: Path) -
 
     from ftc_common.domains import hold_free_domain
     from ftc_tools.configurations import configuration as get_configuration
-    from ftc_tools.launcher import run_multiprocess, write_params
+    from ftc_tools.launcher import run_graph
     from ftc_tools.run_metrics import RecordedRun, timing_metrics
 
     scenario = load_scenario(str(scenario_file))
@@ -53,9 +55,7 @@ def one_run(scenario_file: Path, configuration: str, grouping: str, out: Path) -
     lock = hold_free_domain()
     try:
         os.environ["ROS_DOMAIN_ID"] = str(lock.domain)
-        params = write_params(out, scenario, config, out / "bag")
-        result = run_multiprocess(config, params, out, scenario.duration_s,
-                                  f"bench realtime ({lock.domain})", grouping=grouping)
+        result = run_graph(scenario, config, out, f"bench realtime ({lock.domain})", grouping=grouping)
     finally:
         lock.release()
     if result.status != "complete":

@@ -1,4 +1,5 @@
 """``scripts/ftc check-interface``: does a live vehicle publish what the controller stack reads?
+ROS glue (rclpy); the checks are ftc_common.plausibility's.
 
 Joins a running ROS graph (any domain: ``--domain`` or ``ROS_DOMAIN_ID``), listens for a few
 seconds to every vehicle-side topic a controller configuration reads, and says per topic:

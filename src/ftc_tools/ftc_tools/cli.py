@@ -301,11 +301,13 @@ def cmd_run(args) -> int:
 
 def _run_no_sim(config, params, out: Path, label: str, args) -> int:
     """``scripts/ftc run --no-sim``: the controller graph alone, until the vehicle's end or Ctrl-C."""
+    from vehicle_sim.sim_io import COMMAND_TOPICS, SENSOR_TOPICS
+
     from ftc_tools.launcher import run_multiprocess
 
     print(f"controller graph {label} without a simulator -> {out}; it reads "
-          "/sensors/path_measurement, /sensors/imu, /sensors/odom, /sensors/actuator_state and "
-          "/clock, and publishes /vehicle/cmd/*; Ctrl-C stops it", file=sys.stderr)
+          f"{', '.join(SENSOR_TOPICS)} and /clock, and publishes {', '.join(COMMAND_TOPICS)}; "
+          "Ctrl-C stops it", file=sys.stderr)
     result = run_multiprocess(config, params, out, math.inf, f"{label} (no simulator)",
                               run_id=f"{out.name}-{os.getpid()}", grouping=args.processes,
                               simulator=False)

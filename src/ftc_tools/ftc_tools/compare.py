@@ -48,7 +48,7 @@ def run_matrix(scenarios: list[str], configurations: list[str], out: Path,
     from vehicle_sim.scenario import load_scenario
 
     from ftc_tools.configurations import configuration
-    from ftc_tools.launcher import run_in_process, run_multiprocess, write_params
+    from ftc_tools.launcher import run_graph
     from ftc_tools.run_metrics import metrics_from_bag
 
     loaded = [load_scenario(name) for name in scenarios]      # refuse bad names before running
@@ -62,12 +62,8 @@ def run_matrix(scenarios: list[str], configurations: list[str], out: Path,
             if (run_dir / "bag").exists():
                 raise ValueError(f"{run_dir / 'bag'} exists already; choose another --out")
             run_dir.mkdir(parents=True, exist_ok=True)
-            params = write_params(run_dir, scenario, config, run_dir / "bag")
             label = f"[{len(rows) + 1}/{total}] {scenario.name} {config.name}"
-            if in_process:
-                result = run_in_process(config, params, scenario.duration_s, label)
-            else:
-                result = run_multiprocess(config, params, run_dir, scenario.duration_s, label)
+            result = run_graph(scenario, config, run_dir, label, in_process)
             if result.status != "complete":
                 raise RuntimeError(f"{label}: {result.status}: {result.message}")
             metrics = metrics_from_bag(run_dir / "bag", scenario, config.name, result.wall_time_s)

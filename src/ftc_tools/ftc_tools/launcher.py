@@ -106,12 +106,13 @@ def write_params(out_dir: Path, scenario, config: Configuration,
                          "mode": scenario.mode, "realtime_rate": float(scenario.realtime_rate)},
         RECORDER.name: {"use_sim_time": True, "output": str(recorder_output)},
     }
-    from ftc_tools.configurations import stage_spec
+    from ftc_tools.configurations import stage_specs
+    specs = stage_specs()
     per_node[GATE.name] = {
         "use_sim_time": True, "vehicle": vehicle, "period": scenario.control_period_s,
         "required_commands": list(config.required_commands),
         # each stage's first output is its heartbeat (the gate names the silent ones)
-        "heartbeats": ",".join(f"{spec.name}={stage_spec(spec.name).outputs[0].topic}"
+        "heartbeats": ",".join(f"{spec.name}={specs[spec.name].outputs[0].topic}"
                                for spec in config.nodes)}
     overrides = dict(scenario.controller_params or {})
     per_node[GATE.name].update(dict(overrides.get(GATE.name, {})))
@@ -351,6 +352,16 @@ def run_multiprocess(config: Configuration, params: dict[str, Path], out_dir: Pa
         status, message = "failed", f"recorder {describe_exit(procs[RECORDER.name].returncode)}: " \
                                     f"{_tail(logs / 'recorder.log')}"
     return RunResult(status, time.monotonic() - wall0, message)
+
+
+def run_graph(scenario, config: Configuration, out_dir: Path, label: str, in_process: bool = False,
+              grouping: str = "grouped") -> RunResult:
+    """One run of ``scenario`` with ``config`` into ``out_dir`` (parameter files, bag
+    ``out_dir/bag``, logs): in this process or in separate ones (``grouping``)."""
+    params = write_params(out_dir, scenario, config, out_dir / "bag")
+    if in_process:
+        return run_in_process(config, params, scenario.duration_s, label)
+    return run_multiprocess(config, params, out_dir, scenario.duration_s, label, grouping=grouping)
 
 
 def _stop(procs: dict[str, subprocess.Popen], recorder_wait_s: float) -> None:

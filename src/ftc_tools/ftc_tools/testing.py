@@ -1,4 +1,5 @@
 """Test harness for your own integration tests: a scenario x configuration graph in-process.
+ROS glue (rclpy), no algorithm.
 
 ``start_graph(scenario, configuration, out_dir)`` builds the same graph as ``scripts/ftc run
 --in-process`` (recorder, the configuration's nodes, simulator; parameters from

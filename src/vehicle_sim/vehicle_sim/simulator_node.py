@@ -337,22 +337,20 @@ class SimulatorNode(Node):
             return False
         stamp_ns = nanoseconds_from_time(stamp)
         if self.mode == "realtime":
-            k = round(stamp_ns / self._period_ns)
+            k, now = round(stamp_ns / self._period_ns), time.monotonic()
             if k in self._sample_wall:
-                self.latencies[name].append(time.monotonic() - self._sample_wall[k])
-        if not self.lockstep_now:
-            return self._accept_realtime(name, stamp_ns)
+                self.latencies[name].append(now - self._sample_wall[k])
+            if not self.lockstep_now:
+                return self._accept_realtime(name, stamp_ns, k, now)
         if name in self.required and stamp_ns != self.t_ns:
             self.counters["late_commands"] += 1
             return False
         self.received.add(name)
         return True
 
-    def _accept_realtime(self, name: str, stamp_ns: int) -> bool:
-        """Realtime: count and report a command of an ended period (late); apply only the
-        newest command of each kind."""
-        now = time.monotonic()
-        k = round(stamp_ns / self._period_ns)
+    def _accept_realtime(self, name: str, stamp_ns: int, k: int, now: float) -> bool:
+        """Realtime: count and report a command of sample ``k`` that came (at wall ``now``)
+        after its period ended (late); apply only the newest command of each kind."""
         if stamp_ns < self.t_ns:
             self.counters["late_commands"] += 1
             end = self._sample_wall.get(k + 1)
