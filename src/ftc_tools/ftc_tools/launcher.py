@@ -101,8 +101,9 @@ def write_params(out_dir: Path, scenario, config: Configuration,
         SIMULATOR.name: {"use_sim_time": False, "scenario": str(scenario.source),
                          "required_commands": list(config.required_commands),
                          "startup_subscribers": subscribers,
-                         # every controller and the gate report their matches before the start
-                         "startup_nodes": [spec.name for spec in (*config.nodes, GATE)],
+                         # the recorder, every controller and the gate report their matches
+                         # before the start
+                         "startup_nodes": [spec.name for spec in (RECORDER, *config.nodes, GATE)],
                          "mode": scenario.mode, "realtime_rate": float(scenario.realtime_rate)},
         RECORDER.name: {"use_sim_time": True, "output": str(recorder_output)},
     }

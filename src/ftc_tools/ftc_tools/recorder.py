@@ -1,5 +1,9 @@
 """Recorder node: every topic of the graph into a rosbag2 MCAP bag, finalised on any exit.
 
+Like the stages it reports its matched endpoints until the run starts
+(:class:`ftc_common.ros_io.MatchReporter`), and the launcher names it among the simulator's
+``startup_nodes``: the first sample is not sent before every subscription here has matched.
+
 Subscriptions take the wire bytes (``raw=True``: no deserialise/serialise round, zeroed CDR
 padding) and stamp them with the node clock, i.e. sim time under ``use_sim_time`` as
 ``ros2 bag record --use-sim-time`` would. Once the simulator announces the end of the run
@@ -25,8 +29,8 @@ from pathlib import Path
 from rclpy.node import Node
 
 from ftc_common import topics
-from ftc_common.ros_io import (RECORDER_LATCHED_QOS, RECORDER_QOS, ParamSpec, declare_from_config,
-                               message_class, spin_until)
+from ftc_common.ros_io import (RECORDER_LATCHED_QOS, RECORDER_QOS, MatchReporter, ParamSpec,
+                               declare_from_config, message_class, spin_until)
 from ftc_tools.bag_io import SCENARIO_FILE_KEY, SCENARIO_TOPIC, SCENARIO_TYPE, BagWriter
 
 PARAMS = {
@@ -76,6 +80,9 @@ class Recorder(Node):
                 message_class(msgtype), topic, self._callback(topic),
                 RECORDER_LATCHED_QOS if latched else RECORDER_QOS, raw=True)
         self._record_scenario(Path(path).parent)
+        # the start-up handshake: the simulator waits until every subscription above has
+        # matched every publisher it sees, so the bag has the first sample of every topic
+        self._matches: MatchReporter | None = MatchReporter(self)
 
     def _record_scenario(self, run_dir: Path) -> None:
         """The run directory's scenario.yaml (text, exactly) on SCENARIO_TOPIC, its source path
@@ -105,6 +112,9 @@ class Recorder(Node):
             self.writer.write(topic, now, data)
             self.last_message_wall = time.monotonic()
             if topic not in _NOT_PER_PERIOD:
+                if self._matches is not None:       # the run has started
+                    self._matches.stop()
+                    self._matches = None
                 stamp = _cdr_stamp_ns(bytes(data[:12]))
                 if stamp is not None and stamp > self.newest_ns.get(topic, -1):
                     self.newest_ns[topic] = stamp

@@ -205,6 +205,19 @@ class SimulatorNode(Node):
                 seen = self.count_publishers(topic)
                 if matched < seen:
                     gaps.append(f"{name}: {topic} matched {matched} of {seen} publishers")
+        # and from this side: every reported reader of a topic published here matched by this
+        # node's writer (the ROS graph may not show a reader yet whose node has reported it)
+        reports = [self.match_reports[n] for n in self.startup_nodes if n in self.match_reports]
+        for topic, pub in self.pub.items():
+            readers = sum(1 for r in reports if topic in r.get("subscriptions", {}))
+            if pub.get_subscription_count() < readers:
+                gaps.append(f"{topic}: {pub.get_subscription_count()} of {readers} reported "
+                            "subscribers matched")
+        for topic, sub in self._cmd_subs.items():
+            writers = sum(1 for r in reports if topic in r.get("publishers", {}))
+            if sub.get_publisher_count() < writers:
+                gaps.append(f"{topic}: {sub.get_publisher_count()} of {writers} reported "
+                            "publishers matched")
         return gaps
 
     def _other_graph(self) -> str:
