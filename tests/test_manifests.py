@@ -298,6 +298,23 @@ def test_imports_are_declared(pkg):
     assert not missing, f"{pkg}/package.xml lacks:\n  " + "\n  ".join(missing)
 
 
+#: the packages whose code may use the simulator: itself and the offline tools (headless
+#: runner, campaigns, launcher); the controller stack runs on any vehicle (docs/vehicle-interface.md)
+SIMULATOR_USERS = frozenset({"vehicle_sim", "ftc_tools"})
+
+
+@pytest.mark.parametrize("pkg", PACKAGE_DIRS, ids=package_ids())
+def test_only_the_simulator_and_the_tools_import_the_simulator(pkg):
+    """No module of a controller-side package imports vehicle_sim, nor does its manifest need
+    it at run time (its tests may drive the simulator: a test_depend)."""
+    if name(pkg) in SIMULATOR_USERS:
+        return
+    users = sorted(required(pkg)["runtime"].get("vehicle_sim", set()))
+    assert not users, f"{name(pkg)} imports vehicle_sim in {', '.join(users)}"
+    assert "vehicle_sim" not in declared(pkg, RUNTIME_TAGS), \
+        f"{pkg}/package.xml: vehicle_sim may only be a <test_depend>"
+
+
 @pytest.mark.parametrize("pkg", PACKAGE_DIRS, ids=package_ids())
 def test_pip_only_modules_are_documented(pkg):
     xml_text = (pkg / "package.xml").read_text()

@@ -1,5 +1,6 @@
 """Issue 15 item 5: the controller graph without the simulator (``scripts/ftc run --no-sim``),
-driven open loop by a recorded bag's vehicle topics (``scripts/ftc replay``), gives exactly the
+driven open loop by a recorded bag's vehicle topics (``scripts/ftc replay``: odometry, IMU,
+actuator state, the reference path), gives exactly the path measurement, estimates and
 commands the closed-loop run recorded: the stages are deterministic functions of their inputs
 (lockstep on the stamps), whoever publishes them."""
 from __future__ import annotations
@@ -17,14 +18,15 @@ from ftc_common import topics
 CLI = [sys.executable, "-m", "ftc_tools.cli"]
 SCENARIOS = Path(__file__).resolve().parents[1] / "src" / "vehicle_sim" / "scenarios"
 #: what a vehicle gives the controller graph (and the end marker, so the graph's run ends)
-VEHICLE_TOPICS = (topics.PATH_MEASUREMENT, topics.IMU, topics.SENSED_ODOM, topics.ACTUATOR_STATE,
+VEHICLE_TOPICS = (topics.REFERENCE_PATH, topics.IMU, topics.SENSED_ODOM, topics.ACTUATOR_STATE,
                   topics.CLOCK, topics.SIM_DONE)
-#: what the controllers computed from them
-#: what the controllers computed from them, and what the gate passed on to the vehicle
-COMPUTED = (topics.STATE_ESTIMATE, topics.FAULT_ESTIMATE, topics.UPPER_COMMAND,
-            topics.FRONT_STEER_CMD, topics.WHEEL_TORQUE_CMD, topics.VEHICLE_FRONT_STEER_CMD,
-            topics.VEHICLE_WHEEL_TORQUE_CMD)
-NODES = {"observer", "fault_estimator", "smc_controller", "torque_allocator", "command_gate"}
+#: what the controllers computed from them (the path tracker's measurement first), and what
+#: the gate passed on to the vehicle
+COMPUTED = (topics.PATH_MEASUREMENT, topics.STATE_ESTIMATE, topics.FAULT_ESTIMATE,
+            topics.UPPER_COMMAND, topics.FRONT_STEER_CMD, topics.WHEEL_TORQUE_CMD,
+            topics.VEHICLE_FRONT_STEER_CMD, topics.VEHICLE_WHEEL_TORQUE_CMD)
+NODES = {"path_tracker", "observer", "fault_estimator", "smc_controller", "torque_allocator",
+         "command_gate"}
 
 
 def by_stamp(bag: Path, topic: str) -> dict[int, object]:

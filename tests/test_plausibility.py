@@ -73,8 +73,12 @@ def test_the_fields_each_step_reads_are_the_declared_ones(configuration, monkeyp
     seen: dict[tuple[str, str], set] = {}
 
     def traced(spec):
+        # a latched input (the reference path) is checked whole when it is rebuilt, and the
+        # stage keeps what it derived from it while the message object is the same one
+        latched = {i.key for i in spec.inputs if i.latched}
+
         def step(algorithm, p, inputs):
-            wrapped = {k: (None if m is None else
+            wrapped = {k: (m if m is None or k in latched else
                            _Tracer(m, "", seen.setdefault((spec.name, k), set())))
                        for k, m in inputs.items()}
             return spec.step(algorithm, p, wrapped)

@@ -26,6 +26,7 @@ setup(
             'front_nominal_controller = ftc_controller.front_nominal_node:main',
             'smc_controller = ftc_controller.smc_node:main',
             'baseline_controller = ftc_controller.baseline_node:main',
+            'path_tracker = ftc_controller.path_tracker_node:main',
         ],
     },
 )

@@ -260,6 +260,12 @@ class Path:
         x, y, th, k = self._eval_array(s)
         return PathSamples(s, x, y, np.pi - np.mod(np.pi - th, 2.0 * np.pi), k)
 
+    def knots(self) -> PathSamples:
+        """The knot table itself (a curvature jump's knot twice); headings wrapped to (-pi, pi]."""
+        th = self._th
+        return PathSamples(self._s.copy(), self._x.copy(), self._y.copy(),
+                           np.pi - np.mod(np.pi - th, 2.0 * np.pi), self._k.copy())
+
     # --- projection ------------------------------------------------------------------------
 
     def project(self, x: float, y: float, heading: float | None = None,

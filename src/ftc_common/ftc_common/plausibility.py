@@ -178,6 +178,9 @@ _CMD = ("front_steer", "yaw_moment")
 
 #: stage -> input key -> field paths its step reads (or params -> field paths)
 READS: dict[str, dict[str, tuple[str, ...] | Callable[[Mapping[str, Any]], tuple[str, ...]]]] = {
+    # the latched reference path is checked as a whole when it is rebuilt
+    # (ftc_common.reference_path.path_from_poses: finite, ordered, drivable), not per period
+    "path_tracker": {"odom": _ODOM},
     "observer": {
         "path": _PATH_SEED000, "imu": _YAW_RATE, "actuators": ("rear_steer_angle",), "cmd": _CMD,
     },

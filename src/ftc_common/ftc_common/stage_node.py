@@ -9,7 +9,9 @@ that period's measurement (``current`` inputs) plus, optionally, inputs stamped 
 the previous period produced (``previous`` inputs, e.g. the command the observer needs).
 The base class does what every such node must do the same way:
 
-* collect the inputs of one stamp, in any arrival order and across processes;
+* collect the inputs of one stamp, in any arrival order and across processes, and keep the
+  newest message of each latched input (published once, e.g. the reference path: no period
+  is computed before it has arrived; ERROR on /diagnostics while a complete period waits);
 * refuse a stale input (older than ``STALE_PERIODS`` periods behind the newest stamp seen)
   and an input with a NaN/inf where a number is read: the stage then holds its last valid
   output, republished with the new stamp so the loop keeps stepping, and reports ERROR on
@@ -100,6 +102,13 @@ class StageNode(Node):
             self._publisher(self._out_classes[out.key], out.topic)
         for inp in spec.current(self.p) + spec.previous(self.p):
             self.add_input(inp.key, message_class(inp.type_name), inp.topic, inp.previous)
+        #: latched inputs (key -> topic) and the newest message of each
+        self._latched_topics = {inp.key: inp.topic for inp in spec.latched(self.p)}
+        self._latched_msgs: dict[str, object] = {}
+        self._waiting_said_ns = -(1 << 62)
+        for inp in spec.latched(self.p):
+            self.create_subscription(message_class(inp.type_name), inp.topic,
+                                     lambda msg, k=inp.key: self._on_latched(k, msg), qos_for(inp.topic))
         #: the messages a hold republishes (output key -> message); None before the first
         #: valid period, when the spec's initial outputs (if any) stand in
         self._last: dict[str, object] | None = None
@@ -247,6 +256,28 @@ class StageNode(Node):
             self._slots.setdefault(stamp_ns, {})[key] = msg
             self._try_compute(stamp_ns)
 
+    def _on_latched(self, key: str, msg) -> None:
+        """A once-published input (the newest one is used from the next period on); periods
+        that waited for it are computed now, in order."""
+        self._latched_msgs[key] = msg
+        for stamp_ns in sorted(self._slots):
+            self._try_compute(stamp_ns)
+
+    def _wait_for_latched(self, stamp_ns: int) -> None:
+        """A complete period before every latched input has arrived: kept (computed once they
+        are here) while it is not stale; ERROR on /diagnostics once a simulated second."""
+        if self._period_ns:
+            for old in [s for s in self._slots if s < self._newest_ns - STALE_PERIODS * self._period_ns]:
+                del self._slots[old]
+        if stamp_ns not in self._slots:
+            return
+        if stamp_ns - self._waiting_said_ns >= 100 * (self._period_ns or 10_000_000):
+            self._waiting_said_ns = stamp_ns
+            missing = [t for k, t in self._latched_topics.items() if k not in self._latched_msgs]
+            stamp = next(iter(self._slots[stamp_ns].values())).header.stamp
+            self._report_error(f"waiting for {', '.join(missing)} (published once, transient "
+                               "local): nothing is computed before it arrives", stamp)
+
     def _try_compute(self, stamp_ns: int) -> None:
         """Compute the period ``stamp_ns`` if it is complete (every current input, and the
         previous period's outputs it needs); periods older than it that are still incomplete
@@ -263,6 +294,11 @@ class StageNode(Node):
         previous = self._previous_for(stamp_ns)
         if previous is None:
             return   # the previous period's output is still on its way
+        if len(self._latched_msgs) < len(self._latched_topics):
+            self._wait_for_latched(stamp_ns)
+            return
+        if self._latched_msgs:
+            previous = {**previous, **self._latched_msgs}
         del self._slots[stamp_ns]
         for older in [s for s in self._slots if s < stamp_ns]:
             del self._slots[older]

@@ -12,7 +12,9 @@ Three executors run it unchanged:
 Pure: no rclpy. Message types are named by their topic (:data:`ftc_common.topics.TOPIC_TYPES`).
 
 A stage's ``step(algorithm, params, inputs)`` gets the messages of one period by input key
-(``previous`` inputs: the message of period k-1, None at the first period) and returns the
+(``previous`` inputs: the message of period k-1, None at the first period; ``latched`` inputs:
+the newest message of a once-published topic, the same object until a new one arrives, so a
+step can keep what it derives from it) and returns the
 fields of each output by output key. Fields are plain values; a nested message (WheelValues,
 Time) is a dict of its fields (:func:`ftc_common.wheels.wheel_fields`, :func:`time_fields`).
 The executors add the header (stamp t_k, the output's frame). A step raises
@@ -42,13 +44,16 @@ class In:
     """An input: ``key`` (the name ``step`` reads it by), its topic, and when it is read.
 
     ``previous``: matched with stamp t_k-1 (the output of the previous period, e.g. the
-    command the observer needs); ``when``: read only when this holds for the parameters
-    (e.g. the monitor's fault estimate when its threshold is on)."""
+    command the observer needs); ``latched``: a message published once (transient local, e.g.
+    the reference path), not per period: the newest one received is given to every period,
+    and no period is computed before the first one has arrived; ``when``: read only when this
+    holds for the parameters (e.g. the monitor's fault estimate when its threshold is on)."""
 
     key: str
     topic: str
     previous: bool = False
     when: Callable[[Mapping[str, Any]], bool] | None = None
+    latched: bool = False
 
     @property
     def type_name(self) -> str:
@@ -109,7 +114,12 @@ class StageSpec:
 
     def current(self, params: Mapping[str, Any]) -> tuple[In, ...]:
         """The inputs of stamp t_k a stage run with ``params`` reads."""
-        return tuple(i for i in self.inputs if not i.previous and (i.when is None or i.when(params)))
+        return tuple(i for i in self.inputs if not i.previous and not i.latched
+                     and (i.when is None or i.when(params)))
+
+    def latched(self, params: Mapping[str, Any]) -> tuple[In, ...]:
+        """The once-published inputs (the newest message each) a stage run with ``params`` reads."""
+        return tuple(i for i in self.inputs if i.latched and (i.when is None or i.when(params)))
 
     def previous(self, params: Mapping[str, Any]) -> tuple[In, ...]:
         """The inputs of stamp t_k-1 a stage run with ``params`` reads."""

@@ -1,11 +1,11 @@
 # Rear-steer controller node of seed 001 (ftc_controller/rear_steer_node.py): flatness-based
 # reference (docs/equations.md 2.3-2.5) and backstepping actuator torque (2.6), idle (rear angle held
-# at 0) until the fault monitor's mode is REAR_STEER_ACTIVE. Defaults equal RearSteerParams
+# at 0) until the fault monitor's mode is REAR_STEER_ACTIVE; the path it follows is /reference/path
+# (rebuilt from its poses as the path tracker does). Defaults equal RearSteerParams
 # (a test checks it); rear_steer.py says why yaw_rate_gain and reference_acceleration are added.
 rear_steer_controller:
   ros__parameters:
     vehicle: chen2019             # vehicle parameter file of ftc_common/config (or a YAML path)
-    scenario: ""                  # scenario whose reference path the car follows (scripts/ftc run sets it)
     period: 0.01                  # [s] control period (scripts/ftc run sets the scenario's)
     K0: 4.0                       # [1/s^2] outer loop, eq 19
     K1: 4.0                       # [1/s] outer loop, eq 21

@@ -1,5 +1,6 @@
-"""The controller stages, declared once (:mod:`ftc_common.stage_spec`): the seed-000 SMC, the
-baseline follower, seed 001's nominal front steering and its rear-steer controller.
+"""The controller stages, declared once (:mod:`ftc_common.stage_spec`): the path tracker every
+configuration runs first, the seed-000 SMC, the baseline follower, seed 001's nominal front
+steering and its rear-steer controller.
 
 Pure (no rclpy): the nodes, the headless runner and offline reprocessing run these specs with
 rclpy messages, stand-ins and a bag's messages (same field names).
@@ -18,6 +19,7 @@ from ftc_common.validation import finite
 from ftc_common.vehicle import vehicle_params
 from ftc_controller.baseline import BaselineParams
 from ftc_controller.front_nominal import FrontNominalParams
+from ftc_controller.path_tracker import PathTracker
 from ftc_controller.rear_steer import RearSteerParams
 from ftc_controller.smc import SlidingModeController, SmcParams
 
@@ -115,16 +117,14 @@ def front_nominal_step(controller, speed_params, path, imu, odom) -> tuple[dict,
 
 
 def rear_steer_from_params(p: dict):
-    """(RearSteerController, reference Path) of a parameter set: the path comes from the scenario."""
-    from vehicle_sim.scenario import load_scenario
+    """(RearSteerController, PathOfMessage) of a parameter set: the reference path comes from
+    /reference/path, rebuilt as the path tracker rebuilds it (ftc_common.reference_path)."""
+    from ftc_common.reference_path import PathOfMessage
 
     from ftc_controller.rear_steer import RearSteerController, RearSteerParams
 
-    if not p["scenario"]:
-        raise ValueError("parameter scenario (the reference path to follow) is required")
-    path = load_scenario(p["scenario"]).make_path()
     params = dataclass_from_params(RearSteerParams, {k: p[k] for k in param_specs(RearSteerParams)})
-    return RearSteerController(params, vehicle_params(p["vehicle"]), period=p["period"]), path
+    return RearSteerController(params, vehicle_params(p["vehicle"]), period=p["period"]), PathOfMessage()
 
 
 def rear_steer_step(controller, path_ref, status, imu, odom, actuators) -> dict:
@@ -170,8 +170,13 @@ FRONT_NOMINAL_PARAMS = {
 REAR_STEER_PARAMS = {
     **param_specs(RearSteerParams),
     "vehicle": VEHICLE,
-    "scenario": ParamSpec("scenario whose reference path the car follows (name or YAML path)"),
     "period": PERIOD,
+}
+
+PATH_TRACKER_PARAMS = {
+    "reference_speed": ParamSpec("[m/s] speed target copied into every path measurement "
+                                 "(nav_msgs/Path has none; scripts/ftc run sets the scenario's)",
+                                 -5.0, 100.0),
 }
 
 
@@ -213,9 +218,48 @@ def _front_nominal_stage_step(built, p, i) -> dict:
 
 
 def _rear_steer_stage_step(built, p, i) -> dict:
-    controller, path = built
+    from ftc_common.reference_path import PathFromPosesError
+    from ftc_common.validation import InvalidInput
+
+    controller, paths = built
+    try:
+        path = paths(i["route"])
+    except PathFromPosesError as err:
+        raise InvalidInput(f"reference path: {err}") from None
     return {"rear": rear_steer_step(controller, path, i["status"], i["imu"], i["odom"],
                                     i["actuators"])}
+
+
+def path_tracker_step(tracker, odom) -> dict:
+    """PathMeasurement fields of period k: the odometry pose projected on the tracked path."""
+    from ftc_common.reference_path import path_measurement_fields
+    from ftc_controller.path_tracker import ground_speed
+
+    x, y, heading, vx, vy, _ = pose_from_odometry(odom)
+    finite(x, y, heading, vx, vy)
+    proj = tracker.track(x, y, heading)
+    return path_measurement_fields(proj, ground_speed(vx, vy), tracker.reference_speed)
+
+
+def _path_tracker_stage_step(tracker, p, i) -> dict:
+    from ftc_common.reference_path import PathFromPosesError
+    from ftc_common.validation import InvalidInput
+
+    try:
+        tracker.use(i["route"])
+    except PathFromPosesError as err:
+        raise InvalidInput(f"reference path: {err}") from None
+    return {"path": path_tracker_step(tracker, i["odom"])}
+
+
+def _path_tracker_report(tracker):
+    from ftc_common.stage_spec import Report
+
+    if tracker.past_end_s is None:
+        return None
+    return Report(event=f"past the end of the reference path (s = {tracker.past_end_s:.2f} m > "
+                  f"length {tracker.path.length:.2f} m): errors are measured to its straight "
+                  "extension", event_values=(("path_length_m", f"{tracker.path.length:.3f}"),))
 
 
 #: Per period k: x_c = [beta_hat_k (observer), yaw rate (IMU), heading error, lateral offset
@@ -265,7 +309,8 @@ REAR_STEER = StageSpec(
     name="rear_steer_controller", package="ftc_controller",
     config_file="rear_steer_controller.yaml", params=REAR_STEER_PARAMS,
     inputs=(In("status", topics.MONITOR_STATUS), In("imu", topics.IMU),
-            In("odom", topics.SENSED_ODOM), In("actuators", topics.ACTUATOR_STATE)),
+            In("odom", topics.SENSED_ODOM), In("actuators", topics.ACTUATOR_STATE),
+            In("route", topics.REFERENCE_PATH, latched=True)),
     outputs=(Out("rear", topics.REAR_STEER_CMD),),
     build=lambda p: rear_steer_from_params(p), step=_rear_steer_stage_step,
     initial=lambda p: {"rear": {"control_mode": ANGLE, "active": False, "reference_angle": 0.0,
@@ -273,4 +318,18 @@ REAR_STEER = StageSpec(
     summary="seed 001 rear steering: flatness reference + backstepping torque",
     aliases=("rear_steer",))
 
-STAGES = (SMC, BASELINE, FRONT_NOMINAL, REAR_STEER)
+#: Per period k: the localisation odometry (pose) of stamp t_k and the newest reference path
+#: (/reference/path, published once) -> the PathMeasurement every path follower reads,
+#: stamped t_k: the pose projected on the path rebuilt from its poses, tracked from s = 0
+#: (ftc_controller.path_tracker; docs/equations.md 1.3, 1.12).
+PATH_TRACKER = StageSpec(
+    name="path_tracker", package="ftc_controller", config_file="path_tracker.yaml",
+    params=PATH_TRACKER_PARAMS,
+    inputs=(In("odom", topics.SENSED_ODOM), In("route", topics.REFERENCE_PATH, latched=True)),
+    outputs=(Out("path", topics.PATH_MEASUREMENT, frame_id="map"),),
+    build=lambda p: PathTracker(p["reference_speed"]), step=_path_tracker_stage_step,
+    report=_path_tracker_report, read_only=frozenset({"reference_speed"}),
+    summary="path tracking: localisation pose projected on the published path (e, psi, rho, s)",
+    aliases=("tracker",))
+
+STAGES = (PATH_TRACKER, SMC, BASELINE, FRONT_NOMINAL, REAR_STEER)

@@ -27,6 +27,7 @@ def _node_params(configuration) -> dict[str, dict]:
 
 def render() -> str:
     """The generated block: the stage table and the configurations' execution orders."""
+    from ftc_common import topics
     from ftc_common.stage_spec import order_stages
     from ftc_tools.configurations import CONFIGURATIONS, stage_specs
     from vehicle_sim import sim_io
@@ -38,6 +39,7 @@ def render() -> str:
              "| --- | --- | --- | --- | --- |"]
     for spec in stage_specs().values():
         current = ", ".join(short(i.topic) + (" (when enabled)" if i.when else "")
+                            + (" (published once: the newest)" if i.latched else "")
                             for i in spec.inputs if not i.previous)
         previous = ", ".join(short(i.topic) for i in spec.inputs if i.previous) or "-"
         writes = ", ".join(short(o.topic) for o in spec.outputs)
@@ -46,8 +48,9 @@ def render() -> str:
     sensors = ", ".join(short(t) for t in sim_io.SENSOR_TOPICS)
     commands = ", ".join(short(t) for t in sim_io.COMMAND_TOPICS)
     controllers = ", ".join(short(t) for t in sim_io.CONTROLLER_COMMAND_TOPICS)
-    lines += ["", f"The simulator publishes {sensors} (and `/clock` and the ground truth) for "
-              f"each sample t_k and reads {commands}, which the command gate "
+    lines += ["", f"The simulator publishes what a vehicle gives, {sensors} for each sample t_k "
+              f"and {short(topics.REFERENCE_PATH)} once (and `/clock` and the ground truth), "
+              f"and reads {commands}, which the command gate "
               f"(`command_gate`, in every graph) publishes: the controllers' {controllers} "
               "passed on unchanged, or its safe command when they fall silent.", "",
               "| configuration | stages in execution order (each after the topics it reads) |",

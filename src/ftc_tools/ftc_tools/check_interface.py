@@ -26,8 +26,12 @@ seconds to every vehicle-side topic a controller configuration reads, and says p
 A topic with several problems gets the first of wrong type, missing, out of range, rate as
 its status; the detail names every one.
 
+The reference path (``/reference/path``, published once, transient local) is judged whole:
+``ok`` when the stages can rebuild a path from its poses (:mod:`ftc_common.reference_path`),
+``out of range`` naming the pose when they cannot, ``missing`` when none came; it has no rate.
+
 The topics (:func:`required_topics`) are the vehicle's (:data:`vehicle_sim.sim_io.SENSOR_TOPICS`)
-that the configuration's stage specs read (``ftc_tools.configurations``; with each stage's
+and the latched inputs (the reference path) that the configuration's stage specs read (``ftc_tools.configurations``; with each stage's
 default parameters for conditional inputs), plus ``/sensors/odom``, the command gate's tick
 (``ftc_controller/command_gate_node.py``), which every configuration runs.
 
@@ -123,9 +127,12 @@ def required_topics(configuration: str) -> dict[str, str]:
     from vehicle_sim.sim_io import SENSOR_TOPICS
 
     read = set(GATE_READS)
+    latched: dict[str, None] = {}
     for spec, params in _stage_reads(configuration):
         read.update(i.topic for i in (*spec.current(params), *spec.previous(params)))
-    return {t: topics.TOPIC_TYPES[t] for t in SENSOR_TOPICS if t in read}
+        latched.update((i.topic, None) for i in spec.latched(params))
+    return {**{t: topics.TOPIC_TYPES[t] for t in SENSOR_TOPICS if t in read},
+            **{t: topics.TOPIC_TYPES[t] for t in latched}}
 
 
 def plausibility_checks(configuration: str) -> dict[str, Any]:
@@ -163,10 +170,14 @@ class _Listener:
         self._seen: set[int] = set()
         self.n_bad = 0
         self.first_bad = None                  # plausibility.Violation
+        self.last = None                       # a latched topic's newest message
 
     def __call__(self, msg: Any) -> None:
         now = self._clock()
         self.count += 1
+        if self.topic in topics.LATCHED:     # published once: judged whole (_latched_verdict)
+            self.last = msg
+            return
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         if stamp not in self._seen:
             self._seen.add(stamp)
@@ -250,6 +261,8 @@ def _verdict(topic: str, type_name: str, listener: _Listener, infos: dict[str, A
         return TopicResult(topic, type_name, "missing", None,
                            f"{len(infos)} publisher(s), no message in {duration_s:g} s"
                            + (f" ({why})" if why else ""))
+    if topic in topics.LATCHED:
+        return _latched_verdict(topic, type_name, listener)
     expected = 1.0 / period_s
     problems = []
     if rate is None:
@@ -281,6 +294,24 @@ def _verdict(topic: str, type_name: str, listener: _Listener, infos: dict[str, A
         return TopicResult(topic, type_name, "rate", rate, "; ".join([*problems, *notes]))
     return TopicResult(topic, type_name, "ok", rate,
                        "; ".join([f"{listener.count} messages", *notes]))
+
+
+def _latched_verdict(topic: str, type_name: str, listener: _Listener) -> TopicResult:
+    """A once-published topic (the reference path): ok when its newest message can be
+    followed (ftc_common.reference_path: the stages rebuild the path from it); no rate."""
+    from ftc_common.reference_path import PathFromPosesError, path_from_message
+
+    msg = listener.last
+    if topic != topics.REFERENCE_PATH:
+        return TopicResult(topic, type_name, "ok", None, f"{listener.count} message(s)")
+    try:
+        path = path_from_message(msg)
+    except PathFromPosesError as err:
+        return TopicResult(topic, type_name, "out of range", None, f"cannot be followed: {err}")
+    frame = msg.header.frame_id
+    return TopicResult(topic, type_name, "ok", None,
+                       f"{len(msg.poses)} poses, {path.length:.1f} m, frame {frame or '(empty)'}; "
+                       "published once (transient local): no rate")
 
 
 def check(configuration: str, duration_s: float = 5.0, period_s: float = 0.01, context=None,

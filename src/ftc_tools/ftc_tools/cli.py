@@ -305,8 +305,11 @@ def _run_no_sim(config, params, out: Path, label: str, args) -> int:
 
     from ftc_tools.launcher import run_multiprocess
 
+    from ftc_common.topics import REFERENCE_PATH
+
     print(f"controller graph {label} without a simulator -> {out}; it reads "
-          f"{', '.join(SENSOR_TOPICS)} and /clock, and publishes {', '.join(COMMAND_TOPICS)}; "
+          f"{', '.join(SENSOR_TOPICS)}, {REFERENCE_PATH} (once) and /clock, and publishes "
+          f"{', '.join(COMMAND_TOPICS)}; "
           "Ctrl-C stops it", file=sys.stderr)
     result = run_multiprocess(config, params, out, math.inf, f"{label} (no simulator)",
                               run_id=f"{out.name}-{os.getpid()}", grouping=args.processes,

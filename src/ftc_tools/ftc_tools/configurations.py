@@ -18,7 +18,8 @@ class NodeSpec:
     module: str               # python module with main() (multi-process) ...
     cls: str                  # ... and the Node subclass (in-process)
     params: dict = field(default_factory=dict)   # run-time parameter overrides
-    #: parameters filled in from the scenario: any of vehicle, period, mu_road
+    #: parameters filled in from the scenario: any of vehicle, period, mu_road, lane_width_m,
+    #: reference_speed (ftc_tools.launcher.write_params)
     scenario_params: tuple[str, ...] = ()
 
 
@@ -41,12 +42,19 @@ GATE = NodeSpec("command_gate", "ftc_controller", "command_gate.yaml", "ftc_cont
 
 SEED000 = ("vehicle", "period", "mu_road")
 
+#: first in every configuration: the path measurement every follower reads, from the
+#: localisation odometry and /reference/path (ftc_controller.path_tracker)
+PATH_TRACKER = NodeSpec("path_tracker", "ftc_controller", "path_tracker.yaml",
+                        "ftc_controller.path_tracker_node", "PathTrackerNode",
+                        scenario_params=("reference_speed",))
+
 
 def _seed000_chain(without_ftc: bool) -> tuple[NodeSpec, ...]:
     """Observer -> fault estimator -> SMC -> allocator (docs/equations.md 1.9), optionally "without FTC"."""
     smc = {"use_fault_estimate": False} if without_ftc else {}
     allocator = {"kf_mode": "fixed"} if without_ftc else {}
     return (
+        PATH_TRACKER,
         NodeSpec("observer", "ftc_observer", "observer.yaml", "ftc_observer.observer_node",
                  "ObserverNode", scenario_params=("vehicle", "period")),
         NodeSpec("fault_estimator", "ftc_observer", "fault_estimator.yaml",
@@ -68,7 +76,7 @@ def _monitor_and_rear(fault_estimate_threshold: float = 0.0, rear: dict | None =
                  "MonitorNode", params=monitor, scenario_params=("period", "lane_width_m")),
         NodeSpec("rear_steer_controller", "ftc_controller", "rear_steer_controller.yaml",
                  "ftc_controller.rear_steer_node", "RearSteerNode", params=dict(rear or {}),
-                 scenario_params=("vehicle", "period", "scenario")),
+                 scenario_params=("vehicle", "period")),
     )
 
 
@@ -86,7 +94,8 @@ COMBINED_REAR_GAINS = {"K0": 0.25, "K1": 0.7}
 CONFIGURATIONS: dict[str, Configuration] = {
     "nominal": Configuration(
         "nominal", "baseline LQR path follower with speed keeping, no fault tolerance",
-        (NodeSpec("baseline_controller", "ftc_controller", "baseline_controller.yaml",
+        (PATH_TRACKER,
+         NodeSpec("baseline_controller", "ftc_controller", "baseline_controller.yaml",
                   "ftc_controller.baseline_node", "BaselineControllerNode",
                   scenario_params=("vehicle",)),),
         ("front_steer", "wheel_torques")),
@@ -100,7 +109,8 @@ CONFIGURATIONS: dict[str, Configuration] = {
     "active_ftc": Configuration(
         "active_ftc", "seed 001: nominal front steering + residual-threshold monitor + rear steering "
         "(flatness reference, backstepping torque)",
-        (NodeSpec("front_nominal_controller", "ftc_controller", "front_nominal_controller.yaml",
+        (PATH_TRACKER,
+         NodeSpec("front_nominal_controller", "ftc_controller", "front_nominal_controller.yaml",
                   "ftc_controller.front_nominal_node", "FrontNominalNode",
                   scenario_params=("vehicle", "period")), *_monitor_and_rear()),
         ("front_steer", "wheel_torques", "rear_steer")),

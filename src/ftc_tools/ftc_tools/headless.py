@@ -13,13 +13,16 @@ mu_road, scenario, lane width and the configuration's own settings, then the sce
 (``types.SimpleNamespace`` trees with the message field names) and applies the commands.
 One lockstep period k of the graph, in the same order:
 
-1. the simulator publishes sample k (t_k = k*period): sensed path projection, IMU, GNSS
-   odometry, actuator state, ground truth (path projection and odometry);
+0. before the first sample the simulator publishes the reference path once
+   (/reference/path, its knots as poses: :func:`reference_path_message`), which the stages
+   that read it (path tracker, rear steering) get every period as their latched input;
+1. the simulator publishes sample k (t_k = k*period): GNSS odometry, IMU, actuator state,
+   ground truth (path projection and odometry);
 2. every stage of the configuration runs in the order of the topics it reads and writes
-   (:func:`ftc_common.stage_spec.order_stages`: observer -> fault estimator -> SMC ->
-   allocator, or baseline, or nominal front steering; then monitor -> rear steering), with
-   its inputs stamped t_k and its previous-period inputs (the upper-layer command of t_k-1
-   for the observer and the fault estimator; None at k = 0);
+   (:func:`ftc_common.stage_spec.order_stages`: path tracker -> observer -> fault estimator
+   -> SMC -> allocator, or baseline, or nominal front steering; then monitor -> rear
+   steering), with its inputs stamped t_k and its previous-period inputs (the upper-layer
+   command of t_k-1 for the observer and the fault estimator; None at k = 0);
 3. the simulator applies the commands stamped t_k as its callbacks do (a non-finite command
    is ignored, the last valid one held; the rear command sets angle or torque mode) and
    integrates [t_k, t_k+1].
@@ -148,20 +151,29 @@ def _skeleton(topic: str, stamp: Any, frame_id: str) -> SimpleNamespace:
     raise ValueError(f'no stand-in for {topic}')
 
 
-def sensor_messages(out: StepOutputs, ground_truth: bool = True,
-                    odometry: bool = True) -> dict[str, SimpleNamespace]:
+def sensor_messages(out: StepOutputs, ground_truth: bool = True) -> dict[str, SimpleNamespace]:
     """The simulator node's messages of one sample, by topic: stand-ins filled by the same
     code as the node's messages (:func:`vehicle_sim.sim_io.fill_sample`).
 
     ``ground_truth=False`` leaves out what no stage reads (clock, ground-truth projection and
-    odometry), ``odometry=False`` the sensed odometry too (read by the front nominal and rear
-    steering stages only): a run that does not record them (record=False) skips building them.
+    odometry): a run that does not record them (record=False) skips building them.
     """
     stamp = time_stamp(out.t)
     msgs = {topic: _skeleton(topic, stamp, frame) for topic, frame in sim_io.SAMPLE_TOPICS
-            if (ground_truth or topic in sim_io.SENSOR_TOPICS)
-            and (odometry or topic != topics.SENSED_ODOM)}
+            if ground_truth or topic in sim_io.SENSOR_TOPICS}
     return sim_io.fill_sample(msgs, out, stamp)
+
+
+def _pose_stamped() -> SimpleNamespace:
+    return _ns(header=_ns(stamp=None, frame_id=''),
+               pose=_ns(position=_ns(x=0.0, y=0.0, z=0.0), orientation=_ns(x=0.0, y=0.0, z=0.0, w=1.0)))
+
+
+def reference_path_message(path: Any, t: float = 0.0) -> SimpleNamespace:
+    """The simulator node's /reference/path (published once, at the start): a nav_msgs/Path
+    stand-in filled by the same code (:func:`vehicle_sim.sim_io.fill_reference_path`)."""
+    msg = _ns(header=_ns(stamp=time_stamp(t), frame_id=''), poses=[])
+    return sim_io.fill_reference_path(msg, path, _pose_stamped)
 
 
 def _fault_event(spec: Any, active: bool, t: float) -> SimpleNamespace:
@@ -208,6 +220,7 @@ class HeadlessStage:
         self.algorithm = spec.build(p)
         self.current = spec.current(p)
         self.previous = spec.previous(p)
+        self.latched = spec.latched(p)
         self.last: Optional[dict[str, Any]] = None
         self.counters = {'steps': 0, 'held': 0, 'invalid': 0, 'exceptions': 0}
         #: distinct exception message -> times seen; the first one's traceback
@@ -222,8 +235,10 @@ class HeadlessStage:
         spec = self.spec
         try:
             inputs = {i.key: bus[i.topic] for i in self.current}
+            for i in self.latched:
+                inputs[i.key] = bus[i.topic]
         except KeyError:
-            missing = [i.topic for i in self.current if i.topic not in bus]
+            missing = [i.topic for i in (*self.current, *self.latched) if i.topic not in bus]
             raise RuntimeError(f'{self.name}: inputs {missing} not published before it') from None
         for i in self.previous:
             inputs[i.key] = previous.get(i.topic)
@@ -493,8 +508,8 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
     :param record: keep every published message (``recorded``) and compute the graph's
         ``metrics``; False (campaigns) keeps the per-sample series only: ``recorded`` is None,
         ``metrics`` empty, and the loop runs faster (it skips the messages
-        only a recording keeps: clock, ground truth, the sensed odometry when no stage reads
-        it, the allocator's per-wheel forces and loads as WheelValues)
+        only a recording keeps: clock, ground truth, the allocator's per-wheel forces and
+        loads as WheelValues)
     :param params: node name -> parameters, as :func:`node_params` returns them for this
         scenario's vehicle, road and configuration (campaigns reuse one set for many fault
         variants of a scenario); default: computed here. ``overrides`` must then be None
@@ -515,31 +530,35 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
             params = node_params(scenario, configuration, overrides, Path(tmp))
             # built while the parameter files (e.g. a merged vehicle YAML) exist
             stages = _stages(config, params)
-    sim = Simulation(scenario)
+    sim = Simulation(scenario, project_sensed=False)     # the path tracker projects
     period = scenario.control_period_s
     n = sim.n_steps if duration_s is None else min(sim.n_steps, int(round(duration_s / period)))
 
     rows: dict[str, dict[float, Any]] = defaultdict(dict)
     events = [_fault_event(spec, False, sim.t) for spec in scenario.faults]
     samples: list[float] = []              # _sample() of k = 0..n, flat
-    # the sensed odometry is read by the stages that list it (front nominal, rear steering)
-    odometry = record or any(i.topic == topics.SENSED_ODOM for stage in stages for i in stage.current)
 
     inputs = PlantInputs()
     previous: dict[str, Any] = {}          # the outputs of period k-1 ("previous" inputs)
     last_steer = 0.0                       # front command the plant held over [t_k-1, t_k]
-    path_topic = topics.PATH_MEASUREMENT
+    # published once, before the first sample (transient local), read by the stages every period
+    latched = {topics.REFERENCE_PATH: reference_path_message(sim.path, sim.t)}
+    if record:
+        rows[topics.REFERENCE_PATH][sim.t] = latched[topics.REFERENCE_PATH]
+    imu_topic = topics.IMU
     start = time.perf_counter()
     for k in range(n + 1):
         out = sim.outputs()
         # without a recording, the messages nothing reads (clock, ground truth) are not built
-        bus = sensor_messages(out, ground_truth=record, odometry=odometry)
-        stamp = bus[path_topic].header.stamp
+        bus = sensor_messages(out, ground_truth=record)
+        stamp = bus[imu_topic].header.stamp
+        bus.update(latched)
         for stage in stages:
             bus.update(stage.run(stamp, bus, previous))
         if record:
             for topic, msg in bus.items():
-                rows[topic][seconds(msg.header.stamp) if topic != topics.CLOCK else out.t] = msg
+                if topic not in latched:
+                    rows[topic][seconds(msg.header.stamp) if topic != topics.CLOCK else out.t] = msg
         _sample(samples, k, out, bus, last_steer)
         previous = bus
         if k < n:

@@ -94,9 +94,13 @@ def write_params(out_dir: Path, scenario, config: Configuration,
         vehicle = str(params_dir / "vehicle.yaml")
         Path(vehicle).write_text(yaml.safe_dump(merged, sort_keys=False))
     from_scenario = {"vehicle": vehicle, "period": scenario.control_period_s, "mu_road": scenario.mu,
-                     "scenario": str(scenario.source), "lane_width_m": scenario.lane_width_m}
-    # the recorder and every controller node that takes the path measurement
-    subscribers = 1 + sum(1 for spec in config.nodes if spec.name != "rear_steer_controller")
+                     "lane_width_m": scenario.lane_width_m, "reference_speed": float(scenario.speed)}
+    from ftc_common import topics
+    from ftc_tools.configurations import stage_specs
+    specs = stage_specs()
+    # the recorder and every controller node that takes the sensed odometry
+    subscribers = 1 + sum(1 for spec in config.nodes
+                          if any(i.topic == topics.SENSED_ODOM for i in specs[spec.name].inputs))
     per_node = {
         SIMULATOR.name: {"use_sim_time": False, "scenario": str(scenario.source),
                          "required_commands": list(config.required_commands),
@@ -107,8 +111,6 @@ def write_params(out_dir: Path, scenario, config: Configuration,
                          "mode": scenario.mode, "realtime_rate": float(scenario.realtime_rate)},
         RECORDER.name: {"use_sim_time": True, "output": str(recorder_output)},
     }
-    from ftc_tools.configurations import stage_specs
-    specs = stage_specs()
     per_node[GATE.name] = {
         "use_sim_time": True, "vehicle": vehicle, "period": scenario.control_period_s,
         "required_commands": list(config.required_commands),

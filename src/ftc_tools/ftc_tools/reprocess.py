@@ -24,7 +24,8 @@ from ftc_common.validation import InvalidInput
 
 
 #: The stages reprocess accepts: CLI name -> node name (every spec's name and aliases work too).
-STAGES: dict[str, str] = {"observer": "observer", "fault_estimator": "fault_estimator",
+STAGES: dict[str, str] = {"tracker": "path_tracker", "observer": "observer",
+                          "fault_estimator": "fault_estimator",
                           "controller": "smc_controller", "allocator": "torque_allocator",
                           "monitor": "fault_monitor"}
 
@@ -149,14 +150,19 @@ def reprocess(bag: str | Path, stage_name: str, params_file: str | Path | None =
     algorithm = stage.build(params)
     current = {i.key: i.topic for i in stage.current(params)}
     previous_in = {i.key: i.topic for i in stage.previous(params)}
+    latched_in = {i.key: i.topic for i in stage.latched(params)}
     outputs = {o.key: o.topic for o in stage.outputs}
     wanted = {*current.values(), *previous_in.values(), *outputs.values()}
     by_topic: dict[str, dict[int, object]] = {t: {} for t in wanted}
+    #: latched topic -> [(receive time ns, message)] in bag order (a new path replaces the old)
+    latched: dict[str, list] = {t: [] for t in latched_in.values()}
     changes: dict[int, dict] = {}       # stamp ns -> parameters changed from that period on
-    for topic, _, msg in read_bag(bag, wanted | {topics.DIAGNOSTICS},
-                                  needs="reprocess needs the whole run"):
+    for topic, t_ns, msg in read_bag(bag, wanted | set(latched) | {topics.DIAGNOSTICS},
+                                     needs="reprocess needs the whole run"):
         if topic == topics.DIAGNOSTICS:
             changes.update(_parameter_changes(msg, stage.name))
+        elif topic in latched:
+            latched[topic].append((t_ns, msg))
         else:
             by_topic[topic][_stamp_ns(msg)] = msg
     recorded_out = {name: by_topic[t] for name, t in outputs.items()}
@@ -164,7 +170,8 @@ def reprocess(bag: str | Path, stage_name: str, params_file: str | Path | None =
         raise ValueError(f"{bag} has no {', '.join(outputs.values())} messages, so its run had no "
                          f"{stage.name} node to compare with; only the configurations "
                          f"{', '.join(_configurations_with(stage.name))} have one")
-    absent = sorted(t for t in {*current.values(), *previous_in.values()} if not by_topic[t])
+    absent = sorted({*(t for t in {*current.values(), *previous_in.values()} if not by_topic[t]),
+                     *(t for t, msgs in latched.items() if not msgs)})
     if absent:
         raise BadBag(f"{bag} has no {', '.join(absent)} messages, an input of stage {stage_name}")
     stamps = sorted(set.intersection(*(set(by_topic[t]) for t in current.values())))
@@ -178,6 +185,10 @@ def reprocess(bag: str | Path, stage_name: str, params_file: str | Path | None =
             params = {**params, **changes[ts]}
             algorithm = stage.build(params)
         inputs = {k: by_topic[t][ts] for k, t in current.items()}
+        for k, t in latched_in.items():
+            # the newest one received by the period's time (the first: published before it)
+            received = [m for t_ns, m in latched[t] if t_ns <= ts] or [latched[t][0][1]]
+            inputs[k] = received[-1]
         previous = {}
         for k, t in previous_in.items():
             previous[k] = None if i == 0 else by_topic[t].get(ts - period)

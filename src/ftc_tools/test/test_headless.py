@@ -13,6 +13,7 @@ import sys
 
 from ftc_allocator.allocation import AllocatorParams, TorqueAllocator
 from ftc_common.design_model import DesignParams
+from ftc_common.reference_path import path_from_poses, poses_of_path
 from ftc_controller.baseline import BaselineController, BaselineParams
 from ftc_controller.smc import SlidingModeController, SmcParams
 from ftc_observer.estimation_metrics import correlation
@@ -37,12 +38,32 @@ DLC = 'haddad2014_double_lane_change'
 COMBINED_REAR = {'rear_steer_controller': {'K0': 0.25, 'K1': 0.7}}
 
 
+def path_tracker_of(sim):
+    """Step 1b of the wiring, written out: the path tracker's measurement (docs/equations.md
+    1.12) of a sensed sample: its pose as the odometry carries it (heading through the planar
+    quaternion, ground speed |v| from the twist) projected on the path rebuilt from the poses
+    the simulator publishes, tracked from s = 0."""
+    x, y, h = poses_of_path(sim.path)
+    path = path_from_poses(x, y, 2.0 * np.arctan2(np.sin(h / 2), np.cos(h / 2)))
+    last = [0.0]
+
+    def measure(m):
+        heading = 2.0 * math.atan2(math.sin(m.heading / 2), math.cos(m.heading / 2))
+        slip = m.course - m.heading
+        vx, vy = m.speed * math.cos(slip), m.speed * math.sin(slip)
+        proj = path.project(m.x, m.y, heading, s_hint=last[0])
+        last[0] = proj.s
+        return proj, math.copysign(math.hypot(vx, vy), vx)
+    return measure
+
+
 def reference_loop(scenario: str, configuration: str, steps: int) -> dict[str, np.ndarray]:
     """
     The seed-000 chain's per-period wiring of the node graph, written out independently with
     the algorithms' dataclass defaults (which the config YAMLs repeat).
 
-    1 simulator sample k; 2 observer(y = [IMU yaw rate, psi, e], vx = measured speed, rho,
+    1 simulator sample k, 1b the path tracker's psi, e, rho, vx of its odometry
+    (path_tracker_of); 2 observer(y = [IMU yaw rate, psi, e], vx = measured speed, rho,
     u_prev = SMC output of k-1); 3 TDE(x_hat_k, vx, rho, u_prev, injection); 4 SMC(x_c =
     [beta_hat, IMU yaw rate, psi, e], vx, rho, g_hat or 0); 5 allocator(DeltaMz, MEASURED
     front angle, IMU ax, ay, vx, v_ref, beta_hat, ||g_hat[:2]||, measured rear angle);
@@ -59,16 +80,19 @@ def reference_loop(scenario: str, configuration: str, steps: int) -> dict[str, n
                             sc.control_period_s)
     u_prev = np.zeros(2)
     rows: dict[str, list] = {'steer': [], 'moment': [], 'torque': [], 'g_hat': []}
+    track = path_tracker_of(sim)
     for _ in range(steps):
         o = sim.outputs()
-        m, s = o.measurement, o.sensed
-        est = obs.step([m.yaw_rate, s.heading_error, s.lateral_offset], m.speed, s.curvature,
+        m = o.measurement
+        s, speed = track(m)
+        assert speed == pytest.approx(m.speed, rel=1e-14)
+        est = obs.step([m.yaw_rate, s.heading_error, s.lateral_offset], speed, s.curvature,
                        u_prev)
-        g_hat = tde.step(est.x_hat, m.speed, s.curvature, u_prev, est.injection)
+        g_hat = tde.step(est.x_hat, speed, s.curvature, u_prev, est.injection)
         g_used = g_hat if configuration == 'passive_ftc' else np.zeros(4)
-        c = smc.step([est.x_hat[0], m.yaw_rate, s.heading_error, s.lateral_offset], m.speed,
+        c = smc.step([est.x_hat[0], m.yaw_rate, s.heading_error, s.lateral_offset], speed,
                      s.curvature, g_used)
-        a = alloc.step(c.yaw_moment, m.front_steer_angle, m.ax, m.ay, m.speed,
+        a = alloc.step(c.yaw_moment, m.front_steer_angle, m.ax, m.ay, speed,
                        o.reference_speed, est.x_hat[0], float(np.linalg.norm(g_hat[:2])),
                        m.rear_steer_angle)
         sim.step(PlantInputs(front_steer=c.front_steer, wheel_torque=np.array(a.torque)))
@@ -100,10 +124,12 @@ def test_nominal_is_the_baseline_node_law():
     run = run_headless(CASE2, 'nominal', duration_s=steps * 0.01)
     sim = Simulation(load_scenario(CASE2))
     ctl = BaselineController(BaselineParams.from_vehicle(sim.vehicle))
+    track = path_tracker_of(sim)
     for k in range(steps):
         o = sim.outputs()
-        m, s = o.measurement, o.sensed
-        b = ctl.step(s.lateral_offset, s.heading_error, s.curvature, m.speed, m.yaw_rate,
+        m = o.measurement
+        s, speed = track(m)
+        b = ctl.step(s.lateral_offset, s.heading_error, s.curvature, speed, m.yaw_rate,
                      o.reference_speed)
         assert run.front_steer_cmd[k] == b.front_steer
         np.testing.assert_array_equal(run.wheel_torque_cmd[k], b.wheel_torque)
@@ -120,10 +146,13 @@ def test_sensor_messages_are_filled_as_the_simulator_node_does():
         sim.step(PlantInputs(front_steer=0.05, wheel_torque=np.full(4, 30.0)))
     out = sim.outputs()
     msgs = sensor_messages(out)
-    path, imu, odom = msgs['/sensors/path_measurement'], msgs['/sensors/imu'], msgs['/sensors/odom']
+    # what a vehicle gives: no path measurement (the path tracker's), the truth's apart
+    assert '/sensors/path_measurement' not in msgs
+    path, imu, odom = (msgs['/ground_truth/path_measurement'], msgs['/sensors/imu'],
+                       msgs['/sensors/odom'])
     assert (path.header.stamp.sec, path.header.stamp.nanosec) == (0, 300_000_000)
-    assert path.lateral_offset == out.sensed.lateral_offset and path.arc_length == out.sensed.s
-    assert path.longitudinal_speed == out.measurement.speed
+    assert path.lateral_offset == out.true.lateral_offset and path.arc_length == out.true.s
+    assert path.longitudinal_speed == out.truth.vx
     assert imu.angular_velocity.z == out.measurement.yaw_rate
     assert imu.linear_acceleration.y == out.measurement.ay
     q = odom.pose.pose.orientation
@@ -176,7 +205,9 @@ def test_recorded_series_and_fault_effect():
 def test_parameters_are_the_launchers():
     sc = load_scenario(CASE1)
     p = node_params(sc, 'no_ftc')
-    assert set(p) == {'observer', 'fault_estimator', 'smc_controller', 'torque_allocator'}
+    assert set(p) == {'path_tracker', 'observer', 'fault_estimator', 'smc_controller', 'torque_allocator'}
+    # nav_msgs/Path has no speed: the tracker's parameter carries the scenario's
+    assert p['path_tracker']['reference_speed'] == sc.speed
     assert p['torque_allocator']['kf_mode'] == 'fixed' and p['torque_allocator']['kf_fixed'] == 0.5
     assert p['smc_controller']['use_fault_estimate'] is False
     assert p['smc_controller']['mu_road'] == 0.5 and p['torque_allocator']['mu_road'] == 0.5
@@ -185,7 +216,8 @@ def test_parameters_are_the_launchers():
     combined = node_params(load_scenario(DLC), 'combined_ftc')
     assert combined['fault_monitor']['fault_estimate_threshold'] == 3.0
     assert combined['fault_monitor']['lane_width_m'] == 3.5
-    assert combined['rear_steer_controller']['scenario'].endswith(f'{DLC}.yaml')
+    # the rear-steer controller takes its path from /reference/path, not the scenario file
+    assert 'scenario' not in combined['rear_steer_controller']
     assert node_params(load_scenario(DLC), 'active_ftc')['fault_monitor'][
         'fault_estimate_threshold'] == 0.0
     # overrides by node name or stage alias, applied last; errors name the allowed values
@@ -225,7 +257,7 @@ def test_seed001_configurations_and_the_monitor():
     active = run_headless(DLC, 'active_ftc', duration_s=4.5)
     assert active.alarm_time_s is None and np.all(active.alarm == 0.0)
     assert np.all(np.isnan(active.x_hat)) and np.all(active.rear_steer_angle == 0.0)
-    assert set(active.params) == {'front_nominal_controller', 'fault_monitor',
+    assert set(active.params) == {'path_tracker', 'front_nominal_controller', 'fault_monitor',
                                   'rear_steer_controller'}
 
 
@@ -441,11 +473,11 @@ def test_series_columns_cover_every_array_field_and_record_false_matches():
     assert full.recorded is not None and fast.recorded is None
 
 
-def test_sensor_messages_without_ground_truth_or_odometry():
+def test_sensor_messages_without_ground_truth():
     sim = Simulation(load_scenario(CASE1))
     out = sim.outputs()
     full = sensor_messages(out)
-    lean = sensor_messages(out, ground_truth=False, odometry=False)
-    assert set(lean) == {'/sensors/path_measurement', '/sensors/imu', '/sensors/actuator_state'}
+    lean = sensor_messages(out, ground_truth=False)
+    assert set(lean) == {'/sensors/odom', '/sensors/imu', '/sensors/actuator_state'}
     for topic, msg in lean.items():
         assert repr(msg) == repr(full[topic])

@@ -289,6 +289,8 @@ def _write_headless_run(run, out: Path) -> Path:
             stamp = ev.header.stamp.sec * 10**9 + ev.header.stamp.nanosec
             writer.write(topics.FAULT_EVENTS, stamp, serialize_message(_fill(event_class(), ev)))
         for topic, rows in run.recorded.rows.items():
+            if topic == topics.REFERENCE_PATH:    # written above, as the 0.5 m poses of old
+                continue
             cls = message_class(topics.TOPIC_TYPES[topic])
             for t, stand_in in rows.items():
                 writer.write(topic, round(t * 1e9), serialize_message(_fill(cls(), stand_in)))

@@ -5,7 +5,7 @@ vehicle_sim:
     mode: lockstep               # lockstep | realtime
     required_commands: [front_steer, wheel_torques]   # lockstep waits for these each period
     command_timeout_s: 5.0       # wall s to wait for a period's commands, then hold the last ones
-    startup_subscribers: 0       # start once this many subscribers match /sensors/path_measurement
+    startup_subscribers: 0       # start once this many subscribers match /sensors/odom
     startup_timeout_s: 30.0      # wall s to wait for the graph at startup, then start anyway
     startup_nodes: ['']          # nodes whose match reports must cover the graph first ('' = none)
     realtime_rate: 1.0           # realtime mode: sim seconds per wall second

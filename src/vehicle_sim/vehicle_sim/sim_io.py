@@ -34,6 +34,7 @@ import math
 from typing import Any
 
 from ftc_common import topics
+from ftc_common.reference_path import fill_path_message, path_measurement_fields, poses_of_path
 from ftc_common.wheels import WHEELS
 from vehicle_sim.plant import PlantInputs
 from vehicle_sim.simulation import StepOutputs
@@ -44,13 +45,15 @@ REAR_TORQUE_MODE = 1
 
 #: What the simulator publishes every sample, in publication order (the controllers' inputs
 #: first, so they can compute while the rest goes out), and the header frame of each.
+#: What a vehicle gives (odometry first: the path tracker's input, so the path measurement
+#: every controller waits for is computed while the rest goes out); the path-relative errors
+#: are the path tracker's (ftc_controller.path_tracker), not the simulator's.
 SAMPLE_TOPICS: tuple[tuple[str, str], ...] = (
-    (topics.PATH_MEASUREMENT, "map"), (topics.IMU, "base_link"), (topics.SENSED_ODOM, "odom"),
+    (topics.SENSED_ODOM, "odom"), (topics.IMU, "base_link"),
     (topics.ACTUATOR_STATE, "base_link"), (topics.CLOCK, ""),
     (topics.GROUND_TRUTH_PATH_MEASUREMENT, "map"), (topics.GROUND_TRUTH_ODOM, "map"))
 #: The sample topics a stage may read (the rest is clock and ground truth, for metrics).
-SENSOR_TOPICS: tuple[str, ...] = (topics.PATH_MEASUREMENT, topics.IMU, topics.SENSED_ODOM,
-                                  topics.ACTUATOR_STATE)
+SENSOR_TOPICS: tuple[str, ...] = (topics.SENSED_ODOM, topics.IMU, topics.ACTUATOR_STATE)
 #: Frames (see the module docstring).
 MAP, ODOM, BASE_LINK, BASE_LINK_TRUTH = "map", "odom", "base_link", "base_link_truth"
 WHEEL_FRAMES: tuple[str, ...] = tuple(f"wheel_{name}" for name in WHEELS)
@@ -74,12 +77,17 @@ _NAMES = {**CONTROLLER_COMMAND_TOPICS, **COMMAND_TOPICS}
 
 
 def fill_path_measurement(m: Any, proj: Any, speed: float, reference_speed: float) -> Any:
-    """ftc_msgs/PathMeasurement of a path projection (ftc_common.paths.Projection)."""
-    m.lateral_offset, m.heading_error = proj.lateral_offset, proj.heading_error
-    m.curvature, m.arc_length = proj.curvature, proj.s
-    m.longitudinal_speed, m.reference_speed = float(speed), float(reference_speed)
-    m.reference_x, m.reference_y, m.reference_heading = proj.x_ref, proj.y_ref, proj.heading
+    """ftc_msgs/PathMeasurement of a path projection (ftc_common.paths.Projection; the fields
+    of ftc_common.reference_path.path_measurement_fields, as the path tracker publishes them)."""
+    for name, value in path_measurement_fields(proj, speed, reference_speed).items():
+        setattr(m, name, value)
     return m
+
+
+def fill_reference_path(msg: Any, path: Any, new_pose: Any) -> Any:
+    """nav_msgs/Path ``msg`` (frame map) of the scenario's path: its knots as poses, each made
+    by ``new_pose()`` (ftc_common.reference_path: what the path tracker rebuilds it from)."""
+    return fill_path_message(msg, poses_of_path(path), new_pose, MAP)
 
 
 def fill_imu(m: Any, meas: Any) -> Any:
@@ -168,9 +176,7 @@ def fill_sample(msgs: dict[str, Any], out: StepOutputs, stamp: Any) -> dict[str,
             m.clock = stamp
             continue
         m.header.stamp = stamp
-        if topic == topics.PATH_MEASUREMENT:
-            fill_path_measurement(m, out.sensed, meas.speed, out.reference_speed)
-        elif topic == topics.IMU:
+        if topic == topics.IMU:
             fill_imu(m, meas)
         elif topic == topics.SENSED_ODOM:
             fill_sensed_odometry(m, meas)

@@ -40,7 +40,9 @@ class StepOutputs:
     t: float
     truth: PlantTruth
     measurement: Measurement
-    sensed: Projection       # noisy pose projected on the path: what the controllers see
+    #: noisy pose projected on the exact path (what the path tracker computes from the sensed
+    #: odometry and the published path; None with project_sensed=False)
+    sensed: Projection | None
     true: Projection         # true pose projected on the path: for metrics only
     reference_speed: float
 
@@ -55,6 +57,9 @@ class Simulation:
     plant: Plant = field(init=False)
     sensors: Sensors = field(init=False)
     k: int = 0
+    #: also project the sensed pose on the path (StepOutputs.sensed) for offline loops that
+    #: have no path tracker; the simulator node and the headless runner leave it to the tracker
+    project_sensed: bool = True
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -98,9 +103,12 @@ class Simulation:
         truth = self.plant.truth()
         meas = self.sensors.measure(truth)
         project = self.path.project
-        sensed = project(meas.x, meas.y, meas.heading, s_hint=self._s_sensed)
+        sensed = None
+        if self.project_sensed:
+            sensed = project(meas.x, meas.y, meas.heading, s_hint=self._s_sensed)
+            self._s_sensed = sensed.s
         true = project(truth.x, truth.y, truth.heading, s_hint=self._s_true)
-        self._s_sensed, self._s_true = sensed.s, true.s
+        self._s_true = true.s
         sc = self.scenario
         return frozen_instance(StepOutputs, {
             'k': self.k, 't': self.k * sc.control_period_s, 'truth': truth, 'measurement': meas,

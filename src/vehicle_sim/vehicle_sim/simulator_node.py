@@ -1,5 +1,10 @@
 """Simulator node: closes the loop around :class:`vehicle_sim.simulation.Simulation`.
 
+What it publishes is what a vehicle gives (sensed odometry, IMU, actuator feedback, the
+reference path once, transient local) plus its ground truth for metrics
+(``/ground_truth/*``, TF); the path-relative errors the controllers read come from the path
+tracker (``ftc_controller.path_tracker``), which rebuilds the path from its poses.
+
 Lockstep mode (default): publish /clock and every sensor topic for sample t_k, wait until each
 required command stamped t_k has arrived, then integrate [t_k, t_k+1] and publish t_k+1. Runs
 are deterministic and as fast as the graph answers. A command that has not arrived within
@@ -58,7 +63,7 @@ PARAMS = {
     "required_commands": ParamSpec(f"commands that must arrive each lockstep period; subset of {list(COMMANDS)}"),
     "command_timeout_s": ParamSpec("wall s to wait for a period's commands before holding the last ones",
                                    0.001, 600.0),
-    "startup_subscribers": ParamSpec("start once this many subscribers match the path measurement", 0, 64),
+    "startup_subscribers": ParamSpec("start once this many subscribers match the sensed odometry", 0, 64),
     "startup_nodes": ParamSpec("nodes whose match reports (/ftc/graph_matches) must cover the graph "
                                "before the start; [''] = none"),
     "startup_timeout_s": ParamSpec("wall s to wait for the graph at startup, then start anyway", 0.0, 600.0),
@@ -77,7 +82,7 @@ class SimulatorNode(Node):
         super().__init__("vehicle_sim", **kwargs)
         p = self._declare_parameters()
         self.scenario = load_scenario(p["scenario"])
-        self.sim = Simulation(self.scenario)
+        self.sim = Simulation(self.scenario, project_sensed=False)
         self.mode = p["mode"]
         self.required = tuple(p["required_commands"])
         self.command_timeout_s = p["command_timeout_s"]
@@ -151,17 +156,17 @@ class SimulatorNode(Node):
         return int(round(self.sim.t * 1e9))
 
     def _graph_ready(self) -> bool:
-        """True once the graph is there: ``startup_subscribers`` matched on the path
-        measurement, a publisher of every required command, and every endpoint the ROS graph
+        """True once the graph is there: ``startup_subscribers`` matched on the sensed
+        odometry, a publisher of every required command, and every endpoint the ROS graph
         shows on this node's topics matched with it (each publisher with every discovered
         subscriber of its topic, each command subscription with every discovered publisher,
         and nothing matched that the graph does not show yet), so no node that reads or writes
         a topic of the loop misses the first sample. What is missing is kept in
         ``_startup_gap`` (named if the start times out)."""
         gaps = []
-        path_subs = self.pub[topics.PATH_MEASUREMENT].get_subscription_count()
-        if path_subs < self.startup_subscribers:
-            gaps.append(f"{path_subs} of {self.startup_subscribers} subscribers on {topics.PATH_MEASUREMENT}")
+        odom_subs = self.pub[topics.SENSED_ODOM].get_subscription_count()
+        if odom_subs < self.startup_subscribers:
+            gaps.append(f"{odom_subs} of {self.startup_subscribers} subscribers on {topics.SENSED_ODOM}")
         wanted = {name: topic for topic, name in sim_io.COMMAND_TOPICS.items()}
         gaps += [f"no publisher on {wanted[c]}" for c in self.required
                  if self._cmd_subs[wanted[c]].get_publisher_count() == 0]
@@ -482,16 +487,11 @@ class SimulatorNode(Node):
             self._publish(topics.TF_STATIC, msg)
 
     def _publish_reference_path(self) -> None:
+        """The scenario's path, once (transient local), as its knots (sim_io.fill_reference_path):
+        the path tracker and the rear-steer controller rebuild it from these poses."""
         msg = PathMsg()
-        msg.header.frame_id = "map"
-        samples = self.sim.path.sample(0.5)
-        for xi, yi, hi in zip(samples.x, samples.y, samples.heading):
-            pose = PoseStamped()
-            pose.header.frame_id = "map"
-            pose.pose.position.x, pose.pose.position.y = float(xi), float(yi)
-            pose.pose.orientation.z, pose.pose.orientation.w = math.sin(hi / 2), math.cos(hi / 2)
-            msg.poses.append(pose)
-        self._publish(topics.REFERENCE_PATH, msg)
+        msg.header.stamp = time_from_seconds(self.sim.t)
+        self._publish(topics.REFERENCE_PATH, sim_io.fill_reference_path(msg, self.sim.path, PoseStamped))
 
     def _publish_fault_event(self, spec: FaultSpec, active: bool) -> None:
         msg = FaultEvent(kind=spec.kind, target=spec.target, magnitude=float(spec.magnitude),
