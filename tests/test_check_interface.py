@@ -20,7 +20,7 @@ from ftc_tools import check_interface
 #: after discovery, ~0.1-0.3 s on localhost) holds ~100 periods at 100 Hz
 DURATION_S = 2.0
 PERIOD_S = 0.01
-PASSIVE = ("/sensors/path_measurement", "/sensors/imu", "/sensors/odom", "/sensors/actuator_state")
+PASSIVE = ("/sensors/odom", "/sensors/imu", "/sensors/actuator_state", "/reference/path")
 
 
 @pytest.fixture
@@ -41,9 +41,13 @@ def _plausible(topic: str, cls):
     msg = cls()
     if cls.__name__ != topics.TOPIC_TYPES[topic].rsplit("/", 1)[1]:
         return msg
-    if topic == topics.PATH_MEASUREMENT:
-        msg.lateral_offset, msg.heading_error, msg.curvature = 0.1, 0.01, 0.002
-        msg.longitudinal_speed = msg.reference_speed = 10.0
+    if topic == topics.REFERENCE_PATH:       # a straight 100 m road along x, headings unset
+        from geometry_msgs.msg import PoseStamped
+        msg.header.frame_id = "map"
+        for x in (0.0, 50.0, 100.0):
+            pose = PoseStamped()
+            pose.pose.position.x, pose.pose.orientation.w = x, 1.0
+            msg.poses.append(pose)
     elif topic == topics.IMU:
         msg.angular_velocity.z, msg.linear_acceleration.y = 0.02, 0.2
     elif topic == topics.SENSED_ODOM:
@@ -55,7 +59,8 @@ def _plausible(topic: str, cls):
 
 
 class FakeVehicle:
-    """Publishes ``rates`` (topic -> Hz, a divisor of 100 Hz) with plausible values stamped
+    """Publishes ``rates`` (topic -> Hz, a divisor of 100 Hz; a latched topic, the reference
+    path, is published once whatever its rate) with plausible values stamped
     with the sample time k * 0.01 s; ``fields``: topic -> {attribute: value} set on every
     message; ``types``: topic -> ROS type to publish instead (a wrong one); ``qos``: topic ->
     QoS profile instead of the stack's; ``stop_after_s``: stop publishing that long after
@@ -83,6 +88,9 @@ class FakeVehicle:
             msg = _plausible(topic, cls)
             for path, value in (fields or {}).get(topic, {}).items():
                 setattr(msg, path, value)
+            if topic in topics.LATCHED:
+                pub.publish(msg)          # once, kept for late joiners (transient local)
+                continue
             self.streams.append((every, pub, msg))
         self.sent = 0
         self._stop_after_s = stop_after_s
@@ -157,11 +165,12 @@ def by_topic(results):
 # --- pure --------------------------------------------------------------------------------------
 
 def test_required_topics_are_the_vehicle_inputs_each_configuration_reads():
-    # the nominal LQR reads path and IMU; /sensors/odom is the command gate's tick
+    # the nominal LQR reads the path tracker's measurement (odometry + reference path) and the
+    # IMU; /sensors/odom is also the command gate's tick
     assert check_interface.required_topics("nominal") == {
-        "/sensors/path_measurement": "ftc_msgs/msg/PathMeasurement",
+        "/sensors/odom": "nav_msgs/msg/Odometry",
         "/sensors/imu": "sensor_msgs/msg/Imu",
-        "/sensors/odom": "nav_msgs/msg/Odometry"}
+        "/reference/path": "nav_msgs/msg/Path"}
     assert tuple(check_interface.required_topics("passive_ftc")) == PASSIVE
     assert check_interface.required_topics("passive_ftc")["/sensors/actuator_state"] == \
         "ftc_msgs/msg/ActuatorState"
@@ -172,12 +181,11 @@ def test_required_topics_are_the_vehicle_inputs_each_configuration_reads():
 def test_plausibility_checks_are_the_fields_read():
     checks = check_interface.plausibility_checks("passive_ftc")
     fields = {topic: [f[0] for f in c[0][2]] for topic, c in checks.items()}
-    assert "lateral_offset" in fields["/sensors/path_measurement"]
-    # the gate's speed, though no passive stage reads the odometry
-    assert fields["/sensors/odom"] == ["twist.twist.linear.x", "twist.twist.linear.y"]
-    # the active stack reads the pose too (front_nominal_controller, rear_steer_controller)
-    assert "pose.pose.position.x" in [f[0] for f in check_interface.plausibility_checks("active_ftc")
-                                      ["/sensors/odom"][0][2]]
+    assert "angular_velocity.z" in fields["/sensors/imu"]
+    # the path tracker's pose and velocity (the gate's speed among them)
+    assert {"pose.pose.position.x", "twist.twist.linear.x", "twist.twist.linear.y"} <= \
+        set(fields["/sensors/odom"])
+    assert fields["/reference/path"] == []         # judged whole, by the rebuild
 
 
 def test_format_results_aligns_columns():
@@ -241,6 +249,9 @@ def test_every_topic_at_100_hz_is_ok_exit_0(vehicle, domain, capfd):
     assert [line.split()[0] for line in lines] == list(PASSIVE)
     for line in lines:
         assert line.split()[2] == "ok", line
+        if line.startswith(topics.REFERENCE_PATH):       # published once: no rate
+            assert "3 poses, 100.0 m" in line and "no rate" in line, line
+            continue
         # the publisher keeps 100 Hz on average (absolute deadlines) and the checker skips the
         # start-up repair burst (check_interface.WARMUP_S), so only the span's ends are off, by a
         # delivery delay (~0.1-1 ms) each over ~0.9 s: measured 99.9-100.1 Hz; +-10 % is margin
@@ -277,19 +288,40 @@ def test_a_stream_that_stops_is_rate(vehicle, domain):
     vehicle({t: 100.0 for t in PASSIVE if t != topics.IMU})
     vehicle({topics.IMU: 100.0}, stop_after_s=1.0)
     results = check_interface.check("nominal", DURATION_S, PERIOD_S, domain_id=domain)
-    assert statuses(results) == {topics.PATH_MEASUREMENT: "ok", topics.IMU: "rate", topics.SENSED_ODOM: "ok"}
+    assert statuses(results) == {topics.SENSED_ODOM: "ok", topics.IMU: "rate", topics.REFERENCE_PATH: "ok"}
     assert "silent for the last" in by_topic(results)[topics.IMU].detail
 
 
 def test_an_implausible_value_is_out_of_range_naming_the_field(vehicle, domain):
-    vehicle(dict.fromkeys(PASSIVE, 100.0), fields={topics.PATH_MEASUREMENT: {"lateral_offset": 1e3}})
+    vehicle(dict.fromkeys(PASSIVE, 100.0), fields={topics.IMU: {"linear_acceleration": _accel(1e3)}})
     results = check_interface.check("passive_ftc", DURATION_S, PERIOD_S, domain_id=domain)
-    assert statuses(results) == {**dict.fromkeys(PASSIVE, "ok"), topics.PATH_MEASUREMENT: "out of range"}
-    detail = by_topic(results)[topics.PATH_MEASUREMENT].detail
+    assert statuses(results) == {**dict.fromkeys(PASSIVE, "ok"), topics.IMU: "out of range"}
+    detail = by_topic(results)[topics.IMU].detail
     # the range and its unit from ftc_common.plausibility.BOUNDS; every message was refused
-    assert detail.startswith("lateral_offset=1000.0 outside [-100, 100] m ("), detail
+    assert detail.startswith("linear_acceleration.x=1000.0 outside [-50, 50] m/s^2 ("), detail
     n_bad, _, rest = detail.partition("(")[2].partition(" of ")
     assert n_bad == rest.split()[0], detail
+
+
+def _accel(x: float):
+    from geometry_msgs.msg import Vector3
+    return Vector3(x=x, y=0.2, z=9.81)
+
+
+def test_a_path_that_cannot_be_followed_is_out_of_range_naming_the_pose(vehicle, domain):
+    from nav_msgs.msg import Path
+
+    from ftc_common.ros_io import qos_for
+
+    fake = vehicle({t: 100.0 for t in PASSIVE if t != topics.REFERENCE_PATH})
+    path = _plausible(topics.REFERENCE_PATH, Path)
+    for pose in path.poses:                       # every pose heading back along the road
+        pose.pose.orientation.z, pose.pose.orientation.w = 1.0, 0.0
+    fake.node.create_publisher(Path, topics.REFERENCE_PATH, qos_for(topics.REFERENCE_PATH)).publish(path)
+    results = check_interface.check("passive_ftc", DURATION_S, PERIOD_S, domain_id=domain)
+    assert statuses(results) == {**dict.fromkeys(PASSIVE, "ok"), topics.REFERENCE_PATH: "out of range"}
+    assert "cannot be followed: pose 0 of the path heads 180 deg away" in \
+        by_topic(results)[topics.REFERENCE_PATH].detail
 
 
 def test_a_publisher_of_another_type_is_wrong_type(vehicle, domain):

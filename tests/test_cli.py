@@ -82,7 +82,7 @@ def test_multiprocess_run_equals_in_process_run(tmp_path):
                       if k not in WALL_CLOCK_METRICS}
         if mode != "in":
             assert len(set((out / "logs" / "pids.txt").read_text().split()[1::2])) == \
-                (3 if mode == "grouped" else 7)    # 4 stages, the gate, recorder, simulator
+                (3 if mode == "grouped" else 8)    # tracker + 4 stages, the gate, recorder, simulator
     assert runs["grouped"] == runs["in"] == runs["per-node"]
     assert runs["in"]["samples"] == 601 and runs["in"]["fault_onset_s"] == 5.0
     assert "max |lateral offset|" in result.stdout      # the summary is printed

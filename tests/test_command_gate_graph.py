@@ -26,7 +26,10 @@ def stamp_ns(msg) -> int:
 
 def test_a_silent_controller_gets_the_vehicle_the_safe_command(ftc_graph):
     graph = ftc_graph(CIRCLE, "passive_ftc", replace={"smc_controller": SmcThatDies}, history=1000)
-    graph.sim.command_timeout_s = 0.05        # the simulator's wait for a missing command
+    # the simulator's wait for a missing command (wall time): the three missing periods cost
+    # it each; the gate's safe commands must come within it, which 0.05 s did not always give
+    # them on a loaded 2-core machine (11 timeouts seen in a full suite), 0.4 s does
+    graph.sim.command_timeout_s = 0.4
     gate = graph.nodes["command_gate"]
     graph.step(19)                            # t = 0.19 s: the last answered period
     # identity while the commands come: the same numbers on the vehicle's topics

@@ -45,7 +45,7 @@ SKIP_DIRS = {".git", ".venv", "venv", "ros2_ws", "runs", "__pycache__", "build",
 
 #: Every numbered heading docs/equations.md must have, in this order (the code cites them).
 EQUATIONS_SECTIONS = (
-    ["0", "1"] + [f"1.{i}" for i in range(1, 12)]
+    ["0", "1"] + [f"1.{i}" for i in range(1, 13)]
     + ["2"] + [f"2.{i}" for i in range(1, 9)]
     + ["3"] + [f"3.{i}" for i in range(1, 6)]
     + ["4"] + [f"4.{i}" for i in range(1, 4)]

@@ -42,7 +42,7 @@ SCENARIO = "chen2019_case1_lane_change"
 CONFIGURATION = "combined_ftc"
 MIN_VALUES = 10_000
 #: topic -> the node that publishes it (None: the simulator)
-TARGETS = {topics.PATH_MEASUREMENT: None, topics.IMU: None, topics.ACTUATOR_STATE: None,
+TARGETS = {topics.PATH_MEASUREMENT: "path_tracker", topics.IMU: None, topics.ACTUATOR_STATE: None,
            topics.SENSED_ODOM: None, topics.STATE_ESTIMATE: "observer",
            topics.FAULT_ESTIMATE: "fault_estimator", topics.UPPER_COMMAND: "smc_controller",
            topics.MONITOR_STATUS: "fault_monitor"}

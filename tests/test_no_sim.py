@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import yaml
 
 from ftc_common import topics
@@ -86,66 +87,106 @@ def wait_for_matches(domain: int, timeout_s: float = 120.0) -> None:
         rclpy.shutdown(context=context)
 
 
-def test_a_replayed_bag_drives_the_controller_graph_to_the_recorded_commands(tmp_path):
+@pytest.fixture(scope="module")
+def closed_loop(tmp_path_factory):
+    """A recorded closed-loop passive_ftc run (6 s of case 1: the fault comes at 5 s), in process."""
     from vehicle_sim.scenario import load_scenario
 
     from ftc_common.domains import hold_free_domain
     from ftc_tools.configurations import configuration
     from ftc_tools.launcher import run_in_process, write_params
 
+    tmp = tmp_path_factory.mktemp("no_sim")
     data = yaml.safe_load((SCENARIOS / "chen2019_case1_lane_change.yaml").read_text())
-    data["duration_s"] = 6.0                      # the fault comes at 5 s
+    data["duration_s"] = 6.0
     # the gate passes every command on, late or not: how late the wall-clock-paced chain is
     # depends on the machine; what is tested here is what it computes
     data["controller"]["params"] = {"command_gate": {"missing_periods": 1000}}
-    scenario_file = tmp_path / "case1-6s.yaml"
+    scenario_file = tmp / "case1-6s.yaml"
     scenario_file.write_text(yaml.safe_dump(data, sort_keys=False))
     scenario = load_scenario(str(scenario_file))
-    lock = hold_free_domain()
-    env = {**os.environ, "ROS_DOMAIN_ID": str(lock.domain)}
+    recorded = tmp / "closed"
+    config = configuration("passive_ftc")
     saved = os.environ.get("ROS_DOMAIN_ID")
-    graph = replay = None
-    try:
-        # 1. the closed-loop run, recorded
+    with hold_free_domain() as lock:
         os.environ["ROS_DOMAIN_ID"] = str(lock.domain)
-        recorded = tmp_path / "closed"
-        config = configuration("passive_ftc")
-        result = run_in_process(config, write_params(recorded, scenario, config, recorded / "bag"),
-                                scenario.duration_s, "closed loop")
-        assert result.status == "complete", result.message
-        # 2. the controller graph alone, waiting for a vehicle on the domain
-        graph = subprocess.Popen([*CLI, "run", str(scenario_file), "--config", "passive_ftc", "--no-sim",
-                                  "--domain", str(lock.domain), "--out", str(tmp_path / "open")],
-                                 env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        # 3. the recorded vehicle topics replayed into it (paused until every input matched)
-        replay = subprocess.Popen([*CLI, "replay", str(recorded / "bag"), "--rate", "0.5",
-                                   "--topics", *VEHICLE_TOPICS, "--start-paused"],
-                                  env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                  stderr=subprocess.PIPE, text=True)
-        wait_for_matches(lock.domain)
-        time.sleep(0.5)                           # the writers' side of the matches, too
-        out, err = replay.communicate("\n", timeout=120)
-        assert replay.returncode == 0, err[-2000:]
-        out, err = graph.communicate(timeout=120)
-        assert graph.returncode == 0, err[-2000:]
-        assert "no metrics" in out and not (tmp_path / "open" / "metrics.json").exists()
-    finally:
-        for proc in (graph, replay):
-            if proc is not None and proc.poll() is None:
-                proc.kill()
-                proc.communicate()
-        if saved is None:
-            os.environ.pop("ROS_DOMAIN_ID", None)
-        else:
-            os.environ["ROS_DOMAIN_ID"] = saved
-        lock.release()
-    # 4. every period's estimates and commands, bit for bit
+        try:
+            result = run_in_process(config, write_params(recorded, scenario, config, recorded / "bag"),
+                                    scenario.duration_s, "closed loop")
+        finally:
+            if saved is None:
+                os.environ.pop("ROS_DOMAIN_ID", None)
+            else:
+                os.environ["ROS_DOMAIN_ID"] = saved
+    assert result.status == "complete", result.message
+    return scenario_file, recorded
+
+
+def open_loop(scenario_file: Path, recorded: Path, out: Path, execution: str) -> None:
+    """The controller graph alone (``--no-sim --execution E``) on a domain of its own, fed by
+    a replay of the recorded vehicle topics at half speed (paused until every input matched)."""
+    from ftc_common.domains import hold_free_domain
+
+    graph = replay = None
+    with hold_free_domain() as lock:
+        env = {**os.environ, "ROS_DOMAIN_ID": str(lock.domain)}
+        try:
+            graph = subprocess.Popen([*CLI, "run", str(scenario_file), "--config", "passive_ftc",
+                                      "--no-sim", "--execution", execution, "--domain", str(lock.domain),
+                                      "--out", str(out)],
+                                     env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            replay = subprocess.Popen([*CLI, "replay", str(recorded / "bag"), "--rate", "0.5",
+                                       "--topics", *VEHICLE_TOPICS, "--start-paused"],
+                                      env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                      stderr=subprocess.PIPE, text=True)
+            wait_for_matches(lock.domain)
+            time.sleep(0.5)                           # the writers' side of the matches, too
+            _, err = replay.communicate("\n", timeout=120)
+            assert replay.returncode == 0, err[-2000:]
+            stdout, err = graph.communicate(timeout=120)
+            assert graph.returncode == 0, err[-2000:]
+            assert "no metrics" in stdout and not (out / "metrics.json").exists()
+        finally:
+            for proc in (graph, replay):
+                if proc is not None and proc.poll() is None:
+                    proc.kill()
+                    proc.communicate()
+
+
+def test_a_replayed_bag_drives_the_controller_graph_to_the_recorded_commands(closed_loop, tmp_path):
+    scenario_file, recorded = closed_loop
+    open_loop(scenario_file, recorded, tmp_path / "open", "lockstep")
+    # every period's path measurement, estimates and commands, bit for bit
     for topic in COMPUTED:
         closed, opened = by_stamp(recorded / "bag", topic), by_stamp(tmp_path / "open" / "bag", topic)
         assert len(closed) == 601, topic
         assert sorted(opened) == sorted(closed), topic
         for stamp, msg in closed.items():
             assert same(opened[stamp], msg), (topic, stamp)
+
+
+def test_a_timed_controller_graph_is_reproduced_by_reprocess(closed_loop, tmp_path):
+    """Timed execution (issue 15 item 2; the --no-sim default): each stage on its own 10 ms
+    of the replayed clock with the newest input of each kind. Which messages a tick sees
+    depends on the machine, so the commands are not the lockstep run's; but the stamps each
+    stage recorded on /ftc/stage_inputs let reprocess feed it the same messages again, and
+    every stage's recomputed outputs equal the recorded ones exactly."""
+    from ftc_tools.reprocess import reprocess
+
+    scenario_file, recorded = closed_loop
+    out = tmp_path / "timed"
+    open_loop(scenario_file, recorded, out, "timed")
+    from ftc_tools.bag_io import read_bag
+    nodes = {m.node for _, _, m in read_bag(out / "bag", {topics.STAGE_INPUTS})}
+    assert nodes >= {"path_tracker", "observer", "fault_estimator", "smc_controller", "torque_allocator"}
+    # the stages ticked through the drive (6 s at 10 ms: ~600 ticks each, less the start-up
+    # and the end the replay does not reach), outputs stamped with the ticks
+    commands = by_stamp(out / "bag", topics.FRONT_STEER_CMD)
+    assert len(commands) > 500, len(commands)
+    for stage in ("tracker", "observer", "fault_estimator", "controller", "allocator"):
+        result = reprocess(out / "bag", stage)
+        assert result.periods > 500, (stage, result.periods)
+        assert result.max_diff == 0.0, (stage, result.max_abs_diff)
 
 
 def test_no_sim_refuses_what_does_not_apply_without_a_simulator(tmp_path):

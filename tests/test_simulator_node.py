@@ -23,10 +23,12 @@ def short_scenario(tmp_path: Path, duration_s: float = 0.3, **changes) -> Path:
 
 
 class Answerer:
-    """A stand-in controller: answers each path measurement with a front steer from ``steer(k)``."""
+    """A stand-in controller: answers each sample (its odometry, what a vehicle gives) with a
+    front steer from ``steer(k)``."""
 
     def __init__(self, node, steer, send_torques: bool = True) -> None:
-        from ftc_msgs.msg import PathMeasurement, SteeringCommand, WheelTorques
+        from ftc_msgs.msg import SteeringCommand, WheelTorques
+        from nav_msgs.msg import Odometry
 
         from ftc_common.ros_io import qos_for
 
@@ -37,8 +39,8 @@ class Answerer:
                                                qos_for(topics.VEHICLE_FRONT_STEER_CMD))
         self.torque_pub = node.create_publisher(WheelTorques, topics.VEHICLE_WHEEL_TORQUE_CMD,
                                                 qos_for(topics.VEHICLE_WHEEL_TORQUE_CMD))
-        node.create_subscription(PathMeasurement, topics.PATH_MEASUREMENT, self.on_measurement,
-                                 qos_for(topics.PATH_MEASUREMENT))
+        node.create_subscription(Odometry, topics.SENSED_ODOM, self.on_measurement,
+                                 qos_for(topics.SENSED_ODOM))
         self._classes = SteeringCommand, WheelTorques
 
     def on_measurement(self, msg) -> None:

@@ -62,7 +62,20 @@ def test_yaml_defaults_equal_the_dataclass_defaults_and_fit_their_descriptors(na
             assert value in desc.choices, (key, value, desc.choices)
         if desc.lo is not None and not isinstance(value, bool):
             assert desc.lo <= value <= desc.hi, (key, value, desc.lo, desc.hi)
-    assert checked >= 2, f'{name}: its descriptors should come from its dataclass'
+    assert checked >= min(2, len(spec.params)), f'{name}: its descriptors should come from its dataclass'
+
+
+def test_the_execution_yaml_equals_its_dataclass():
+    """ftc_common/config/stage_execution.yaml: the defaults of StageExecution, every
+    parameter once, each within its descriptor (one home per parameter)."""
+    from ftc_common.params import param_defaults, param_specs
+    from ftc_common.stage_spec import StageExecution
+
+    yaml_values = config_defaults('ftc_common', 'stage_execution.yaml', 'stage_execution')
+    assert yaml_values == param_defaults(StageExecution)
+    for key, desc in param_specs(StageExecution).items():
+        value = yaml_values[key]
+        assert (value in desc.choices) if desc.choices else desc.lo <= value <= desc.hi, key
 
 
 def test_a_yaml_default_that_differs_from_the_dataclass_is_caught(monkeypatch):

@@ -102,7 +102,7 @@ def test_sigkill_of_the_cli_leaves_no_node_process(tmp_path):
     proc, out = start_long_run(tmp_path)
     run_id = f"{out.name}-{proc.pid}"
     nodes = pids(out)
-    assert set(nodes) == {"recorder", "observer", "fault_estimator", "smc_controller",
+    assert set(nodes) == {"recorder", "path_tracker", "observer", "fault_estimator", "smc_controller",
                           "torque_allocator", "command_gate", "vehicle_sim"}
     # three processes by default: recorder, the controllers and the gate grouped, the simulator
     assert len(set(nodes.values())) == 3
@@ -128,7 +128,7 @@ def test_a_node_that_dies_fails_the_run_by_name(tmp_path):
     took = time.monotonic() - killed
     assert proc.returncode == 1, stderr[-2000:]
     # the observer shares the controllers' process (the default grouping): all are named
-    said = ("process controllers (nodes observer, fault_estimator, smc_controller, "
+    said = ("process controllers (nodes path_tracker, observer, fault_estimator, smc_controller, "
             "torque_allocator, command_gate) was killed by SIGKILL")
     assert said in stderr
     assert "Traceback" not in stderr
@@ -319,7 +319,7 @@ def _close(contexts) -> None:
 
 @pytest.mark.parametrize("outsiders, words", [
     # another simulator's sensor stream (and a vehicle command publisher, so the graph is ready)
-    ([["/sensors/path_measurement", "/vehicle/cmd/front_steer"]], "/sensors/path_measurement"),
+    ([["/sensors/odom", "/vehicle/cmd/front_steer"]], "/sensors/odom"),
     # two graphs' controllers on one command topic (one graph's gate, so the graph is ready)
     ([["/cmd/front_steer", "/vehicle/cmd/front_steer"], ["/cmd/front_steer"]], "/cmd/front_steer"),
     # two graphs' gates on the vehicle's command topic

@@ -130,5 +130,5 @@ def test_unknown_names_are_refused_in_one_sentence(tmp_path):
     with pytest.raises(ValueError, match="no shipped scenario of that name"):
         start_graph("no_such_scenario", "passive_ftc", tmp_path)
     with pytest.raises(ValueError, match="replace: smc is not a node of passive_ftc; its nodes: "
-                                         "observer, fault_estimator, smc_controller"):
+                                         "path_tracker, observer, fault_estimator, smc_controller"):
         start_graph(CIRCLE, "passive_ftc", tmp_path, replace={"smc": object})

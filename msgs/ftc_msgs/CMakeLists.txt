@@ -18,6 +18,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PathMeasurement.msg"
   "msg/ActuatorState.msg"
   "msg/FaultEvent.msg"
+  "msg/StageInputs.msg"
   "srv/InjectFault.srv"
   DEPENDENCIES std_msgs builtin_interfaces
 )

@@ -112,19 +112,21 @@ from ftc_common.node_config import config_defaults, config_path  # noqa: E402 (u
 
 
 def declare_from_config(node, package: str, filename: str, specs: dict[str, ParamSpec],
-                        read_only: frozenset[str] | set[str] = frozenset()) -> dict:
+                        read_only: frozenset[str] | set[str] = frozenset(),
+                        section: str | None = None) -> dict:
     """Declare every parameter of ``specs`` with its descriptor and the YAML default; return values.
 
     The config file is the one source of each default; a key missing from it or unknown to
     ``specs`` is an error (a typo in a config file must not pass silently). Values given at
     launch (``--params-file``, ``-p``, parameter_overrides) win over the defaults, and the
     descriptor ranges are enforced on them by rclpy. ``read_only`` parameters refuse a change
-    at run time (rclpy answers the setter with the reason).
+    at run time (rclpy answers the setter with the reason). ``section``: the YAML section of the
+    defaults (default: the node's name).
     """
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
     from rclpy.exceptions import InvalidParameterValueException
 
-    defaults = config_defaults(package, filename, node.get_name())
+    defaults = config_defaults(package, filename, section or node.get_name())
     defaults.pop("use_sim_time", None)
     unknown, missing = set(defaults) - set(specs), set(specs) - set(defaults)
     if unknown or missing:

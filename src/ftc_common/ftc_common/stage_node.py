@@ -29,6 +29,15 @@ The base class does what every such node must do the same way:
 Before its first valid period a holding stage republishes the spec's ``initial`` outputs
 (None: it publishes nothing until its inputs are valid).
 
+Timed execution (parameter ``execution: timed``, :class:`ftc_common.stage_spec.StageExecution`,
+for a vehicle whose sensors do not share stamps, and for real-time runs): the stage computes
+every ``timed_period_s`` of node time (sim time under ``use_sim_time``; the first tick when
+its first input arrives) with the newest message of each input, stamps its outputs with the
+tick's time, refuses an input older than ``max_input_age_s`` at the tick (hold + ERROR, counted
+as ``stale``), and publishes the stamps of the inputs it used on /ftc/stage_inputs
+(ftc_msgs/StageInputs) before its outputs, so ``scripts/ftc reprocess`` feeds the same
+messages. Previous-period inputs are then the newest message too (None before the first).
+
 Run-time parameter changes (``ros2 param set``, ``Node.set_parameters``): the spec's
 ``read_only`` parameters (vehicle, period, scenario: what the run is built on) are refused
 by rclpy with the reason; any other change that passes the descriptor's type and range and
@@ -77,6 +86,13 @@ class StageNode(Node):
         self.package = spec.package
         self.p = declare_from_config(self, spec.package, spec.config_file, dict(spec.params),
                                      spec.read_only & set(spec.params))
+        from ftc_common.params import param_specs
+        from ftc_common.stage_spec import StageExecution
+        execution = param_specs(StageExecution)
+        #: lockstep or timed, and the timed parameters (module docstring; read-only)
+        self.execution = declare_from_config(self, "ftc_common", "stage_execution.yaml", execution,
+                                             frozenset(execution), section="stage_execution")
+        self.timed = self.execution["execution"] == "timed"
         self.published: dict[str, int] = {}
         self._pubs = {}
         self._diag_pub = self._publisher(DiagnosticArray, topics.DIAGNOSTICS)
@@ -86,7 +102,13 @@ class StageNode(Node):
         self._prev_msgs: dict[str, dict[int, object]] = {}
         self._newest_ns = -1
         self._stale_said_ns = -(1 << 62)
-        self._period_ns: int | None = None
+        self._period_ns: int | None = (round(self.execution["timed_period_s"] * 1e9)
+                                       if self.timed else None)
+        #: timed: the newest message of each input (key -> message), the tick timer
+        self._newest: dict[str, object] = {}
+        self._ticks = None
+        self._old_said_ns = -(1 << 62)
+        self._last_tick_ns = -(1 << 62)
         self._done_ns = -1
         self._ok_since_ns = 0
         self.problem = ""
@@ -118,6 +140,10 @@ class StageNode(Node):
         #: a parameter change accepted by _on_set_parameters, applied at the next period
         self._pending: tuple[dict, object, dict] | None = None
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        if self.timed:
+            from ftc_msgs.msg import StageInputs
+            self._inputs_cls = StageInputs
+            self._publisher(StageInputs, topics.STAGE_INPUTS)
         from ftc_common.ros_io import MatchReporter
         #: the start-up handshake with the simulator, until the first period
         self._matches = MatchReporter(self)
@@ -232,6 +258,9 @@ class StageNode(Node):
 
     # ---- machinery ---------------------------------------------------------------------
     def _on_input(self, key: str, msg) -> None:
+        if self.timed:
+            self._on_timed_input(key, msg)
+            return
         stamp_ns = nanoseconds_from_time(msg.header.stamp)
         if self._period_ns and stamp_ns < self._newest_ns - STALE_PERIODS * self._period_ns:
             self.counters["stale"] += 1
@@ -260,8 +289,64 @@ class StageNode(Node):
         """A once-published input (the newest one is used from the next period on); periods
         that waited for it are computed now, in order."""
         self._latched_msgs[key] = msg
+        if self.timed:
+            return              # used from the next tick on
         for stamp_ns in sorted(self._slots):
             self._try_compute(stamp_ns)
+
+    # ---- timed execution -------------------------------------------------------------------
+    def _on_timed_input(self, key: str, msg) -> None:
+        """Keep the newest message of each input; the first one starts the ticks (one at
+        once, then every ``timed_period_s`` of node time)."""
+        old = self._newest.get(key)
+        if old is None or nanoseconds_from_time(msg.header.stamp) >= nanoseconds_from_time(old.header.stamp):
+            self._newest[key] = msg
+        if self._ticks is None:
+            self._ticks = self.create_timer(self.execution["timed_period_s"], self._on_tick)
+            self._on_tick()
+
+    def _on_tick(self) -> None:
+        """One timed period at the node's time: the newest message of every input, each at
+        most ``max_input_age_s`` old (else hold + ERROR), outputs stamped now; the stamps of
+        the inputs used go out on /ftc/stage_inputs first. Until every current and latched
+        input has come the stage holds its initial outputs (if it has any), silently."""
+        now = self.get_clock().now()
+        stamp, now_ns = now.to_msg(), now.nanoseconds
+        if now_ns <= self._last_tick_ns:
+            # a timer on sim time fires once per missed period when the clock jumps several
+            # periods at once (seen with a replayed /clock): one tick per node time
+            return
+        self._last_tick_ns = now_ns
+        if any(k not in self._newest for k in self._current) or \
+                len(self._latched_msgs) < len(self._latched_topics):
+            self.hold(stamp)
+            return
+        used = {k: self._newest[k] for k in (*self._current, *self._previous) if k in self._newest}
+        limit_ns = round(self.execution["max_input_age_s"] * 1e9)
+        old = [(k, now_ns - nanoseconds_from_time(m.header.stamp)) for k, m in used.items()
+               if now_ns - nanoseconds_from_time(m.header.stamp) > limit_ns]
+        if old:
+            self.counters["stale"] += 1
+            self.counters["held"] += 1
+            # said once a second of node time at most (a stalled input is one per tick)
+            if now_ns - self._old_said_ns >= 100 * self._period_ns or now_ns < self._old_said_ns:
+                self._old_said_ns = now_ns
+                ages = ", ".join(f"{k} {age * 1e-9:.3f} s" for k, age in old)
+                self._report_error(f"input too old at t={now_ns * 1e-9:.3f} s ({ages}; max_input_age_s "
+                                   f"{self.execution['max_input_age_s']:g}); holding the last output "
+                                   f"({self.counters['stale']} so far)", stamp)
+            else:
+                self.problem, self._period_problem = "input too old", True
+            self.hold(stamp)
+            return
+        record = self._inputs_cls(node=self.get_name(), keys=list(used),
+                                  stamps=[m.header.stamp for m in used.values()])
+        record.header.stamp = stamp
+        self.publish(topics.STAGE_INPUTS, record)
+        current = {k: used[k] for k in self._current}
+        previous = {k: used.get(k) for k in self._previous}
+        previous.update(self._latched_msgs)
+        self._run(current, previous, stamp)
 
     def _wait_for_latched(self, stamp_ns: int) -> None:
         """A complete period before every latched input has arrived: kept (computed once they
@@ -329,8 +414,9 @@ class StageNode(Node):
                 out[key] = msgs[max(earlier)] if earlier else None
         return out
 
-    def _run(self, current: dict, previous: dict) -> None:
-        stamp = next(iter(current.values())).header.stamp
+    def _run(self, current: dict, previous: dict, stamp=None) -> None:
+        if stamp is None:       # lockstep: the period's stamp; timed: the tick's
+            stamp = next(iter(current.values())).header.stamp
         if self._matches is not None:
             self._matches.stop()
             self._matches = None

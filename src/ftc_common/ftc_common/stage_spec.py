@@ -30,11 +30,11 @@ reads there.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 from ftc_common import topics
-from ftc_common.params import ParamSpec
+from ftc_common.params import ParamSpec, param
 
 Fields = dict[str, Any]
 
@@ -130,6 +130,36 @@ class StageSpec:
             if out.key == key:
                 return out
         raise KeyError(f"{self.name} has no output {key!r}; outputs: {[o.key for o in self.outputs]}")
+
+
+@dataclass(frozen=True)
+class StageExecution:
+    """How a stage node runs (every stage; :class:`ftc_common.stage_node.StageNode`), the
+    parameters of section ``stage_execution`` of ``ftc_common/config/stage_execution.yaml``
+    (``scripts/ftc run`` sets them per run; read-only at run time).
+
+    ``lockstep``: a period is computed once every current input of one stamp has arrived
+    (and the previous period's outputs it needs); outputs carry that stamp. ``timed``: every
+    ``timed_period_s`` of node time (sim time under use_sim_time) the stage computes with the
+    newest message of each input, outputs stamped with the tick's time; an input older than
+    ``max_input_age_s`` then is refused (hold + ERROR), and the stamps of the inputs used go
+    out on /ftc/stage_inputs so that reprocess feeds the same messages."""
+
+    execution: str = param("lockstep", "lockstep (inputs of one stamp) | timed (own period, "
+                           "newest inputs)", choices=("lockstep", "timed"))
+    timed_period_s: float = param(0.01, "[s] timed execution: the period of the stage's ticks "
+                                  "(node time)", 1e-4, 1.0)
+    max_input_age_s: float = param(0.05, "[s] timed execution: an input older than this at a "
+                                   "tick is refused (hold + ERROR)", 0.0, 10.0)
+
+
+#: the execution parameters' names (not the stage's own: build and step never see them)
+EXECUTION_PARAMS: frozenset[str] = frozenset(f.name for f in fields(StageExecution))
+
+
+def without_execution(p: Mapping[str, Any]) -> dict[str, Any]:
+    """A node's parameters less the execution ones (what its stage spec is built from)."""
+    return {k: v for k, v in p.items() if k not in EXECUTION_PARAMS}
 
 
 def time_fields(t: float) -> Fields:

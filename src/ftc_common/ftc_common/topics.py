@@ -35,6 +35,8 @@ STATE_ESTIMATE: Final = "/ftc/state_estimate"                          # ftc_msg
 FAULT_ESTIMATE: Final = "/ftc/fault_estimate"                          # ftc_msgs/FaultEstimate
 UPPER_COMMAND: Final = "/ftc/upper_command"                            # ftc_msgs/UpperLayerCommand
 MONITOR_STATUS: Final = "/ftc/monitor_status"                          # ftc_msgs/MonitorStatus
+# timed execution: the stamps of the inputs each stage output was computed from (stage_node)
+STAGE_INPUTS: Final = "/ftc/stage_inputs"                              # ftc_msgs/StageInputs
 
 # the controllers' actuator commands (each stamped with the measurement it answers)
 FRONT_STEER_CMD: Final = "/cmd/front_steer"                            # ftc_msgs/SteeringCommand
@@ -70,6 +72,7 @@ TOPIC_TYPES: Final[dict[str, str]] = {
     FAULT_ESTIMATE: "ftc_msgs/msg/FaultEstimate",
     UPPER_COMMAND: "ftc_msgs/msg/UpperLayerCommand",
     MONITOR_STATUS: "ftc_msgs/msg/MonitorStatus",
+    STAGE_INPUTS: "ftc_msgs/msg/StageInputs",
     FRONT_STEER_CMD: "ftc_msgs/msg/SteeringCommand",
     REAR_STEER_CMD: "ftc_msgs/msg/RearSteerCommand",
     WHEEL_TORQUE_CMD: "ftc_msgs/msg/WheelTorques",

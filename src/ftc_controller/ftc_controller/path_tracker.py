@@ -24,10 +24,21 @@ is), the speed the simulator's sensor reports.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
+from ftc_common.params import param
 from ftc_common.paths import Path, Projection
 from ftc_common.reference_path import PathOfMessage
+
+
+@dataclass(frozen=True)
+class PathTrackerParams:
+    """The tracker's parameter (node parameter of the same name)."""
+
+    reference_speed: float = param(16.6667, "[m/s] speed target copied into every path "
+                                   "measurement (nav_msgs/Path has none; scripts/ftc run sets the "
+                                   "scenario's speed)", -5.0, 100.0)
 
 
 class PathTracker:

@@ -19,7 +19,7 @@ from ftc_common.validation import finite
 from ftc_common.vehicle import vehicle_params
 from ftc_controller.baseline import BaselineParams
 from ftc_controller.front_nominal import FrontNominalParams
-from ftc_controller.path_tracker import PathTracker
+from ftc_controller.path_tracker import PathTracker, PathTrackerParams
 from ftc_controller.rear_steer import RearSteerParams
 from ftc_controller.smc import SlidingModeController, SmcParams
 
@@ -173,11 +173,7 @@ REAR_STEER_PARAMS = {
     "period": PERIOD,
 }
 
-PATH_TRACKER_PARAMS = {
-    "reference_speed": ParamSpec("[m/s] speed target copied into every path measurement "
-                                 "(nav_msgs/Path has none; scripts/ftc run sets the scenario's)",
-                                 -5.0, 100.0),
-}
+PATH_TRACKER_PARAMS = param_specs(PathTrackerParams)
 
 
 def _smc_stage_step(controller, p, i) -> dict:

@@ -61,6 +61,11 @@ def build_parser() -> argparse.ArgumentParser:
                           "another simulator or a replayed bag on --domain N: it reads the vehicle's "
                           "topics and publishes /vehicle/cmd/*; ends on the vehicle's "
                           "/vehicle_sim/done or Ctrl-C; no metrics (no ground truth)")
+    run.add_argument("--execution", choices=("lockstep", "timed"),
+                     help="how the stages run: 'lockstep' (each period once every input of its "
+                          "stamp is in) or 'timed' (each stage on its own period with the newest "
+                          "input of each kind, stamps of the inputs used recorded). Default: "
+                          "lockstep for lockstep runs, timed for --realtime and --no-sim")
     run.add_argument("--rate", type=float, metavar="R",
                      help="realtime: sim seconds per wall second, 0.01-100 (default: the "
                           "scenario's timing.realtime_rate, 1.0); implies --realtime")
@@ -256,9 +261,11 @@ def cmd_run(args) -> int:
         print(f"scripts/ftc run: cannot make the output directory {out}: {err.strerror}", file=sys.stderr)
         return 2
     scenario = _with_timing(scenario, args)
-    params = write_params(out, scenario, config, out / "bag")
+    execution = args.execution or ("timed" if args.no_sim or scenario.mode == "realtime" else "lockstep")
+    params = write_params(out, scenario, config, out / "bag", execution=execution)
     where = ", in-process" if args.in_process else f", {args.processes} processes"
     when = f", realtime x{scenario.realtime_rate:g}" if scenario.mode == "realtime" else ""
+    when += ", timed stages" if execution == "timed" else ""
     label = f"{scenario.name} [{config.name}{where}{when}]"
     # every node process (and this one's rclpy, in-process) joins this domain
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)

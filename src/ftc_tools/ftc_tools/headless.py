@@ -65,7 +65,7 @@ from numpy.typing import NDArray
 
 from ftc_common import topics
 from ftc_common.node_config import config_defaults, read_ros_parameters
-from ftc_common.stage_spec import StageSpec, order_stages
+from ftc_common.stage_spec import StageSpec, order_stages, without_execution
 from ftc_common.validation import InvalidInput
 from ftc_common.vehicle import load_vehicle_params
 from ftc_common.wheels import wheel_tuple
@@ -344,7 +344,8 @@ def node_params(scenario: Scenario, configuration: str,
         files = write_params(directory, scenario, config, directory / 'bag')
         out = {}
         for spec in config.nodes:
-            p = read_ros_parameters(files[spec.name], spec.name)
+            # the stage's own parameters (the headless loop is lockstep: no execution ones)
+            p = without_execution(read_ros_parameters(files[spec.name], spec.name))
             p.pop('use_sim_time', None)
             p.update(extra.get(spec.name, {}))
             out[spec.name] = p

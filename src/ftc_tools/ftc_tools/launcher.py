@@ -67,13 +67,15 @@ class Progress(ProgressLine):
 
 
 def write_params(out_dir: Path, scenario, config: Configuration,
-                 recorder_output: Path) -> dict[str, Path]:
+                 recorder_output: Path, execution: str = "lockstep") -> dict[str, Path]:
     """Per-node ``--params-file`` YAMLs for this run of ``scenario``; returns node name -> file.
 
     Nodes get the scenario's vehicle (a merged file when it overrides parameters), control
     period and road friction where they take them, the simulator the scenario's timing (mode
     and realtime rate; ``dataclasses.replace`` the scenario to override), then the scenario's
-    ``controller.params`` overrides (a mapping node name -> parameters). ``DIR/scenario.yaml``
+    ``controller.params`` overrides (a mapping node name -> parameters). Every stage also gets
+    its execution parameters (:class:`ftc_common.stage_spec.StageExecution`: ``execution``,
+    the control period as ``timed_period_s``, ``max_input_age_s``). ``DIR/scenario.yaml``
     is a copy of the scenario file.
     """
     from ftc_tools.configurations import check_node_params
@@ -119,6 +121,11 @@ def write_params(out_dir: Path, scenario, config: Configuration,
                                for spec in config.nodes)}
     overrides = dict(scenario.controller_params or {})
     per_node[GATE.name].update(dict(overrides.get(GATE.name, {})))
+    if execution not in ("lockstep", "timed"):
+        raise ValueError(f"execution {execution!r}: allowed values are lockstep, timed")
+    from ftc_common.node_config import config_defaults as _defaults
+    timed = {**_defaults("ftc_common", "stage_execution.yaml", "stage_execution"),
+             "execution": execution, "timed_period_s": float(scenario.control_period_s)}
     for spec in config.nodes:
         values = {"use_sim_time": True, **{k: from_scenario[k] for k in spec.scenario_params}, **spec.params}
         values.update(dict(overrides.get(spec.name, {})))
@@ -129,6 +136,8 @@ def write_params(out_dir: Path, scenario, config: Configuration,
     for spec in (SIMULATOR, RECORDER, GATE, *config.nodes):
         per_node[spec.name] = {**config_defaults(spec.package, spec.config_file, spec.name),
                                **per_node[spec.name]}
+    for spec in config.nodes:
+        per_node[spec.name].update(timed)
     files = {}
     for name, values in per_node.items():
         files[name] = params_dir / f"{name}.yaml"

@@ -41,7 +41,7 @@ PARAMS = {
 
 #: Topics without one message per period (never checked for the final stamp).
 _NOT_PER_PERIOD = frozenset({topics.DIAGNOSTICS, topics.FAULT_EVENTS, topics.REFERENCE_PATH,
-                             topics.SIM_DONE, *topics.LATCHED})
+                             topics.SIM_DONE, topics.STAGE_INPUTS, *topics.LATCHED})
 #: Longest wall silence to wait, after the end, for a topic still short of the last stamp.
 LAGGING_WAIT_S = 5.0
 

@@ -1,7 +1,8 @@
 """Re-run one stage's pure algorithm over a recorded bag and compare with what was recorded.
 
 ``scripts/ftc reprocess BAG --stage S [--params FILE] [--out BAG2]`` feeds the recorded inputs
-of stage S, period by period, to the same stage function its node runs
+of stage S, period by period (a timed run's: the messages the node used, by the stamps it
+recorded on /ftc/stage_inputs), to the same stage function its node runs
 (``<package>/stages.py``), built from the same parameters (the package's config defaults,
 the run's ``DIR/params/<node>.yaml``, then ``--params``). It reports the largest absolute
 difference per output field between the recomputed and the recorded outputs: zero (to
@@ -46,7 +47,8 @@ def stage_parameters(stage: StageSpec, bag: Path, params_file: Path | None) -> d
     if params_file is not None:
         p.update(_checked_params_file(stage, Path(params_file)))
     p.pop("use_sim_time", None)
-    return p
+    from ftc_common.stage_spec import without_execution
+    return without_execution(p)
 
 
 def _checked_params_file(stage: StageSpec, params_file: Path) -> dict:
@@ -157,10 +159,16 @@ def reprocess(bag: str | Path, stage_name: str, params_file: str | Path | None =
     #: latched topic -> [(receive time ns, message)] in bag order (a new path replaces the old)
     latched: dict[str, list] = {t: [] for t in latched_in.values()}
     changes: dict[int, dict] = {}       # stamp ns -> parameters changed from that period on
-    for topic, t_ns, msg in read_bag(bag, wanted | set(latched) | {topics.DIAGNOSTICS},
+    #: timed execution: output stamp -> input key -> stamp of the message the node used
+    used: dict[int, dict[str, int]] = {}
+    for topic, t_ns, msg in read_bag(bag, wanted | set(latched) | {topics.DIAGNOSTICS, topics.STAGE_INPUTS},
                                      needs="reprocess needs the whole run"):
         if topic == topics.DIAGNOSTICS:
             changes.update(_parameter_changes(msg, stage.name))
+        elif topic == topics.STAGE_INPUTS:
+            if msg.node == stage.name:
+                used[_stamp_ns(msg)] = {k: t.sec * 1_000_000_000 + t.nanosec
+                                        for k, t in zip(msg.keys, msg.stamps)}
         elif topic in latched:
             latched[topic].append((t_ns, msg))
         else:
@@ -174,7 +182,10 @@ def reprocess(bag: str | Path, stage_name: str, params_file: str | Path | None =
                      *(t for t, msgs in latched.items() if not msgs)})
     if absent:
         raise BadBag(f"{bag} has no {', '.join(absent)} messages, an input of stage {stage_name}")
-    stamps = sorted(set.intersection(*(set(by_topic[t]) for t in current.values())))
+    if used:        # a timed run: the periods the node computed, with the inputs it used
+        stamps = sorted(used)
+    else:           # lockstep: every stamp all current inputs have
+        stamps = sorted(set.intersection(*(set(by_topic[t]) for t in current.values())))
     period = int(np.median(np.diff(stamps))) if len(stamps) > 1 else 0
     diffs: dict[str, float] = {}
     recomputed: dict[str, dict[int, dict]] = {name: {} for name in outputs}
@@ -184,15 +195,24 @@ def reprocess(bag: str | Path, stage_name: str, params_file: str | Path | None =
         if ts in changes:       # a run-time parameter change, applied as the node did
             params = {**params, **changes[ts]}
             algorithm = stage.build(params)
-        inputs = {k: by_topic[t][ts] for k, t in current.items()}
+        if used:
+            stamp_of = used[ts]
+            inputs = {k: by_topic[t].get(stamp_of.get(k, -1)) for k, t in current.items()}
+            if any(v is None for v in inputs.values()):
+                continue   # a message the node used is not in the bag
+        else:
+            inputs = {k: by_topic[t][ts] for k, t in current.items()}
         for k, t in latched_in.items():
             # the newest one received by the period's time (the first: published before it)
             received = [m for t_ns, m in latched[t] if t_ns <= ts] or [latched[t][0][1]]
             inputs[k] = received[-1]
         previous = {}
         for k, t in previous_in.items():
-            previous[k] = None if i == 0 else by_topic[t].get(ts - period)
-        if i > 0 and any(v is None for v in previous.values()):
+            if used:      # the newest one the node had (None before the first)
+                previous[k] = by_topic[t].get(used[ts][k]) if k in used[ts] else None
+            else:
+                previous[k] = None if i == 0 else by_topic[t].get(ts - period)
+        if not used and i > 0 and any(v is None for v in previous.values()):
             continue   # the node waits for the previous command too
         try:
             last = stage.step(algorithm, params, {**inputs, **previous})
