@@ -60,6 +60,34 @@ def test_campaign_is_reproducible_from_its_seed(two_campaigns):
             np.testing.assert_array_equal(a[key], b[key])   # bit-identical runs
 
 
+def test_a_dask_cluster_gives_the_local_campaign_bit_for_bit(two_campaigns, tmp_path):
+    """Issue 13 item 2: the same seed on a Dask cluster of 2 worker processes started here
+    (--backend dask --address) writes the local campaign's rows, summary and series exactly:
+    each run depends on its spec alone. The extra is installed on first use (the project's
+    venv), as scripts/ftc campaign --backend dask does."""
+    import logging
+
+    from ftc_tools.dask_backend import ensure_installed
+    ensure_installed()
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster:
+        d = tmp_path / 'dask'
+        summary = campaign.run_campaign(d, RUNS, workers=2, seed=5, duration_s=DURATION,
+                                        progress=False, backend='dask',
+                                        address=cluster.scheduler_address)
+    local = two_campaigns[2]
+    assert summary['runs_completed'] == RUNS and not summary['interrupted']
+    assert _rows(d / 'runs.csv') == _rows(local / 'runs.csv')
+    assert _deterministic(json.loads((d / 'summary.json').read_text())) == \
+        _deterministic(json.loads((local / 'summary.json').read_text()))
+    with np.load(d / 'series.npz') as a, np.load(local / 'series.npz') as b:
+        assert a.files == b.files
+        for key in a.files:
+            np.testing.assert_array_equal(a[key], b[key])
+
+
 def test_campaign_draws_depend_on_seed_and_index_only():
     config = campaign.load_campaign()
     a = campaign.draw_runs(config, 30, seed=9)

@@ -86,7 +86,13 @@ PYTHON_DEPS: dict[str, Dep] = {
     "threadpoolctl": Dep(None, "threadpoolctl",
                          "no rosdep key in python.yaml/base.yaml (Ubuntu ships python3-threadpoolctl, "
                          "but rosdep cannot name it); pip requirement"),
+    # optional extras: imported only by an opt-in feature, pinned in requirements/<extra>.txt,
+    # installed on first use or by scripts/setup --with-<extra>; not a dependency of the package
+    "distributed": Dep(None, None, "optional extra requirements/cluster.txt "
+                       "(scripts/ftc campaign --backend dask)"),
 }
+#: optional extra module -> its requirements file (every one documented in the package.xml)
+OPTIONAL = {"distributed": ROOT / "requirements" / "cluster.txt"}
 
 #: Declared dependencies that no import shows, and why they belong.
 JUSTIFIED = {
@@ -326,6 +332,13 @@ def test_pip_only_modules_are_documented(pkg):
             if dep.pip is not None:
                 assert normalise(dep.pip) in pins, (
                     f"{pkg.name} imports {mod}: pin {dep.pip} in {PIP_FILE.relative_to(ROOT)} ({dep.why})")
+            if mod in OPTIONAL:
+                extra = OPTIONAL[mod]
+                assert normalise(mod) in _pins(extra), f"{mod}: pin it in {extra.relative_to(ROOT)}"
+                assert mod in comments and extra.name in comments, (
+                    f"{pkg.name} imports the optional {mod}: say so in a package.xml comment "
+                    f"naming {extra.name}")
+                continue
             if dep.key is None:
                 assert mod in comments and "system-ros-extra.txt" in comments, (
                     f"{pkg}/package.xml: {mod} has no rosdep key; say in a comment that it is a pip "
@@ -419,6 +432,8 @@ def test_repo_tests_need_nothing_undeclared():
     keys = {d for p in PACKAGE_DIRS for d in declared(p)}
     for mod, files in sorted(repo_test_modules().items()):
         dep = dep_of(mod)
+        if mod in OPTIONAL:
+            continue        # an optional extra: its test installs it (test_pip_only_modules_...)
         if dep.pip is None:
             assert dep.key in keys, (
                 f"tests/ ({', '.join(sorted(files))}) import {mod}: no package declares {dep.key}")

@@ -46,13 +46,31 @@ def replay(ros_context, bag, *args, topic="/sensors/path_measurement", expect=N,
 
     node = Node("replay_listener", context=ros_context)
     got = []
-    node.create_subscription(PathMeasurement, topic, lambda m: got.append((m.arc_length, time.monotonic())),
-                             qos_for(topic))
+    sub = node.create_subscription(PathMeasurement, topic,
+                                   lambda m: got.append((m.arc_length, time.monotonic())), qos_for(topic))
     executor = make_executor(ros_context)
     executor.add_node(node)
-    proc = subprocess.Popen([sys.executable, "-m", "ftc_tools.cli", "replay", str(bag), *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # paused until this listener has matched the replay's publisher (the replay itself waits
+    # only 1 s for a subscriber, which a loaded machine's discovery can take longer than: two
+    # runs received nothing in a loaded suite), or, for a replay that publishes nothing on
+    # ``topic``, until its node has been seen for 2 s
+    proc = subprocess.Popen([sys.executable, "-m", "ftc_tools.cli", "replay", str(bag), *args,
+                             "--start-paused"],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
+        deadline, seen = time.monotonic() + 30.0, None
+        while time.monotonic() < deadline and proc.poll() is None and sub.get_publisher_count() == 0:
+            executor.spin_once(timeout_sec=0.02)
+            if seen is None and "ftc_replay" in node.get_node_names():
+                seen = time.monotonic()
+            if seen is not None and time.monotonic() - seen > 2.0:
+                break
+        settle = time.monotonic() + 0.3            # the writer's side of the match too
+        while time.monotonic() < settle and proc.poll() is None:
+            executor.spin_once(timeout_sec=0.02)
+        if proc.poll() is None:
+            proc.stdin.write("\n")
+            proc.stdin.flush()
         deadline = time.monotonic() + timeout
         while len(got) < expect and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.005)

@@ -28,6 +28,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument('--runs', type=int, default=40, help='runs to time (default 40)')
     parser.add_argument('--workers', type=int, default=None, help='default: one per core')
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--backends', action='store_true',
+                        help='also time the dask backend (a local cluster) at 1 and 2 workers '
+                             'beside local processes at 1 and 2: its overhead and the scaling')
     args = parser.parse_args(argv)
     if args.runs < 1 or (args.workers is not None and args.workers < 1):
         parser.error('--runs and --workers must be >= 1')
@@ -53,7 +56,40 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
           f'{1e3 * per_core:.0f} ms of loop per run on one core')
     print(f'  1000 runs would take {full:.0f} s (target <= {TARGET_S:.0f} s: '
           f'{"met" if full <= TARGET_S else "NOT met"})')
+    if args.backends:
+        _compare_backends(specs, config)
     return 130 if interrupted else 0
+
+
+def _compare_backends(specs, config) -> None:
+    """Runs per second of local processes and of the dask backend (a local cluster started
+    for the timing, its start-up excluded: what a long campaign on a running cluster sees) at 1
+    and 2 workers, on the same runs."""
+    import logging
+
+    from ftc_tools.dask_backend import ensure_installed
+    ensure_installed()
+    from distributed import LocalCluster
+
+    print('backends (same runs; the cluster start-up not counted):')
+    rates = {}
+    for workers in (1, 2):
+        start = time.perf_counter()
+        execute(specs, config, workers)
+        rates[('local', workers)] = len(specs) / (time.perf_counter() - start)
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                          dashboard_address=None, silence_logs=logging.ERROR) as cluster:
+            execute(specs[:workers], config, workers, backend='dask', address=cluster.scheduler_address)
+            start = time.perf_counter()
+            execute(specs, config, workers, backend='dask', address=cluster.scheduler_address)
+            rates[('dask', workers)] = len(specs) / (time.perf_counter() - start)
+    for backend in ('local', 'dask'):
+        one, two = rates[(backend, 1)], rates[(backend, 2)]
+        print(f'  {backend:5s}: 1 worker {one:.2f} runs/s, 2 workers {two:.2f} runs/s '
+              f'(x{two / one:.2f})')
+    for workers in (1, 2):
+        print(f'  dask / local at {workers} worker(s): '
+              f'{rates[("dask", workers)] / rates[("local", workers)]:.2f}')
 
 
 if __name__ == '__main__':

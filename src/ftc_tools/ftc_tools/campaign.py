@@ -6,7 +6,8 @@ scored on the same held-out runs with seed 002's frame metrics.
 from a campaign file (default ``ftc_tools/config/campaign.yaml``: base scenarios, sensor
 noise, fault kinds with weights and magnitude ranges, onset range, fault-free share), runs
 each through :func:`ftc_tools.headless.run_headless` (the node graph's own stage functions,
-no ROS) over K worker processes, and writes to the output directory:
+no ROS) over K worker processes (``--backend dask [--address ADDR]``: on a Dask cluster,
+:mod:`ftc_tools.dask_backend`), and writes to the output directory:
 
 * ``runs.csv``: one row per run (what was drawn, the run's path-following outcome, and per
   detector: alarm time, delay, false alarm, frame counts);
@@ -734,13 +735,28 @@ def _worker_run(spec: RunSpec) -> dict[str, Any]:
     return run_or_crash(spec, _WORKER_CONFIG)     # a raising run returns its crash record
 
 
+#: where the runs go: local processes, or a Dask cluster (ftc_tools.dask_backend)
+BACKENDS = ('local', 'dask')
+
+
 def execute(specs: Sequence[RunSpec], config: CampaignConfig, workers: int = 1,
-            on_result: Optional[Callable[[int], None]] = None) -> tuple[list[dict], bool]:
+            on_result: Optional[Callable[[int], None]] = None, backend: str = 'local',
+            address: Optional[str] = None) -> tuple[list[dict], bool]:
     """
-    Run ``specs`` over ``workers`` processes (1: in this process). Returns (results in spec
-    order, interrupted): on Ctrl-C the finished runs are returned with interrupted = True.
-    A run that raises gives its :func:`crash_record` and the others go on.
+    Run ``specs`` over ``workers`` processes (1: in this process), or on a Dask cluster
+    (``backend='dask'``: the one at ``address``, or a local one of ``workers`` processes).
+    Returns (results in spec order, interrupted): on Ctrl-C the finished runs are returned
+    with interrupted = True. A run that raises gives its :func:`crash_record` and the others go on.
     """
+    if backend not in BACKENDS:
+        raise CampaignError(f'--backend {backend!r} is not allowed; allowed: {", ".join(BACKENDS)}')
+    if backend == 'dask':
+        from ftc_tools.dask_backend import execute_dask
+        try:
+            results, interrupted = execute_dask(specs, config, workers, address, on_result)
+        except (ValueError, OSError, TimeoutError) as err:
+            raise CampaignError(f'dask backend: {err}') from None
+        return [results[s.index] for s in specs if s.index in results], interrupted
     results: dict[int, dict] = {}
     interrupted = False
     try:
@@ -942,8 +958,10 @@ def _json_default(value: Any) -> Any:
 
 def run_campaign(out: Path, runs: int, workers: int = 1, seed: int = 0,
                  campaign_file: Optional[str | Path] = None, duration_s: Optional[float] = None,
-                 progress: bool = True) -> dict[str, Any]:
-    """Draw, run, score and write a campaign (module docstring); returns the summary."""
+                 progress: bool = True, backend: str = 'local',
+                 address: Optional[str] = None) -> dict[str, Any]:
+    """Draw, run, score and write a campaign (module docstring; ``backend``, ``address``:
+    :func:`execute`); returns the summary."""
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise CampaignError(f'--runs must be an integer >= 1, got {runs!r}')
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -957,7 +975,7 @@ def run_campaign(out: Path, runs: int, workers: int = 1, seed: int = 0,
     bar = RunProgress(len(specs)) if progress else None
     start = time.perf_counter()
     results, interrupted = execute(specs, config, min(workers, len(specs)),
-                                   bar.update if bar else None)
+                                   bar.update if bar else None, backend, address)
     wall = time.perf_counter() - start
     if bar:
         bar.finish()

@@ -110,15 +110,18 @@ def build_parser() -> argparse.ArgumentParser:
                         help="publish /clock from the bag's time (100 Hz; the recorded /clock is not replayed)")
     replay.add_argument("--start-paused", action="store_true", help="wait for Enter before playing")
 
+    from ftc_tools.reprocess import STAGES as REPROCESS_STAGES
     reprocess = sub.add_parser(
         "reprocess", help="re-run one stage's algorithm over a recorded bag and compare",
         description="Feed the recorded inputs of STAGE to its pure algorithm (the code its node "
                     "runs), with the run's parameters (and --params on top), and print the largest "
-                    "difference per output field between recomputed and recorded outputs.")
+                    "difference per output field between recomputed and recorded outputs. A timed "
+                    "run's stages are fed the messages they used (/ftc/stage_inputs).")
     reprocess.add_argument("bag", type=Path, help="a run directory (with bag/) or a bag directory")
     reprocess.add_argument("--stage", required=True,
-                           choices=["observer", "fault_estimator", "controller", "allocator", "monitor"],
-                           help="monitor: the fault monitor of active_ftc and combined_ftc")
+                           choices=list(REPROCESS_STAGES),
+                           help="tracker: the path tracker (every configuration); controller: the "
+                                "SMC; monitor: the fault monitor of active_ftc and combined_ftc")
     reprocess.add_argument("--params", type=Path, metavar="FILE",
                            help="parameter YAML (ros__parameters of the node, or a flat mapping)")
     reprocess.add_argument("--out", type=Path, metavar="BAG2",
@@ -155,6 +158,12 @@ def build_parser() -> argparse.ArgumentParser:
     campaign.add_argument("--duration", type=float, metavar="S",
                           help="cut every run at S seconds (default: each scenario's duration)")
     campaign.add_argument("--out", type=Path, metavar="DIR", help="default: runs/campaign-<timestamp>/")
+    campaign.add_argument("--backend", choices=("local", "dask"), default="local",
+                          help="where the runs go: 'local' worker processes (default) or a Dask "
+                               "cluster (installed on first use; see README)")
+    campaign.add_argument("--address", metavar="ADDR",
+                          help="--backend dask: the scheduler of an existing cluster, e.g. "
+                               "tcp://host:8786 (default: a local cluster of --workers processes)")
 
     from ftc_tools.check_interface import DESCRIPTION, add_arguments
     add_arguments(sub.add_parser("check-interface", description=DESCRIPTION,
@@ -619,8 +628,12 @@ def cmd_campaign(args) -> int:
               file=sys.stderr)
         return 2
     workers = args.workers if args.workers is not None else default_workers()
+    if args.address and args.backend != "dask":
+        print("scripts/ftc campaign: --address is for --backend dask", file=sys.stderr)
+        return 2
     try:
-        summary = run_campaign(out, args.runs, workers, args.seed, args.campaign, args.duration)
+        summary = run_campaign(out, args.runs, workers, args.seed, args.campaign, args.duration,
+                               backend=args.backend, address=args.address)
     except CampaignError as err:
         print(f"scripts/ftc campaign: {err}", file=sys.stderr)
         return 2
