@@ -29,7 +29,8 @@ Path types (:func:`make_path`, parameters in the ``*Params`` dataclasses below):
 * ``clothoid_lane_change``: seed 000 case 1 (docs/equations.md 1.10, 4.1 item 13);
 * ``circle_then_line``: seed 000 case 2 (docs/equations.md 1.10);
 * ``smooth_double_lane_change``: Falcone et al. tanh double lane change (docs/equations.md 2.8);
-* ``iso3888_double_lane_change``: ISO 3888-1:2018 track, see :class:`Iso3888Params`;
+* ``iso3888_double_lane_change``: ISO 3888-1:2018 track, by default its gentlest line aligned
+  in the cone lanes (docs/equations.md 2.8), see :class:`Iso3888Params`;
 * ``circle``: constant radius, full turns (steady-state circle).
 
 Lane geometry: :attr:`Path.lanes` lists axis-aligned :class:`Lane` sections where the road has
@@ -491,22 +492,54 @@ class SmoothDoubleLaneChangeParams:
                           "last X of the path (manoeuvre done by ~100 m)")
 
 
+_ISO_LINES: Final = ("drivable", "lane_centres")
+#: [m] the drivable line keeps the body this far inside the binding cone lines, so that rounding
+#: in the knot integration (~1e-12 m) cannot put a car on the line outside a cone lane
+_ISO_INSET_M: Final[float] = 1e-6
+
+
 @dataclass(frozen=True)
 class Iso3888Params:
-    """``iso3888_double_lane_change``: ISO 3888-1:2018 double lane-change track centreline.
+    """``iso3888_double_lane_change``: ISO 3888-1:2018 double lane-change track and its line.
 
-    Sections (x lengths): 1 = 15 m entry lane, width 1.1*w + 0.25 m; 2 = 30 m transition;
-    3 = 25 m side lane, width 1.2*w + 0.25 m, offset lane_offset_m; 4 = 25 m transition;
-    5 and 6 = 15 m + 15 m exit lane, width 1.3*w + 0.25 m (w = vehicle width; 125 m in all).
-    Lane placement (our reading of the standard's figure): the lane offset is measured between
-    the right-hand cone lines of sections 1 and 3, and the exit lane shares its right-hand line
-    with the entry lane. For a left track, lane centres are y1 = 0,
+    Sections (x lengths): 1 = 15 m entry lane, width w1 = 1.1*w + 0.25 m; 2 = 30 m transition;
+    3 = 25 m side lane, width w3 = 1.2*w + 0.25 m, offset lane_offset_m; 4 = 25 m transition;
+    5 and 6 = 15 m + 15 m exit lane, width w5 = 1.3*w + 0.25 m (w = vehicle width; 125 m in
+    all). Lane placement (our reading of the standard's figure): the lane offset is measured
+    between the right-hand cone lines of sections 1 and 3, and the exit lane shares its
+    right-hand line with the entry lane. For a left track, lane centres are y1 = 0,
     y3 = -w1/2 + lane_offset_m + w3/2, y5 = -w1/2 + w5/2 (mirrored for direction = right).
-    The centreline is straight on each lane centre in sections 1, 3, 5, 6 and a four-clothoid
-    S-curve (:meth:`_Builder.s_curve`, G2-continuous) across exactly sections 2 and 4, so it
-    passes through the lane centres over each full lane section. A real driver cuts the
-    transitions; this centreline is a reference, not the standard's test procedure.
-    ``Path.lanes`` holds the four cone lanes; ``Path.lane_width`` is the entry-lane width.
+    ``Path.lanes`` holds the four cone lanes (:func:`cone_lanes`); ``Path.lane_width`` is the
+    entry-lane width.
+
+    ``line = drivable`` (default; docs/equations.md 2.8, ISO 3888-1 paragraph): the gentlest
+    line, lowest peak |curvature|, among those straight along x in every cone lane, so that a
+    body of width w centred on the line stays inside the cones whatever its length (the body
+    is aligned with the lane). In a lane of width W the line may lie anywhere within
+    +-(W - w)/2 of the lane centre: it runs on y = 0 in section 1 (where every path starts),
+    on the band edge of section 3 nearest the entry lane, y_a = lane_offset_m - 0.05*w - 0.125
+    (3.290 m), and on the band edge of sections 5-6 nearest section 3, y_c = min(y_a,
+    0.25*w + 0.125) (0.550 m), so the transitions shift by 3.290 m over 30 m and 2.740 m over
+    25 m instead of the lane centres' 3.585 m and 3.415 m (values for w = 1.7 m, left, offset
+    3.5 m). Over a transition of x length L and shift h with heading 0 at both ends, no line
+    has a peak curvature below the two-arc S-curve's 2*sin(2*atan(h/L))/L (the curvature
+    bang-bang +-K; small-angle 4*h/L^2): 0.017328 1/m in section 4, 8.56 m/s^2 at 80 km/h.
+    The line cannot reach that bound with a continuous curvature; it uses the curvature
+    trapezoid, :func:`_iso3888_s_curve`: four clothoid ramps (together ``ramp_fraction`` of
+    the S-curve's arc length) around two arcs of +-K. The default 0.25 gives ramps of 1.58 m
+    in section 4, whose kinematic front-steer rate L*v*dK/ds at 80 km/h (0.49 rad/s for
+    L = 1.77 m) is half the front servo's rate limit (1 rad/s, vehicle_chen2019.yaml), at a
+    peak curvature 14 % over the bound: 0.019794 1/m (section 4; 0.016505 1/m in section 2),
+    i.e. v^2 * 0.019794 = 5.50, 7.48, 9.77 m/s^2 at 60, 70, 80 km/h, 0.7*g on mu = 1 at
+    18.6 m/s (67 km/h). ``ramp_fraction = 1`` is the four-clothoid curvature triangle
+    (:meth:`_Builder.s_curve`). Curvature continuous and piecewise linear (G2), heading
+    and curvature 0 over every cone lane. The body check with heading ignored (the body's y
+    extent taken as +-w/2) is what the run metrics apply (ftc_tools.metrics).
+
+    ``line = lane_centres``: the earlier reference, straight on each lane centre in sections
+    1, 3, 5, 6 and a four-clothoid S-curve (:meth:`_Builder.s_curve`) across exactly sections 2
+    and 4; peak curvature 0.0428 1/m (21 m/s^2 at 80 km/h: not drivable at the ISO speed).
+    ``ramp_fraction`` does not apply to it.
     """
 
     vehicle_width_m: float = _num(1.7, "m", 1.0, 3.0, "vehicle width w (docs/equations.md 2.2: 1.7 m)")
@@ -514,6 +547,12 @@ class Iso3888Params:
     direction: str = _choice("left", _DIRECTIONS, "side of the section-3 lane")
     lead_in_m: float = _num(0.0, "m", 0.0, 1.0e4, "straight before section 1")
     lead_out_m: float = _num(0.0, "m", 0.0, 1.0e4, "straight after section 6")
+    line: str = _choice("drivable", _ISO_LINES,
+                        "drivable: gentlest line aligned in the cone lanes; lane_centres: the "
+                        "lane centres joined by four-clothoid S-curves")
+    ramp_fraction: float = _num(0.25, "-", 0.0, 1.0,
+                                "drivable line: share of each S-curve's arc length in its four "
+                                "curvature ramps (1: curvature triangle)", lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -569,6 +608,54 @@ def _circle(p: CircleParams, w: float) -> Path:
     return b.build("circle", p, (), w)
 
 
+def _iso3888_s_curve(b: _Builder, x_length: float, shift: float, ramp_fraction: float) -> float:
+    """Trapezoid-curvature S-curve: exactly ``shift`` over exactly ``x_length``; returns K.
+
+    Curvature over arc length S: ramp 0 -> K, arc K, ramp K -> 0, then the same with -K; each
+    ramp (clothoid) is r = ramp_fraction*S/4 long, each arc S*(1 - ramp_fraction)/2. As in
+    :meth:`_Builder.s_curve` each half is symmetric about its midpoint, so the chord has the
+    direction theta_m/2 of half the peak heading: theta_m = 2*atan(shift/x_length), and
+    K = theta_m/(S/2 - r) (the area of one trapezoid). S follows from the x extent of the
+    unit-length shape (quadrature). ramp_fraction -> 0 tends to the two-arc bound
+    2*sin(theta_m)/x_length; ramp_fraction = 1 is the four-clothoid triangle. A zero shift
+    is a straight line (returns 0). Must start on a straight heading along +x.
+    """
+    if shift == 0.0:
+        b.line(x_length)
+        return 0.0
+    theta_m = 2.0 * math.atan2(shift, x_length)
+    ramp_u = 0.25 * ramp_fraction            # ramp length of the unit-length S-curve
+    k_u = theta_m / (0.5 - ramp_u)           # its peak curvature
+    nodes, weights = np.polynomial.legendre.leggauss(64)
+
+    def integral(u0: float, u1: float, heading: Callable[[FloatArray], FloatArray]) -> float:
+        u = u0 + 0.5 * (u1 - u0) * (nodes + 1.0)
+        return 0.5 * (u1 - u0) * float(weights @ np.cos(heading(u)))
+
+    half_rate = 0.5 * k_u / ramp_u           # heading = half_rate * u^2 on the first ramp
+    x_half = (integral(0.0, ramp_u, lambda u: half_rate * u * u)
+              + integral(ramp_u, 0.5 - ramp_u,
+                         lambda u: half_rate * ramp_u ** 2 + k_u * (u - ramp_u))
+              + integral(0.5 - ramp_u, 0.5, lambda u: theta_m - half_rate * (0.5 - u) ** 2))
+    arc_length = x_length / (2.0 * x_half)   # the second half mirrors the first (same cos)
+    kappa = k_u / arc_length
+    ramp, hold = ramp_u * arc_length, (0.5 - 2.0 * ramp_u) * arc_length
+    for k0, k1, length in ((0.0, kappa, ramp), (kappa, kappa, hold), (kappa, 0.0, ramp),
+                           (0.0, -kappa, ramp), (-kappa, -kappa, hold), (-kappa, 0.0, ramp)):
+        b.piece(length, k0, k1)
+    return kappa
+
+
+def _iso3888_drivable_levels(p: Iso3888Params) -> tuple[float, float]:
+    """y of the drivable line in section 3 and in sections 5-6 (Iso3888Params docstring)."""
+    sign, w = _sign(p.direction), p.vehicle_width_m
+    # band of the line in section 3 = [offset - 0.05 w - 0.125, offset + 0.15 w + 0.125] and in
+    # sections 5-6 = [-0.05 w - 0.125, 0.25 w + 0.125] (left track; lane y +- (W - w)/2)
+    y_a = p.lane_offset_m - 0.05 * w - 0.125 + _ISO_INSET_M
+    y_c = min(y_a, 0.25 * w + 0.125 - _ISO_INSET_M)
+    return sign * y_a, sign * y_c
+
+
 def _iso3888(p: Iso3888Params, w: float) -> Path:
     del w  # the ISO lane widths follow from the vehicle width
     sign = _sign(p.direction)
@@ -578,15 +665,31 @@ def _iso3888(p: Iso3888Params, w: float) -> Path:
     x1 = p.lead_in_m
     b = _Builder()
     b.line(p.lead_in_m + 15.0)
-    b.s_curve(30.0, y3)
-    b.line(25.0)
-    b.s_curve(25.0, y5 - y3)
+    if p.line == "lane_centres":
+        b.s_curve(30.0, y3)
+        b.line(25.0)
+        b.s_curve(25.0, y5 - y3)
+    else:
+        y_a, y_c = _iso3888_drivable_levels(p)
+        _iso3888_s_curve(b, 30.0, y_a, p.ramp_fraction)
+        b.line(25.0)
+        _iso3888_s_curve(b, 25.0, y_c - y_a, p.ramp_fraction)
     b.line(30.0 + p.lead_out_m)
     lanes = (Lane("section_1", x1, x1 + 15.0, 0.0, w1),
              Lane("section_3", x1 + 45.0, x1 + 70.0, y3, w3),
              Lane("section_5", x1 + 95.0, x1 + 110.0, y5, w5),
              Lane("section_6", x1 + 110.0, x1 + 125.0, y5, w5))
     return b.build("iso3888_double_lane_change", p, lanes, w1)
+
+
+#: Path types whose :attr:`Path.lanes` are cone lanes the vehicle body must stay inside (the
+#: ISO 3888-1 gates), not road lanes that a lane change crosses.
+CONE_LANE_PATH_TYPES: Final = frozenset({"iso3888_double_lane_change"})
+
+
+def cone_lanes(path: Path) -> tuple[Lane, ...]:
+    """The cone lanes of ``path`` (:data:`CONE_LANE_PATH_TYPES`), empty for other paths."""
+    return path.lanes if path.path_type in CONE_LANE_PATH_TYPES else ()
 
 
 # docs/equations.md 2.8 (Falcone et al. 2007) constants: Y = (DY1/2)(1 + tanh z1) - (DY2/2)(1 + tanh z2)

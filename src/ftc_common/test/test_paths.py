@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from ftc_common.paths import (PATH_TYPES, PathParamError, dlc_reference, make_path,
-                              wrap_angle)
+from ftc_common.paths import (PATH_TYPES, PathParamError, cone_lanes, dlc_reference,
+                              make_path, wrap_angle)
 
 ALL_TYPES = sorted(PATH_TYPES)
 
@@ -133,7 +133,8 @@ def test_smooth_dlc_peak_second_derivative() -> None:
 
 def test_iso3888_centreline_through_lane_centres() -> None:
     w = 1.7
-    path = make_path("iso3888_double_lane_change", {"vehicle_width_m": w, "lead_in_m": 10.0})
+    path = make_path("iso3888_double_lane_change",
+                     {"vehicle_width_m": w, "lead_in_m": 10.0, "line": "lane_centres"})
     lanes = {lane.name: lane for lane in path.lanes}
     assert [lane.name for lane in path.lanes] == ["section_1", "section_3", "section_5",
                                                   "section_6"]
@@ -157,9 +158,134 @@ def test_iso3888_centreline_through_lane_centres() -> None:
             assert lane.contains(x, y)
 
 
-def test_iso3888_right_is_mirror_of_left() -> None:
-    left = make_path("iso3888_double_lane_change", {})
-    right = make_path("iso3888_double_lane_change", {"direction": "right"})
+
+V_80 = 80.0 / 3.6  # [m/s] the speed ISO 3888-1 is driven at
+
+
+def _iso_bands(path, w: float):
+    """(lane, lowest y, highest y) of a centred body of width w in each cone lane (heading
+    ignored: the body's y extent is +-w/2, Iso3888Params)."""
+    return [(lane, lane.y_right + w / 2, lane.y_left - w / 2) for lane in path.lanes]
+
+
+@pytest.mark.parametrize("params", [{}, {"direction": "right"}, {"vehicle_width_m": 2.2},
+                                    {"lead_in_m": 30.0, "lead_out_m": 50.0},
+                                    {"lane_offset_m": 0.6}, {"ramp_fraction": 1.0}])
+def test_iso3888_drivable_line_keeps_the_body_in_every_cone_lane(params: dict) -> None:
+    w = params.get("vehicle_width_m", 1.7)
+    path = make_path("iso3888_double_lane_change", params)
+    assert path.pose_at(0.0) == (0.0, 0.0, 0.0)  # starts at the origin heading +x
+    samples = path.sample(0.01)
+    covered = 0
+    for lane, lo, hi in _iso_bands(path, w):
+        inside = (samples.x >= lane.x_start) & (samples.x <= lane.x_end)
+        covered += int(np.count_nonzero(inside))
+        y = samples.y[inside]
+        # the line sits 1e-6 m inside the binding cone line (_ISO_INSET_M); the Hermite
+        # interpolant is within 1e-9 m of the geometry, so no tolerance is needed
+        assert np.all(y >= lo) and np.all(y <= hi), (lane.name, y.min() - lo, hi - y.max())
+        # aligned with the lane: straight, heading 0 (rounding of the integrated heading)
+        np.testing.assert_allclose(samples.heading[inside], 0.0, atol=1e-12)
+        np.testing.assert_allclose(samples.curvature[inside], 0.0, atol=1e-12)
+    assert covered >= 6990  # 70 m of cone lanes every 1 cm: the lanes were sampled
+
+
+def test_iso3888_drivable_line_touches_the_binding_cone_lines() -> None:
+    """Gentlest: the line uses the lanes' whole room where it shortens a transition."""
+    w = 1.7
+    path = make_path("iso3888_double_lane_change", {})
+    bands = {lane.name: (lo, hi) for lane, lo, hi in _iso_bands(path, w)}
+    assert bands["section_3"][0] == pytest.approx(3.290, abs=1e-12)
+    assert bands["section_5"][1] == pytest.approx(0.550, abs=1e-12)
+    for x, name, edge in ((50.0, "section_3", 0), (100.0, "section_5", 1), (120.0, "section_6", 1)):
+        y = path.pose_at(path.project(x, 0.0).s).y
+        assert y == pytest.approx(bands[name][edge], abs=1.1e-6)
+    assert path.pose_at(path.project(5.0, 0.0).s).y == 0.0  # section 1 on the entry centre
+
+
+def test_iso3888_drivable_peak_curvature_and_lateral_acceleration() -> None:
+    path = make_path("iso3888_double_lane_change", {})
+    k = path.sample(0.005).curvature
+    peak = float(np.max(np.abs(k)))
+    # the documented peak (Iso3888Params, docs/equations.md 2.8), given to 5 digits: rel 1e-4
+    # covers the rounding (the arcs have constant curvature, so sampling does not miss it)
+    assert peak == pytest.approx(0.019794, rel=1e-4)
+    assert float(np.min(k)) == pytest.approx(-peak, rel=1e-9)   # section 4 turns right
+    old = float(np.max(np.abs(make_path("iso3888_double_lane_change",
+                                        {"line": "lane_centres"}).sample(0.005).curvature)))
+    assert old == pytest.approx(0.0428, abs=5e-5) and peak < 0.5 * old
+    # per speed: ay = v^2 * peak (documented 5.49, 7.48, 9.77 m/s^2)
+    assert [round((v / 3.6) ** 2 * peak, 2) for v in (60.0, 70.0, 80.0)] == [5.50, 7.48, 9.77]
+    # 0.7 g on mu = 1 at 18.6 m/s; the shipped scenario drives 18.5 m/s (0.69 g)
+    assert math.sqrt(0.7 * 9.81 / peak) == pytest.approx(18.63, abs=0.01)
+
+
+def test_iso3888_no_aligned_line_needs_less_than_the_two_arc_bound() -> None:
+    """Physics: in section 4 a line straight in both cone lanes (heading 0 at x = 70 and 95 m)
+    must shift by at least h = 2.74 m (the gap between the lanes' bands for a 1.7 m body) in
+    L = 25 m. With |curvature| <= K the heading cannot grow faster than K per metre and must
+    be back to 0 at the end, so the largest shift is the two tangent arcs' (turn +K to the
+    peak heading theta, then -K): h = 2 (1 - cos theta)/K, L = 2 sin(theta)/K, i.e.
+    K >= 2 sin(2 atan(h/L))/L (small angle: y'' <= K with y' = 0 at both ends gives
+    h <= K L^2/4). At 80 km/h that is 8.56 m/s^2 (8.66 small angle: the issue's "about
+    8.7"), 0.87 g: above 0.7 g on any road, whatever the controller."""
+    path = make_path("iso3888_double_lane_change", {})
+    bands = {lane.name: (lo, hi) for lane, lo, hi in _iso_bands(path, 1.7)}
+    h, length = bands["section_3"][0] - bands["section_5"][1], 25.0
+    assert h == pytest.approx(2.74, abs=1e-12)
+    bound = 2.0 * math.sin(2.0 * math.atan2(h, length)) / length
+    assert V_80 ** 2 * bound == pytest.approx(8.557, abs=1e-3)
+    assert V_80 ** 2 * 4.0 * h / length ** 2 == pytest.approx(8.66, abs=0.01)
+    assert V_80 ** 2 * bound > 0.7 * 9.81
+    peak = float(np.max(np.abs(path.sample(0.005).curvature)))
+    assert peak >= bound and V_80 ** 2 * peak >= 8.7
+    # the smoothing costs 14 % over the bound; short ramps approach it from above
+    assert peak / bound == pytest.approx(1.142, abs=1e-3)
+    near = make_path("iso3888_double_lane_change", {"ramp_fraction": 1e-3})
+    near_peak = float(np.max(np.abs(near.sample(0.005).curvature)))
+    assert bound < near_peak < bound * 1.001
+
+
+@pytest.mark.parametrize("line", ["drivable", "lane_centres"])
+def test_iso3888_curvature_is_continuous(line: str) -> None:
+    path = make_path("iso3888_double_lane_change", {"line": line})
+    knots = path.knots()
+    # no curvature jump: every repeated s (a piece boundary with a jump) has equal curvatures
+    same_s = np.flatnonzero(np.diff(knots.s) == 0.0)
+    np.testing.assert_array_equal(knots.curvature[same_s], knots.curvature[same_s + 1])
+    ds = 0.01
+    samples = path.sample(ds)
+    # steepest ramp of the drivable line: K/r = 0.019794 / 1.576 m = 0.0126 1/m^2, i.e.
+    # 1.3e-4 per 1 cm sample (lane_centres: 0.0428/6.3 m, 6.8e-5); a step would be ~K
+    assert np.max(np.abs(np.diff(samples.curvature))) < 1.5e-4
+    # heading continuous: it turns by at most the peak |curvature| per metre (1 % for the
+    # chord of the samples), and the line never turns back
+    peak = np.max(np.abs(samples.curvature))
+    assert np.max(np.abs(np.diff(samples.heading))) <= 1.01 * peak * ds
+    assert np.all(np.diff(samples.x) > 0.0)
+
+
+def test_iso3888_small_lane_offset_has_a_straight_section_4() -> None:
+    # bands of sections 3 and 5 overlap (offset 0.6 m, w 1.7 m: 0.390 m <= 0.550 m): the
+    # gentlest line needs no second S-curve
+    path = make_path("iso3888_double_lane_change", {"lane_offset_m": 0.6})
+    samples = path.sample(0.01)
+    after = samples.x >= 45.0
+    np.testing.assert_allclose(samples.curvature[after], 0.0, atol=1e-12)
+    np.testing.assert_allclose(samples.y[after], 0.6 - 0.085 - 0.125 + 1e-6, atol=1e-12)
+
+
+def test_cone_lanes_only_for_the_iso_track() -> None:
+    iso = make_path("iso3888_double_lane_change", {})
+    assert cone_lanes(iso) == iso.lanes and len(iso.lanes) == 4
+    for path_type in ("straight", "clothoid_lane_change", "smooth_double_lane_change"):
+        assert cone_lanes(make_path(path_type, {})) == ()
+
+
+@pytest.mark.parametrize("line", ["drivable", "lane_centres"])
+def test_iso3888_right_is_mirror_of_left(line: str) -> None:
+    left = make_path("iso3888_double_lane_change", {"line": line})
+    right = make_path("iso3888_double_lane_change", {"direction": "right", "line": line})
     sl, sr = left.sample(0.5), right.sample(0.5)
     np.testing.assert_allclose(sl.y, -sr.y, atol=1e-12)
     np.testing.assert_allclose(sl.curvature, -sr.curvature, atol=1e-12)

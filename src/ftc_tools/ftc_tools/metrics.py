@@ -11,6 +11,15 @@ Definitions (docs/equations.md section 0 conventions, angles reported in degrees
 * road-exit check (docs/equations.md 2.2): the car has left its lane when
   |e| > (W_lane - W_veh)/2, i.e. the CG is further off the lane centre than the clearance
   of a centred car; ``left_lane_time_s`` is the first sample time where that holds.
+  On a track with cone lanes (``RunInfo.cone_lanes``, the ISO 3888-1 gates, docs/equations.md
+  2.8) the rule is the cones' wherever a cone lane covers the car's x: the car has left the
+  lane when its body, W_veh wide and centred on the CG, is not inside the y range of a cone
+  lane covering x (the heading is ignored: the body's y extent is taken as y +- W_veh/2; a
+  body of width only, yawed by psi, spans +-(W_veh/2)cos(psi), so this is conservative, and
+  the body's length, which the vehicle parameters do not give, is not counted). Elsewhere
+  (before, between and after the gates) the |e| rule above holds. Such runs also report
+  ``cone_lane_clearance_m``, the smallest distance from the body to a cone line over the
+  samples inside the gates (< 0: out by that much).
 
 Non-finite samples are ignored channel by channel and counted in ``nan_samples`` (number of
 time samples with at least one non-finite value). A metric with no finite sample is None.
@@ -19,13 +28,15 @@ goes through ``json.dumps`` as is.
 """
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 import math
 from typing import Optional, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from ftc_common.paths import Lane
 
 FloatArray = NDArray[np.float64]
 MetricValue = Union[float, int, bool, str, None]
@@ -38,7 +49,8 @@ class RunSeries:
 
     t [s]; lateral_offset [m] (true, > 0 left of the path); heading_error [rad] (vehicle -
     path tangent); sideslip [rad] (true); yaw_rate [rad/s]; reference_yaw_rate [rad/s]
-    (vx*rho) or None if the run has no yaw-rate reference.
+    (vx*rho) or None if the run has no yaw-rate reference; x, y [m] the true CG position in
+    the map frame, or None (needed only with ``RunInfo.cone_lanes``).
     """
 
     t: ArrayLike
@@ -47,6 +59,8 @@ class RunSeries:
     sideslip: ArrayLike
     yaw_rate: ArrayLike
     reference_yaw_rate: Optional[ArrayLike] = None
+    x: Optional[ArrayLike] = None
+    y: Optional[ArrayLike] = None
 
 
 @dataclass(frozen=True)
@@ -56,7 +70,9 @@ class RunInfo:
 
     lane_width_m and vehicle_width_m [m] (docs/equations.md 2.2 defaults 3.5 and 1.7);
     fault_onset_s [s] (None if no fault); wall_time_s [s] wall-clock duration of the run
-    (None if unknown).
+    (None if unknown); cone_lanes: the lanes the body must stay inside where they cover the
+    car's x (``ftc_common.paths.cone_lanes``: axis-aligned, with x_start, x_end, y_right,
+    y_left), empty for a road without gates.
     """
 
     scenario: str
@@ -66,6 +82,7 @@ class RunInfo:
     vehicle_width_m: float
     fault_onset_s: Optional[float] = None
     wall_time_s: Optional[float] = None
+    cone_lanes: tuple[Lane, ...] = ()
 
 
 def lane_margin(lane_width_m: float, vehicle_width_m: float) -> float:
@@ -97,6 +114,27 @@ def first_exceedance_time(t: ArrayLike, x: ArrayLike, limit: float) -> Optional[
     return float(t_arr[idx[0]]) if idx.size else None
 
 
+def cone_lane_check(x: ArrayLike, y: ArrayLike, lanes: Sequence[Lane],
+                    vehicle_width_m: float) -> tuple[NDArray[np.bool_], FloatArray]:
+    """Per sample: is a cone lane covering x, and the body's clearance in the best of them.
+
+    Clearance [m] = min(y_left - (y + W_veh/2), (y - W_veh/2) - y_right) of a covering lane
+    (>= 0: the body is inside it, boundaries included), the largest over the lanes covering x;
+    NaN where none covers x or x, y are not finite. Heading ignored (module docstring).
+    """
+    x_arr, y_arr = _as_array(x), _as_array(y)
+    half = 0.5 * float(vehicle_width_m)
+    covered = np.zeros(x_arr.size, dtype=bool)
+    clearance = np.full(x_arr.size, -np.inf)
+    finite = np.isfinite(x_arr) & np.isfinite(y_arr)
+    for lane in lanes:
+        on = finite & (x_arr >= lane.x_start) & (x_arr <= lane.x_end)
+        room = np.minimum(lane.y_left - (y_arr + half), (y_arr - half) - lane.y_right)
+        clearance = np.where(on, np.maximum(clearance, room), clearance)
+        covered |= on
+    return covered, np.where(covered, clearance, np.nan)
+
+
 def compute_run_metrics(series: RunSeries, info: RunInfo) -> dict[str, MetricValue]:
     """
     Metrics of one run (keys listed in the module docstring and below).
@@ -107,7 +145,11 @@ def compute_run_metrics(series: RunSeries, info: RunInfo) -> dict[str, MetricVal
     left_lane_time_s, fault_onset_s, max_abs_lateral_offset_after_fault_m,
     rms_lateral_offset_after_fault_m, wall_time_s, real_time_factor.
 
-    Raises ValueError if the arrays differ in length or the lane is narrower than the car.
+    With ``info.cone_lanes`` (and series.x, series.y) also cone_lane_clearance_m, and
+    left_lane follows the cone lanes where they cover x (module docstring).
+
+    Raises ValueError if the arrays differ in length, the lane is narrower than the car, or
+    cone lanes are given without x and y.
     """
     t = _as_array(series.t)
     e = _as_array(series.lateral_offset)
@@ -118,6 +160,11 @@ def compute_run_metrics(series: RunSeries, info: RunInfo) -> dict[str, MetricVal
                 'yaw_rate': r}
     if series.reference_yaw_rate is not None:
         channels['reference_yaw_rate'] = _as_array(series.reference_yaw_rate)
+    lanes = tuple(info.cone_lanes)
+    if lanes:
+        if series.x is None or series.y is None:
+            raise ValueError('RunInfo.cone_lanes needs the CG position: RunSeries x and y')
+        channels['x'], channels['y'] = _as_array(series.x), _as_array(series.y)
     _check_lengths(channels)
     yaw_error = (r - channels['reference_yaw_rate']
                  if 'reference_yaw_rate' in channels else None)
@@ -126,7 +173,17 @@ def compute_run_metrics(series: RunSeries, info: RunInfo) -> dict[str, MetricVal
     wall = _optional_float(info.wall_time_s)
     duration = _duration(t)
     after = np.isfinite(t) & (t >= onset) if onset is not None else None
-    left_time = first_exceedance_time(t, e, margin)
+    extra: dict[str, MetricValue] = {}
+    if lanes:
+        covered, clearance = cone_lane_check(channels['x'], channels['y'], lanes,
+                                             info.vehicle_width_m)
+        off_road = np.isfinite(e) & (np.abs(e) > margin) & ~covered
+        hit = np.flatnonzero(np.isfinite(t) & (off_road | (covered & (clearance < 0.0))))
+        left_time = float(t[hit[0]]) if hit.size else None
+        extra['cone_lane_clearance_m'] = float(np.min(clearance[covered])) if covered.any() \
+            else None
+    else:
+        left_time = first_exceedance_time(t, e, margin)
     return {
         'scenario': str(info.scenario),
         'configuration': str(info.configuration),
@@ -143,6 +200,7 @@ def compute_run_metrics(series: RunSeries, info: RunInfo) -> dict[str, MetricVal
         'lane_margin_m': margin,
         'left_lane': left_time is not None,
         'left_lane_time_s': left_time,
+        **extra,
         'fault_onset_s': onset,
         'max_abs_lateral_offset_after_fault_m': max_abs(e[after]) if after is not None else None,
         'rms_lateral_offset_after_fault_m': rms(e[after]) if after is not None else None,
@@ -176,6 +234,7 @@ _DISPLAY: dict[str, tuple[str, str, str]] = {
     'max_abs_sideslip_deg': ('max |sideslip|', 'deg', '.2f'),
     'max_abs_yaw_rate_error_deg_s': ('max |yaw-rate error|', 'deg/s', '.2f'),
     'lane_margin_m': ('lane margin', 'm', '.3f'),
+    'cone_lane_clearance_m': ('smallest cone-lane clearance', 'm', '.3f'),
     'left_lane': ('left lane', '', 'yesno'),
     'left_lane_time_s': ('left lane at', 's', '.2f'),
     # commands
@@ -378,5 +437,5 @@ def _format_value(key: str, value: object, unit: str, fmt: str,
     return f'{text} {unit}' if unit else text
 
 
-__all__ = ['RunInfo', 'RunSeries', 'compute_run_metrics', 'first_exceedance_time',
+__all__ = ['RunInfo', 'RunSeries', 'compute_run_metrics', 'cone_lane_check', 'first_exceedance_time',
            'format_summary', 'lane_margin', 'max_abs', 'rms']

@@ -91,16 +91,20 @@ def series_from_bag(bag: str | Path) -> tuple[RunSeries, float | None]:
     return _truth_series(run), (run.onsets[0] if run.onsets else None)
 
 
-def _truth_series(run: RecordedRun) -> RunSeries:
+def _truth_series(run: RecordedRun, positions: bool = False) -> RunSeries:
+    """The ground-truth series; ``positions``: with the CG's map x, y from the true odometry
+    (for the cone-lane check, ftc_tools.metrics)."""
     truth = topics.GROUND_TRUTH_PATH_MEASUREMENT
     odom = topics.GROUND_TRUTH_ODOM
     vx = run.series(truth, lambda m: m.longitudinal_speed)
+    x = run.series(odom, lambda m: m.pose.pose.position.x) if positions else None
+    y = run.series(odom, lambda m: m.pose.pose.position.y) if positions else None
     return RunSeries(t=run.t, lateral_offset=run.series(truth, lambda m: m.lateral_offset),
                      heading_error=run.series(truth, lambda m: m.heading_error),
                      sideslip=run.series(odom, lambda m: math.atan2(m.twist.twist.linear.y,
                                                                     m.twist.twist.linear.x)),
                      yaw_rate=run.series(odom, lambda m: m.twist.twist.angular.z),
-                     reference_yaw_rate=vx * run.series(truth, lambda m: m.curvature))
+                     reference_yaw_rate=vx * run.series(truth, lambda m: m.curvature), x=x, y=y)
 
 
 def metrics_from_bag(bag: str | Path, scenario, configuration: str, wall_time_s: float | None,
@@ -111,14 +115,20 @@ def metrics_from_bag(bag: str | Path, scenario, configuration: str, wall_time_s:
 
 def metrics_from_run(run, scenario, configuration: str, wall_time_s: float | None) -> dict:
     """metrics.json content from a run's recorded topics (a RecordedRun, or the headless
-    runner's in-memory equivalent with the same ``rows``, ``fault_events``, ``t``)."""
+    runner's in-memory equivalent with the same ``rows``, ``fault_events``, ``t``).
+
+    On a path with cone lanes (the ISO 3888-1 track) the road-exit check follows the cones
+    where they cover the car's x (ftc_tools.metrics module docstring, docs/equations.md 2.8)."""
+    from ftc_common.paths import cone_lanes
     from ftc_common.vehicle import load_vehicle_params
 
     vehicle = load_vehicle_params(scenario.vehicle, scenario.vehicle_overrides)
+    lanes = cone_lanes(scenario.make_path())
     info = RunInfo(scenario=scenario.name, configuration=configuration, seed=scenario.seed,
                    lane_width_m=scenario.lane_width_m, vehicle_width_m=float(vehicle.width),
-                   fault_onset_s=run.onsets[0] if run.onsets else None, wall_time_s=wall_time_s)
-    truth = _truth_series(run)
+                   fault_onset_s=run.onsets[0] if run.onsets else None, wall_time_s=wall_time_s,
+                   cone_lanes=lanes)
+    truth = _truth_series(run, positions=bool(lanes))
     metrics = compute_run_metrics(truth, info)
     metrics.update(command_metrics(run))
     metrics.update(estimate_metrics(run, truth, vehicle, scenario))
