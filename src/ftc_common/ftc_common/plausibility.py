@@ -180,7 +180,7 @@ _CMD = ("front_steer", "yaw_moment")
 READS: dict[str, dict[str, tuple[str, ...] | Callable[[Mapping[str, Any]], tuple[str, ...]]]] = {
     # the latched reference path is checked as a whole when it is rebuilt
     # (ftc_common.reference_path.path_from_poses: finite, ordered, drivable), not per period
-    "path_tracker": {"odom": _ODOM},
+    "path_tracker": {"odom": _ODOM[:6]},      # the pose and the planar velocity
     "observer": {
         "path": _PATH_SEED000, "imu": _YAW_RATE, "actuators": ("rear_steer_angle",), "cmd": _CMD,
     },

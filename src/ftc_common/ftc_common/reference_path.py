@@ -100,10 +100,23 @@ def poses_from_message(msg: Any) -> tuple[PathPoses, bool]:
     return PathPoses(values[:, 0], values[:, 1], 2.0 * np.arctan2(z, w)), has_headings
 
 
+#: the last few messages rebuilt, with their paths (by identity: a message is not changed
+#: once published; the headless runner hands every run of a scenario the same one)
+_REBUILT: list[tuple[Any, Path]] = []
+_REBUILT_KEEP = 8
+
+
 def path_from_message(msg: Any) -> Path:
-    """The :class:`Path` a nav_msgs/Path describes (:func:`path_from_poses`)."""
+    """The :class:`Path` a nav_msgs/Path describes (:func:`path_from_poses`); the same message
+    object again gives the same (immutable) Path without rebuilding it."""
+    for seen, path in _REBUILT:
+        if seen is msg:
+            return path
     poses, has_headings = poses_from_message(msg)
-    return path_from_poses(poses.x, poses.y, poses.heading if has_headings else None)
+    path = path_from_poses(poses.x, poses.y, poses.heading if has_headings else None)
+    _REBUILT.append((msg, path))
+    del _REBUILT[:-_REBUILT_KEEP]
+    return path
 
 
 def _chord_headings(x: FloatArray, y: FloatArray) -> FloatArray:

@@ -7,6 +7,8 @@ rclpy messages, stand-ins and a bag's messages (same field names).
 """
 from __future__ import annotations
 
+from math import atan2 as _atan2
+
 import numpy as np
 
 from ftc_common.design_model import DesignParams
@@ -19,7 +21,9 @@ from ftc_common.validation import finite
 from ftc_common.vehicle import vehicle_params
 from ftc_controller.baseline import BaselineParams
 from ftc_controller.front_nominal import FrontNominalParams
-from ftc_controller.path_tracker import PathTracker, PathTrackerParams
+from ftc_common.reference_path import PathFromPosesError, path_measurement_fields
+from ftc_common.validation import InvalidInput
+from ftc_controller.path_tracker import PathTracker, PathTrackerParams, ground_speed
 from ftc_controller.rear_steer import RearSteerParams
 from ftc_controller.smc import SlidingModeController, SmcParams
 
@@ -214,9 +218,6 @@ def _front_nominal_stage_step(built, p, i) -> dict:
 
 
 def _rear_steer_stage_step(built, p, i) -> dict:
-    from ftc_common.reference_path import PathFromPosesError
-    from ftc_common.validation import InvalidInput
-
     controller, paths = built
     try:
         path = paths(i["route"])
@@ -227,20 +228,18 @@ def _rear_steer_stage_step(built, p, i) -> dict:
 
 
 def path_tracker_step(tracker, odom) -> dict:
-    """PathMeasurement fields of period k: the odometry pose projected on the tracked path."""
-    from ftc_common.reference_path import path_measurement_fields
-    from ftc_controller.path_tracker import ground_speed
-
-    x, y, heading, vx, vy, _ = pose_from_odometry(odom)
+    """PathMeasurement fields of period k: the odometry pose projected on the tracked path
+    (the pose, heading = 2 atan2(z, w), and the planar velocity: what READS declares)."""
+    pose, twist = odom.pose.pose, odom.twist.twist.linear
+    q = pose.orientation
+    x, y, heading = pose.position.x, pose.position.y, 2.0 * _atan2(q.z, q.w)
+    vx, vy = twist.x, twist.y
     finite(x, y, heading, vx, vy)
     proj = tracker.track(x, y, heading)
     return path_measurement_fields(proj, ground_speed(vx, vy), tracker.reference_speed)
 
 
 def _path_tracker_stage_step(tracker, p, i) -> dict:
-    from ftc_common.reference_path import PathFromPosesError
-    from ftc_common.validation import InvalidInput
-
     try:
         tracker.use(i["route"])
     except PathFromPosesError as err:

@@ -169,11 +169,25 @@ def _pose_stamped() -> SimpleNamespace:
                pose=_ns(position=_ns(x=0.0, y=0.0, z=0.0), orientation=_ns(x=0.0, y=0.0, z=0.0, w=1.0)))
 
 
+#: (the path's knots, t) -> its reference path message: a campaign runs each base scenario's
+#: path many times, and building the 3,000-4,000 poses cost 20-70 ms a run
+_ROUTES: dict[tuple, SimpleNamespace] = {}
+
+
 def reference_path_message(path: Any, t: float = 0.0) -> SimpleNamespace:
     """The simulator node's /reference/path (published once, at the start): a nav_msgs/Path
-    stand-in filled by the same code (:func:`vehicle_sim.sim_io.fill_reference_path`)."""
+    stand-in filled by the same code (:func:`vehicle_sim.sim_io.fill_reference_path`); the
+    same one for every run of a built-in path (stand-ins are not changed once made)."""
+    knots = path.knots()
+    key = (knots.x.tobytes(), knots.y.tobytes(), knots.heading.tobytes(), t)
+    if key in _ROUTES:
+        return _ROUTES[key]
     msg = _ns(header=_ns(stamp=time_stamp(t), frame_id=''), poses=[])
-    return sim_io.fill_reference_path(msg, path, _pose_stamped)
+    msg = sim_io.fill_reference_path(msg, path, _pose_stamped)
+    if len(_ROUTES) >= 16:
+        _ROUTES.clear()
+    _ROUTES[key] = msg
+    return msg
 
 
 def _fault_event(spec: Any, active: bool, t: float) -> SimpleNamespace:
