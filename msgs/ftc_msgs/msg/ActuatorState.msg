@@ -5,4 +5,4 @@ float64 front_steer_rate    # d_f_dot [rad/s]
 float64 rear_steer_angle    # d_r [rad]: rear road-wheel angle, left (CCW) positive
 float64 rear_steer_rate     # d_r_dot [rad/s]
 WheelValues wheel_speed     # omega_i [rad/s]: wheel spin rate, positive rolling forward
-WheelValues applied_torque  # T_i [N m]: torque the motor delivers after lag, limits and faults, driving positive
+WheelValues applied_torque  # T_i [N m]: the motor's torque estimate (delivered torque after lag, limits and faults, as its inverter estimates it; the simulator adds its motor_torque sensor channel), driving positive

@@ -27,6 +27,8 @@ sensors:                        # vehicle_sim.sensors.SensorConfig: white noise 
   heading_noise_std: 0.002      # [rad] dual-antenna GNSS / INS
   speed_noise_std: 0.02         # [m/s]
   course_noise_std: 0.002       # [rad]
+  motor_torque_noise_std: 4.0   # [N m] inverter torque estimate from phase currents (~1 % of
+                                # the 400 N m rating); the detectors read it, not the true torque
 faults:                         # kind: weight, targets, magnitude range (vehicle_sim.faults)
   front_steer_gain:             # applied angle = magnitude * command
     weight: 1.0

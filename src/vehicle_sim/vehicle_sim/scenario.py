@@ -64,8 +64,8 @@ from vehicle_sim.faults import FAULT_KINDS, FaultSpec
 #: Controller configurations a scenario may ask for (later packages implement them).
 CONTROLLER_CONFIGS: Final = ("nominal", "no_ftc", "passive_ftc", "active_ftc", "combined_ftc")
 #: Sensor channels of vehicle_sim.sensors.SensorConfig (used when that module is not present).
-SENSOR_CHANNELS: Final = ("yaw_rate", "accel", "wheel_speed", "steer_angle", "position",
-                          "heading", "speed")
+SENSOR_CHANNELS: Final = ("yaw_rate", "accel", "wheel_speed", "steer_angle", "steer_rate",
+                          "position", "heading", "speed", "course", "motor_torque")
 
 _NAME_RE: Final = re.compile(r"^[A-Za-z0-9_.\-]+$")
 _FAULT_KEYS: Final = ("kind", "target", "magnitude", "onset_s", "end_s", "frequency_hz",

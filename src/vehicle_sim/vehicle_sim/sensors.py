@@ -4,12 +4,16 @@ One :class:`SensorConfig` field pair per channel, ``<channel>_noise_std`` (stand
 and ``<channel>_bias`` (constant offset), in the channel's unit; zeros (the defaults) give the
 exact truth. Channels: ``yaw_rate`` [rad/s], ``accel`` [m/s^2] (ax and ay), ``wheel_speed``
 [rad/s] (all four), ``steer_angle`` [rad] (front and rear), ``steer_rate`` [rad/s] (front and
-rear), ``position`` [m] (x and y), ``heading`` [rad], ``speed`` [m/s]. docs/equations.md 1.11
-sizes the seed-000 boundary layers at ~3x typical noise (gyro, heading, RTK position).
+rear), ``position`` [m] (x and y), ``heading`` [rad], ``speed`` [m/s], ``course`` [rad],
+``motor_torque`` [N m] (all four: the inverters' torque estimate from phase currents, not the
+torque the motors truly deliver). docs/equations.md 1.11 sizes the seed-000 boundary layers at
+~3x typical noise (gyro, heading, RTK position).
 
 Every :meth:`Sensors.measure` call draws the same number of normal variates in a fixed order,
 whatever the configuration, so one channel's noise realisation does not change when another
-channel's standard deviation does.
+channel's standard deviation does. The motor torques come from a stream of their own
+(``default_rng([seed, 1])``), added after the others existed: every other channel's
+realisation of a seed is what it was before the torque channel.
 """
 from __future__ import annotations
 
@@ -25,7 +29,7 @@ from ftc_common.angles import wrap_angle
 FloatArray = NDArray[np.float64]
 
 CHANNELS = ("yaw_rate", "accel", "wheel_speed", "steer_angle", "steer_rate", "position",
-            "heading", "speed")
+            "heading", "speed", "course", "motor_torque")
 
 
 @dataclass(frozen=True)
@@ -50,6 +54,8 @@ class SensorConfig:
     course_bias: float = 0.0
     speed_noise_std: float = 0.0        # [m/s]
     speed_bias: float = 0.0             # [m/s]
+    motor_torque_noise_std: float = 0.0  # [N m] each wheel motor's torque estimate
+    motor_torque_bias: float = 0.0       # [N m]
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -79,6 +85,8 @@ class Measurement:
     heading: float             # [rad] wrapped to [-pi, pi)
     speed: float               # [m/s] ground speed (PlantTruth.speed)
     course: float = 0.0        # [rad] direction of the ground velocity (heading + sideslip), GNSS
+    #: [N m] the motors' torque estimates (WHEELS order; the true applied torque + noise)
+    applied_torque: FloatArray | None = None
 
 
 #: Normal variates per sample: yaw 1, accel 2, wheels 4, steer angles 2, steer rates 2,
@@ -95,6 +103,8 @@ class Sensors:
         self.config = config
         self._rng = np.random.default_rng(seed)
         c = config
+        self._torque_rng = np.random.default_rng([seed, 1])
+        self._torque_std, self._torque_bias = c.motor_torque_noise_std, c.motor_torque_bias
         self._std = np.array(
             [c.yaw_rate_noise_std] + [c.accel_noise_std] * 2 + [c.wheel_speed_noise_std] * 4
             + [c.steer_angle_noise_std] * 2 + [c.steer_rate_noise_std] * 2
@@ -113,6 +123,8 @@ class Sensors:
         e = noise.tolist()
         # A zero-noise channel adds exactly 0.0 (or -0.0), so it reports the truth unchanged.
         heading = truth.heading
+        torque = truth.applied_torque + (self._torque_bias + self._torque_std
+                                         * self._torque_rng.standard_normal(4))
         return frozen_instance(Measurement, {
             't': truth.t,
             'yaw_rate': float(truth.yaw_rate + e[0]),
@@ -128,4 +140,5 @@ class Sensors:
             'heading': wrap_angle(heading + e[13]) if e[13] != 0.0 else heading,
             'speed': float(truth.speed + e[14]),
             'course': wrap_angle(heading + truth.sideslip + e[15]),
+            'applied_torque': torque,
         })

@@ -158,12 +158,13 @@ def _fill_wheels(w: Any, values: Any) -> None:
 
 
 def fill_actuator_state(m: Any, meas: Any, truth: Any) -> Any:
-    """ftc_msgs/ActuatorState: sensed road-wheel angles and rates, wheel speeds; the motor
-    torques as applied (truth: no sensor channel for them yet)."""
+    """ftc_msgs/ActuatorState: sensed road-wheel angles and rates, wheel speeds, and the
+    motors' torque estimates (the delivered torque + the sensors' motor_torque channel)."""
     m.front_steer_angle, m.front_steer_rate = meas.front_steer_angle, meas.front_steer_rate
     m.rear_steer_angle, m.rear_steer_rate = meas.rear_steer_angle, meas.rear_steer_rate
     _fill_wheels(m.wheel_speed, meas.wheel_speed)
-    _fill_wheels(m.applied_torque, truth.applied_torque)
+    _fill_wheels(m.applied_torque, truth.applied_torque if meas.applied_torque is None
+                 else meas.applied_torque)
     return m
 
 
