@@ -266,8 +266,11 @@ def test_cli_bad_input(tmp_path):
 def test_ctrl_c_keeps_the_finished_runs(tmp_path):
     # SIGINT once a few runs have finished: the CLI scores and writes those, exits 130
     out = tmp_path / 'c'
+    # SIGINT as a terminal's Ctrl-C gives it, even when this suite runs as a background job
+    # (which starts with SIGINT ignored, and Python then installs no KeyboardInterrupt)
     proc = _ftc('campaign', '--runs', '200', '--workers', '2', '--seed', '3', '--duration', '5',
-                '--out', str(out), start_new_session=True)
+                '--out', str(out), start_new_session=True,
+                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 180
     lines = []
     while time.monotonic() < deadline:

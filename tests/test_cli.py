@@ -96,9 +96,12 @@ def test_ctrl_c_leaves_a_complete_bag(tmp_path):
     # 20 s circle, which runs 3-5 s of wall time multi-process here): the loop is then
     # stepping whatever the machine's load (a fixed sleep after the bag file appeared was
     # sometimes before the first step, sometimes after a 12 s run had ended)
+    # SIGINT as a terminal's Ctrl-C gives it, even when this suite runs as a background job
+    # (which starts with SIGINT ignored, and Python then installs no KeyboardInterrupt)
     proc = subprocess.Popen([sys.executable, "-m", "ftc_tools.cli", "run", "steady_state_circle",
                              "--config", "nominal", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
     def flushed() -> bool:
         return any(p.stat().st_size > 100_000 for p in (out / "bag").glob("*.mcap"))
