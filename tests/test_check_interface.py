@@ -1,4 +1,4 @@
-"""``scripts/ftc check-interface`` (ftc_tools.check_interface) against a fake vehicle.
+"""``scripts/ftc check-interface`` (ftc_tools.check_interface_node) against a fake vehicle.
 
 The fake vehicle is a node on its own rclpy Context whose publishers are fed from a thread on
 the steady clock (absolute deadlines, so a late wake-up is caught up and the average rate over
@@ -14,7 +14,7 @@ import time
 import pytest
 
 from ftc_common import topics
-from ftc_tools import check_interface
+from ftc_tools import check_interface_node as check_interface
 
 #: listening window per check: long enough that the rate span (first to last arrival, >= 1 s
 #: after discovery, ~0.1-0.3 s on localhost) holds ~100 periods at 100 Hz

@@ -1,8 +1,8 @@
 """Pure algorithm modules must not import rclpy, directly or through what they import.
 
 Glue modules are recognised by name (``*_node``, ``ros_io``, ``recorder``, ``replay``, ``cli``,
-``launch*``, ``bag*``, ``graph``, ``testing`` (the public test harness), ``container`` (nodes
-in one process), ``check_interface`` (joins a live graph)); every other module under src/<pkg>/<pkg>/ must import
+``launch*``, ``bag*``, ``graph``, ``testing`` (the public test harness, ``ros_testing``, and
+its re-export)); every other module under src/<pkg>/<pkg>/ must import
 without pulling rclpy into the interpreter, so offline tools can use it without ROS.
 """
 from __future__ import annotations
@@ -13,11 +13,9 @@ import sys
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
-#: module names that are ROS glue by design (nodes, launch, bags, the CLI, the public test
-#: harness ftc_tools.testing, which starts graphs in-process, ftc_common.container, which runs
-#: nodes in one process, ftc_tools.check_interface, which listens to a live graph)
-GLUE = re.compile(r"(node|nodes|ros|ros_io|launch\w*|bag\w*|recorder|replay|cli|graph|testing|"
-                  r"container|check_interface)$")
+#: module names that are ROS glue by design (nodes, among them ftc_common.container_node and
+#: ftc_tools.check_interface_node, launch, bags, the CLI, the public test harness)
+GLUE = re.compile(r"(node|nodes|ros|ros_io|launch\w*|bag\w*|recorder|replay|cli|graph|testing)$")
 
 
 def pure_modules() -> list[str]:
@@ -50,5 +48,5 @@ def test_pure_modules_do_not_import_rclpy():
 
 def test_glue_rule_recognises_a_node_module():
     # Guard against the rule silently exempting everything.
-    assert GLUE.search("simulator_node") and GLUE.search("ros_io") and GLUE.search("container")
+    assert GLUE.search("simulator_node") and GLUE.search("ros_io") and GLUE.search("container_node")
     assert not GLUE.search("plant") and not GLUE.search("observer")

@@ -22,7 +22,7 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
-            'container = ftc_common.container:main',
+            'container = ftc_common.container_node:main',
         ],
     },
 )

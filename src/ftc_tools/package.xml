@@ -33,7 +33,7 @@
        requirements/system-ros-extra.txt (Debian/Ubuntu python3-sklearn, for fault_monitor,
        pulls it in as well). -->
 
-  <!-- ftc_tools.testing is a pytest plugin (entry point pytest11) shipped to users -->
+  <!-- ftc_tools.ros_testing (public name ftc_tools.testing) is a pytest plugin (entry point pytest11) shipped to users -->
   <!-- distributed (ftc_tools.dask_backend: the dask backend of scripts/ftc campaign) is an
        optional extra, not a dependency: pinned in requirements/cluster.txt, installed by
        scripts/setup with-cluster or on the first use of the backend in the project's venv -->

@@ -24,9 +24,9 @@ setup(
         'console_scripts': [
             'recorder = ftc_tools.recorder:main',
         ],
-        # the ftc_graph fixture of ftc_tools.testing, for users' own integration tests
+        # the ftc_graph fixture of ftc_tools.ros_testing (re-exported as ftc_tools.testing), for users' own integration tests
         'pytest11': [
-            'ftc = ftc_tools.testing',
+            'ftc = ftc_tools.ros_testing',
         ],
     },
 )

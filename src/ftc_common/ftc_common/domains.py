@@ -19,7 +19,7 @@ from pathlib import Path
 DOMAIN_IDS = range(1, 101)
 #: domain ids a user may choose (Fast DDS on Linux: 0..101, ROS 2's documented range)
 VALID_DOMAIN_IDS = range(0, 102)
-_claimed: set[int] = set()      # domains of this process's open graphs (ftc_tools.testing)
+_claimed: set[int] = set()      # domains of this process's open graphs (ftc_tools.ros_testing)
 
 
 def domain_problem(domain: int) -> str | None:

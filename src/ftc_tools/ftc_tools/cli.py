@@ -165,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
                           help="--backend dask: the scheduler of an existing cluster, e.g. "
                                "tcp://host:8786 (default: a local cluster of --workers processes)")
 
-    from ftc_tools.check_interface import DESCRIPTION, add_arguments
+    from ftc_tools.check_interface_node import DESCRIPTION, add_arguments
     add_arguments(sub.add_parser("check-interface", description=DESCRIPTION,
                                  help="check a live vehicle's topics against what the controllers read"))
     report = sub.add_parser(
@@ -691,7 +691,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def cmd_check_interface(args) -> int:
-    from ftc_tools.check_interface import run
+    from ftc_tools.check_interface_node import run
     return run(args.duration, args.config, args.period, args.domain)
 
 

@@ -168,7 +168,7 @@ CONTROLLERS = "controllers"
 @dataclass(frozen=True)
 class Process:
     """One node process of a run: a node's own ``main()``, or a container of several nodes
-    (:mod:`ftc_common.container`) reading each node's parameter file."""
+    (:mod:`ftc_common.container_node`) reading each node's parameter file."""
 
     name: str
     nodes: tuple[NodeSpec, ...]
@@ -178,7 +178,7 @@ class Process:
             return [sys.executable, "-m", self.nodes[0].module, "--ros-args",
                     "--params-file", str(params[self.nodes[0].name])]
         files = [arg for spec in self.nodes for arg in ("--params-file", str(params[spec.name]))]
-        return [sys.executable, "-m", "ftc_common.container", "--name", self.name,
+        return [sys.executable, "-m", "ftc_common.container_node", "--name", self.name,
                 *(f"{spec.module}:{spec.cls}" for spec in self.nodes), "--ros-args", *files]
 
     def describe(self) -> str:

@@ -5,7 +5,7 @@ Each node stays a separate rclpy node with its own name, parameters and topics; 
 process is shared, so messages between them skip a cross-process hop. ``scripts/ftc run``
 groups the controller stages this way by default (``--processes grouped``)::
 
-    python -m ftc_common.container --name controllers \\
+    python -m ftc_common.container_node --name controllers \\
         ftc_observer.observer_node:ObserverNode ftc_controller.smc_node:SmcNode \\
         --ros-args --params-file observer.yaml --params-file smc_controller.yaml
 
@@ -41,7 +41,7 @@ def main(args: list[str] | None = None) -> int:
     from ftc_common.ros_io import make_executor, settle_heap
 
     argv = list(sys.argv if args is None else args)
-    parser = argparse.ArgumentParser(prog="python -m ftc_common.container",
+    parser = argparse.ArgumentParser(prog="python -m ftc_common.container_node",
                                      description="Run several nodes in one process on one executor.")
     parser.add_argument("--name", default="container", help="name of the process in messages")
     parser.add_argument("nodes", nargs="+", metavar="MODULE:CLASS", help="node classes to run")
