@@ -109,6 +109,7 @@ class StageNode(Node):
         self._ticks = None
         self._old_said_ns = -(1 << 62)
         self._last_tick_ns = -(1 << 62)
+        self._max_age_ns = round(self.execution["max_input_age_s"] * 1e9)
         self._done_ns = -1
         self._ok_since_ns = 0
         self.problem = ""
@@ -322,17 +323,16 @@ class StageNode(Node):
             self.hold(stamp)
             return
         used = {k: self._newest[k] for k in (*self._current, *self._previous) if k in self._newest}
-        limit_ns = round(self.execution["max_input_age_s"] * 1e9)
-        old = [(k, now_ns - nanoseconds_from_time(m.header.stamp)) for k, m in used.items()
-               if now_ns - nanoseconds_from_time(m.header.stamp) > limit_ns]
+        ages = {k: now_ns - nanoseconds_from_time(m.header.stamp) for k, m in used.items()}
+        old = [(k, age) for k, age in ages.items() if age > self._max_age_ns]
         if old:
             self.counters["stale"] += 1
             self.counters["held"] += 1
             # said once a second of node time at most (a stalled input is one per tick)
             if now_ns - self._old_said_ns >= 100 * self._period_ns or now_ns < self._old_said_ns:
                 self._old_said_ns = now_ns
-                ages = ", ".join(f"{k} {age * 1e-9:.3f} s" for k, age in old)
-                self._report_error(f"input too old at t={now_ns * 1e-9:.3f} s ({ages}; max_input_age_s "
+                listed = ", ".join(f"{k} {age * 1e-9:.3f} s" for k, age in old)
+                self._report_error(f"input too old at t={now_ns * 1e-9:.3f} s ({listed}; max_input_age_s "
                                    f"{self.execution['max_input_age_s']:g}); holding the last output "
                                    f"({self.counters['stale']} so far)", stamp)
             else:

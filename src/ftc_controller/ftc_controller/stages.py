@@ -71,14 +71,16 @@ def smc_from_params(p: dict) -> SlidingModeController:
     return SlidingModeController(design, dataclass_from_params(SmcParams, p), period=p["period"])
 
 
+def planar_pose(odom) -> tuple[float, float, float, float, float]:
+    """(x, y, heading, vx, vy) of a nav_msgs/Odometry (planar, heading = 2 atan2(z, w))."""
+    pose, v = odom.pose.pose, odom.twist.twist.linear
+    q = pose.orientation
+    return pose.position.x, pose.position.y, 2.0 * _atan2(q.z, q.w), v.x, v.y
+
+
 def pose_from_odometry(odom) -> tuple[float, float, float, float, float, float]:
-    """(x, y, heading, vx, vy, yaw_rate) of a nav_msgs/Odometry (planar, heading from z/w)."""
-    import math
-    q = odom.pose.pose.orientation
-    heading = 2.0 * math.atan2(q.z, q.w)
-    t = odom.twist.twist
-    return (odom.pose.pose.position.x, odom.pose.pose.position.y, heading,
-            t.linear.x, t.linear.y, t.angular.z)
+    """(x, y, heading, vx, vy, yaw_rate) of a nav_msgs/Odometry (:func:`planar_pose` + yaw rate)."""
+    return (*planar_pose(odom), odom.twist.twist.angular.z)
 
 
 def projection_from_measurement(path):
@@ -230,10 +232,7 @@ def _rear_steer_stage_step(built, p, i) -> dict:
 def path_tracker_step(tracker, odom) -> dict:
     """PathMeasurement fields of period k: the odometry pose projected on the tracked path
     (the pose, heading = 2 atan2(z, w), and the planar velocity: what READS declares)."""
-    pose, twist = odom.pose.pose, odom.twist.twist.linear
-    q = pose.orientation
-    x, y, heading = pose.position.x, pose.position.y, 2.0 * _atan2(q.z, q.w)
-    vx, vy = twist.x, twist.y
+    x, y, heading, vx, vy = planar_pose(odom)
     finite(x, y, heading, vx, vy)
     proj = tracker.track(x, y, heading)
     return path_measurement_fields(proj, ground_speed(vx, vy), tracker.reference_speed)

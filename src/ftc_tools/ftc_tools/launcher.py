@@ -123,8 +123,8 @@ def write_params(out_dir: Path, scenario, config: Configuration,
     per_node[GATE.name].update(dict(overrides.get(GATE.name, {})))
     if execution not in ("lockstep", "timed"):
         raise ValueError(f"execution {execution!r}: allowed values are lockstep, timed")
-    from ftc_common.node_config import config_defaults as _defaults
-    timed = {**_defaults("ftc_common", "stage_execution.yaml", "stage_execution"),
+    from ftc_common.node_config import config_defaults
+    timed = {**config_defaults("ftc_common", "stage_execution.yaml", "stage_execution"),
              "execution": execution, "timed_period_s": float(scenario.control_period_s)}
     for spec in config.nodes:
         values = {"use_sim_time": True, **{k: from_scenario[k] for k in spec.scenario_params}, **spec.params}
@@ -132,7 +132,6 @@ def write_params(out_dir: Path, scenario, config: Configuration,
         per_node[spec.name] = values
     # Write each node's complete parameter set (its config defaults, then this run's values),
     # so the run directory documents exactly what ran, whatever the defaults become later.
-    from ftc_common.node_config import config_defaults
     for spec in (SIMULATOR, RECORDER, GATE, *config.nodes):
         per_node[spec.name] = {**config_defaults(spec.package, spec.config_file, spec.name),
                                **per_node[spec.name]}
