@@ -219,14 +219,25 @@ def test_a_subscriber_receives_the_readable_part_of_a_truncated_bag(ros_context,
     run, readable = bad["truncated"]
     node = Node("bad_bag_listener", context=ros_context)
     stamps = []
-    node.create_subscription(PathMeasurement, TOPIC, lambda m: stamps.append(
+    sub = node.create_subscription(PathMeasurement, TOPIC, lambda m: stamps.append(
         m.header.stamp.sec * 10**9 + m.header.stamp.nanosec), qos_for(TOPIC))
     executor = make_executor(ros_context)
     executor.add_node(node)
+    # paused until this listener has matched the replay (the replay waits only 1 s for a
+    # subscriber: under load the listener missed the whole replay once), as test_replay does
     proc = subprocess.Popen([sys.executable, "-m", "ftc_tools.cli", "replay", str(run / "bag"),
-                             "--rate", "10", "--topics", TOPIC],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--rate", "10", "--topics", TOPIC, "--start-paused"],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
+        deadline = time.monotonic() + 30.0
+        while sub.get_publisher_count() == 0 and time.monotonic() < deadline and proc.poll() is None:
+            executor.spin_once(timeout_sec=0.02)
+        settle = time.monotonic() + 0.3            # the writer's side of the match too
+        while time.monotonic() < settle:
+            executor.spin_once(timeout_sec=0.02)
+        if proc.poll() is None:
+            proc.stdin.write("\n")
+            proc.stdin.flush()
         deadline = time.monotonic() + 30.0
         while len(stamps) < readable[TOPIC] and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.005)
