@@ -47,6 +47,7 @@ import math
 from typing import Any, Final
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
@@ -141,23 +142,34 @@ def coefficients(p: DesignParams, vx: float, v_min: float = V_MIN) -> Coefficien
     """
     if not math.isfinite(vx):
         raise ValueError(f'vx must be finite, got {vx!r}')
-    v = max(float(vx), v_min)
-    m, iz, lf, lr, cf, cr = p.m, p.Iz, p.lf, p.lr, p.Cf, p.Cr
+    a1, a2, a3, a4, b1, b2, b3, v, b4, b5 = coefficients_kernel(
+        p.m, p.Iz, p.lf, p.lr, p.Cf, p.Cr, float(vx), v_min)
     # Called several times per control period: filled in like Coefficients(...) would, without
     # the per-field object.__setattr__ of the frozen dataclass's __init__ (same fields/values).
     out = object.__new__(Coefficients)
-    out.__dict__.update(
-        a1=-(cf + cr) / (m * v),
-        a2=-(1.0 + (cf * lf - cr * lr) / (m * v * v)),
-        a3=(cr * lr - cf * lf) / iz,
-        a4=-(cf * lf * lf + cr * lr * lr) / (iz * v),
-        b1=cf / (m * v),
-        b2=cf * lf / iz,
-        b3=1.0 / iz,
-        vx=v,
-        b4=cr / (m * v),
-        b5=-cr * lr / iz)
+    out.__dict__.update(a1=a1, a2=a2, a3=a3, a4=a4, b1=b1, b2=b2, b3=b3, vx=v, b4=b4, b5=b5)
     return out
+
+
+@njit(cache=True)
+def coefficients_kernel(m: float, iz: float, lf: float, lr: float, cf: float, cr: float,
+                        vx: float, v_min: float) -> tuple[float, float, float, float, float,
+                                                          float, float, float, float, float]:
+    """:func:`coefficients` as a compiled kernel (callable from other numba kernels):
+    (a1, a2, a3, a4, b1, b2, b3, vx, b4, b5) at max(vx, v_min) of the design model
+    (m, Iz, lf, lr, Cf, Cr) (eq 11 from eqs 6, 7; docs/equations.md 4.3 item 1). The caller
+    checks that vx is finite."""
+    v = max(vx, v_min)
+    return (-(cf + cr) / (m * v),
+            -(1.0 + (cf * lf - cr * lr) / (m * v * v)),
+            (cr * lr - cf * lf) / iz,
+            -(cf * lf * lf + cr * lr * lr) / (iz * v),
+            cf / (m * v),
+            cf * lf / iz,
+            1.0 / iz,
+            v,
+            cr / (m * v),
+            -cr * lr / iz)
 
 
 def f(x: FloatArray, rho: float, c: Coefficients) -> FloatArray:
