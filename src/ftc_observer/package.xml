@@ -12,6 +12,7 @@
   <exec_depend>ftc_common</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
 
   <test_depend>ftc_controller</test_depend>

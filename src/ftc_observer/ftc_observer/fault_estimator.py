@@ -44,7 +44,11 @@ against switching chatter, discretised exactly at the period: g_f += (1 - exp(-d
 
 Units of g_hat are those of x_dot: [rad/s, rad/s^2, rad/s, m/s]. The estimate is the
 disturbance level at the control level, not the physical fault size [paper]: a yaw moment
-disturbance M_d appears as g_hat[1] = M_d/Iz. Pure numpy, no ROS.
+disturbance M_d appears as g_hat[1] = M_d/Iz.
+
+The period step runs in the numba kernel :func:`ftc_observer.fault_estimator_kernel.tde_step`
+(history, filter state and constants in float64 arrays owned by the estimator). Pure
+numpy/numba, no ROS.
 """
 from __future__ import annotations
 
@@ -52,11 +56,13 @@ from dataclasses import dataclass
 import math
 from typing import Optional
 
-from ftc_common.design_model import coefficients, DesignParams, V_MIN
+from ftc_common.design_model import DesignParams, V_MIN
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from ftc_common.params import param
 from ftc_common.filters import lag_gain
+from ftc_observer import fault_estimator_kernel as K
+from ftc_observer.fault_estimator_kernel import tde_step
 
 FloatArray = NDArray[np.float64]
 
@@ -100,23 +106,26 @@ class TimeDelayEstimator:
         self.params = params
         self.period = float(period)
         self._alpha = lag_gain(self.period, params.lowpass_tau)   # 1: filter off
+        k = np.zeros(K.N_CONST)
+        k[K.K_DESIGN:K.K_DESIGN + 6] = (design.m, design.Iz, design.lf, design.lr, design.Cf,
+                                        design.Cr)
+        k[K.K_V_MIN] = params.v_min
+        k[K.K_PERIOD] = self.period
+        k[K.K_ALPHA] = self._alpha
+        k[K.K_INJECTION] = params.form == 'injection'
+        self._consts = k
+        self._state = np.zeros(K.N_STATE)
         self.reset()
 
     def reset(self) -> None:
         """Forget the history and the filter state (the next estimates are zeros again)."""
-        # (x_hat, vx, rho) of the previous sample and x_hat of the one before it (float lists)
-        self._prev: Optional[tuple[list[float], float, float]] = None
-        self._prev2: Optional[list[float]] = None
-        # rear road-wheel angles d_r of the previous sample and of the one before it
-        self._rear_prev = 0.0
-        self._rear_prev2 = 0.0
-        self._g: Optional[list[float]] = None
+        self._state[:] = 0.0
         self.invalid_inputs = 0
 
     @property
     def ready(self) -> bool:
         """True once the estimator has produced a (non-placeholder) estimate."""
-        return self._g is not None
+        return bool(self._state[K.S_HAS_G] != 0.0)
 
     def step(self, x_hat: ArrayLike, vx: float, rho: float, u_prev: ArrayLike,
              injection: Optional[ArrayLike] = None, *, rear_steer: float = 0.0) -> FloatArray:
@@ -137,51 +146,24 @@ class TimeDelayEstimator:
         rear = float(rear_steer)
         if x.shape != (4,) or u.shape != (2,):
             raise ValueError(f'x_hat needs 4 and u_prev 2 entries, got {x.shape}, {u.shape}')
-        inj = None
+        i0 = i1 = i2 = i3 = 0.0
         if self.params.form == 'injection':
             if injection is None:
                 raise ValueError("form 'injection' needs the observer's injection")
             inj = np.asarray(injection, dtype=float).reshape(-1)
             if inj.shape != (4,):
                 raise ValueError(f'injection needs 4 entries, got {inj.shape}')
-        xl = x.tolist()
+            i0, i1, i2, i3 = inj.tolist()
+        x0, x1, x2, x3 = x.tolist()
         u0, u1 = u.tolist()
-        isfinite = math.isfinite
-        finite = (all(isfinite(v) for v in xl) and isfinite(u0) and isfinite(u1)
-                  and isfinite(vx) and isfinite(rho) and isfinite(rear)
-                  and (inj is None or bool(np.all(np.isfinite(inj)))))
-        if not finite:
+        if not tde_step(self._state, self._consts, x0, x1, x2, x3, float(vx), float(rho), u0,
+                        u1, rear, i0, i1, i2, i3):
             self.invalid_inputs += 1
-            return self._output()
-        raw: Optional[list[float]] = None
-        if inj is not None:
-            raw = inj.tolist()
-        elif self._prev is not None and self._prev2 is not None:
-            (b, g, psi, e), vx1, rho1 = self._prev
-            c = coefficients(self.design, vx1, self.params.v_min)
-            b2, g2, psi2, e2 = self._prev2
-            dt = self.period
-            # (x1 - x2)/dt - f(x1, rho1, c) - B(c) @ u, B(c) @ u = [b1*u0, b2*u0 + b3*u1, 0, 0]
-            raw = [(b - b2) / dt - (c.a1 * b + c.a2 * g) - c.b1 * u0,
-                   (g - g2) / dt - (c.a3 * b + c.a4 * g) - (c.b2 * u0 + c.b3 * u1),
-                   (psi - psi2) / dt - (g - c.vx * rho1),
-                   (e - e2) / dt - c.vx * (psi + b)]
-            if self._rear_prev != 0.0 or self._rear_prev2 != 0.0:
-                # - B_rear(c)*mean(d_r), B_rear = [b4, b5, 0, 0]
-                rear_mean = 0.5 * (self._rear_prev2 + self._rear_prev)
-                raw[0] = raw[0] - c.b4 * rear_mean
-                raw[1] = raw[1] - c.b5 * rear_mean
-        self._prev2 = None if self._prev is None else self._prev[0]
-        self._prev = (xl, float(vx), float(rho))
-        self._rear_prev2, self._rear_prev = self._rear_prev, rear
-        if raw is not None:
-            a = self._alpha
-            self._g = raw if self._g is None else [gi + a * (ri - gi)
-                                                   for gi, ri in zip(self._g, raw)]
         return self._output()
 
     def _output(self) -> FloatArray:
-        return np.zeros(4) if self._g is None else np.array(self._g)
+        # zeros until ready (the kernel leaves S_G at 0 until the first estimate)
+        return self._state[K.S_G:K.S_G + 4].copy()
 
 
 __all__ = ['TDE_FORMS', 'TdeParams', 'TimeDelayEstimator']

@@ -62,7 +62,9 @@ value; at 10 ms and the 0.5 rad/s rear rate limit it is at most 5 mrad, ~0.2 rad
 yaw acceleration, away from the interval mean). The default 0.0 (front-steer-only
 vehicle) leaves every result bit for bit as without the argument.
 
-Pure numpy/scipy, no ROS.
+The period step runs in the numba kernel :func:`ftc_observer.smo_kernel.smo_step` (state and
+constants in float64 arrays owned by the observer); H is designed here (scipy) and cached per
+speed bin. Pure numpy/scipy/numba, no ROS.
 """
 from __future__ import annotations
 
@@ -75,6 +77,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 import scipy.signal
 from ftc_common.params import param
+from ftc_observer import smo_kernel as K
+from ftc_observer.smo_kernel import smo_step
 
 FloatArray = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
@@ -264,46 +268,55 @@ class SlidingModeObserver:
         if np.any(self._mu_min > self.mu_max):
             raise ValueError(f'mu_min {params.mu_min} exceeds mu_max = '
                              f'{tuple(self.mu_max)} at dt_sub = {self.dt_sub:g} s')
+        # H per speed bin, C-contiguous float64 (4, 3) as smo_step takes it
         self._gains: dict[int, FloatArray] = {}
-        # The per-substep loop runs on Python floats (3- and 4-vectors: numpy's per-call cost
-        # dominates); these are the same numbers as the arrays above, as float tuples.
-        self._gain_rows: dict[int, tuple[tuple[float, ...], ...]] = {}
-        self._consts = (*self._xi1.tolist(), *self._xi0.tolist(), *self._k.tolist(),
-                        *self._mu_min.tolist(), *self.mu_max.tolist(),
-                        params.switching == 'componentwise', params.mu_law == 'plestan',
-                        params.measurement_hold == 'foh',
-                        params.injection_map == 'steering_matched', params.xi1_norm,
-                        params.v_min, self.substeps, self.dt_sub)
+        k = np.zeros(K.N_CONST)
+        k[K.K_XI1:K.K_XI1 + 3] = self._xi1
+        k[K.K_XI0:K.K_XI0 + 3] = self._xi0
+        k[K.K_K:K.K_K + 3] = self._k
+        k[K.K_MU_MIN:K.K_MU_MIN + 3] = self._mu_min
+        k[K.K_MU_MAX:K.K_MU_MAX + 3] = self.mu_max
+        k[K.K_COMPONENTWISE] = params.switching == 'componentwise'
+        k[K.K_PLESTAN] = params.mu_law == 'plestan'
+        k[K.K_FOH] = params.measurement_hold == 'foh'
+        k[K.K_STEERING_MATCHED] = params.injection_map == 'steering_matched'
+        k[K.K_XI1_NORM] = params.xi1_norm
+        k[K.K_V_MIN] = params.v_min
+        k[K.K_SUBSTEPS] = self.substeps
+        k[K.K_DT_SUB] = self.dt_sub
+        k[K.K_DESIGN:K.K_DESIGN + 6] = (design.m, design.Iz, design.lf, design.lr, design.Cf,
+                                        design.Cr)
+        self._consts = k
+        self._state = np.zeros(K.N_STATE)
         self.invalid_inputs = 0
         self.reset(x0)
 
     def reset(self, x0: Optional[ArrayLike] = None) -> None:
         """Forget the history; the next step() initialises from x0 (or [0, y] if None)."""
-        self._x0 = None if x0 is None else _as_vector('x0', x0, 4).copy()
-        # state as float lists [beta, gamma, psi, e], [gamma, psi, e] (see __init__)
-        self._x: Optional[list[float]] = None
-        self._y_prev = [0.0, 0.0, 0.0]
-        self._rho_prev = 0.0
-        self._rear_prev = 0.0
-        self._e_prev = [0.0, 0.0, 0.0]
-        self._mu = np.clip(np.asarray(self.params.mu0, dtype=float), self._mu_min,
-                           self.mu_max).tolist()
+        start = None if x0 is None else _as_vector('x0', x0, 4)
+        state = self._state
+        state[:] = 0.0
+        if start is not None:
+            state[K.S_X0:K.S_X0 + 4] = start
+            state[K.S_HAS_X0] = 1.0
+        state[K.S_MU:K.S_MU + 3] = np.clip(np.asarray(self.params.mu0, dtype=float),
+                                           self._mu_min, self.mu_max)
         self._last: Optional[ObserverOutput] = None
         self.invalid_inputs = 0
 
-    def _bin(self, vx: float) -> int:
+    def _gain(self, vx: float) -> FloatArray:
         p = self.params
         index = round(max(vx, p.v_min) / p.speed_bin)
-        if index not in self._gains:
+        h = self._gains.get(index)
+        if h is None:
             c = coefficients(self.design, max(index * p.speed_bin, p.v_min), p.v_min)
-            h = output_injection_gain(c, p.poles)
+            h = np.ascontiguousarray(output_injection_gain(c, p.poles), dtype=float)
             self._gains[index] = h
-            self._gain_rows[index] = tuple(tuple(row) for row in h.tolist())
-        return index
+        return h
 
     def gain(self, vx: float) -> FloatArray:
         """Output-injection gain H (4x3) used at speed vx (per speed bin, cached; a copy)."""
-        return self._gains[self._bin(vx)].copy()
+        return self._gain(vx).copy()
 
     def step(self, y: ArrayLike, vx: float, rho: float, u_prev: ArrayLike, *,
              rear_steer: float = 0.0) -> ObserverOutput:
@@ -330,108 +343,17 @@ class SlidingModeObserver:
             if self._last is None:
                 raise ValueError('the first observer sample must be finite')
             return self._last
-        rho = float(rho)
-        if self._x is None:
-            x = self._x0.tolist() if self._x0 is not None else [0.0, y0, y1, y2]
-            self._x = x
-            self._y_prev, self._rho_prev, self._rear_prev = yl, rho, rear
-            self._e_prev = [x[1] - y0, x[2] - y1, x[3] - y2]
-            return self._publish(x, yl, [0.0, 0.0, 0.0, 0.0])
-        xi1_0, xi1_1, xi1_2, xi0_0, xi0_1, xi0_2, k0, k1, k2, lo0, lo1, lo2, hi0, hi1, hi2, \
-            componentwise, plestan, foh, steering_matched, xi1_norm, v_min, n, dt = self._consts
-        c = coefficients(self.design, vx, v_min)
-        (h00, h01, h02), (h10, h11, h12), (h20, h21, h22), (h30, h31, h32) = \
-            self._gain_rows[self._bin(vx)]
-        # Gamma of injection_map(): C' with Gamma[0, 0] = b1/b2 ('steering_matched') or 0
-        g00 = c.b1 / c.b2 if steering_matched else 0.0
-        # B(c) @ u = [b1*u0, b2*u0 + b3*u1, 0, 0]
-        known0 = c.b1 * u0
-        known1 = c.b2 * u0 + c.b3 * u1
-        yp0, yp1, yp2 = self._y_prev
-        rho_p, rear_p = self._rho_prev, self._rear_prev
-        # Known rear-steer input (4.3 item 1); skipped when the rear axle does not steer, so a
-        # front-steer-only run computes exactly what it did before the argument existed.
-        with_rear = rear != 0.0 or rear_p != 0.0
-        b4, b5 = c.b4, c.b5
-        a1, a2, a3, a4, v = c.a1, c.a2, c.a3, c.a4, c.vx
-        mu0, mu1, mu2 = self._mu
-        ep0, ep1, ep2 = self._e_prev
-        x0, x1, x2, x3 = self._x
-        s0 = s1 = s2 = s3 = 0.0
-        e0 = e1 = e2 = 0.0
-        dy0, dy1, dy2, drho, drear = y0 - yp0, y1 - yp1, y2 - yp2, rho - rho_p, rear - rear_p
-        for j in range(n):
-            if foh:
-                w = (j + 0.5) / n  # sample at the substep midpoint
-                yj0 = yp0 + w * dy0
-                yj1 = yp1 + w * dy1
-                yj2 = yp2 + w * dy2
-                rho_j = rho_p + w * drho
-                rear_j = rear_p + w * drear
-            else:
-                yj0, yj1, yj2, rho_j, rear_j = y0, y1, y2, rho, rear
-            e0 = x1 - yj0
-            e1 = x2 - yj1
-            e2 = x3 - yj2
-            # lambda_y of eq 13: componentwise sat (Issue C) or the printed vector-norm form
-            if componentwise:  # -mu*clip(e_y/xi1, -1, 1)
-                r0, r1, r2 = e0 / xi1_0, e1 / xi1_1, e2 / xi1_2
-                l0 = -mu0 * (1.0 if r0 > 1.0 else -1.0 if r0 < -1.0 else r0)
-                l1 = -mu1 * (1.0 if r1 > 1.0 else -1.0 if r1 < -1.0 else r1)
-                l2 = -mu2 * (1.0 if r2 > 1.0 else -1.0 if r2 < -1.0 else r2)
-            else:
-                den = max(math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), xi1_norm)
-                l0 = -mu0 * e0 / den
-                l1 = -mu1 * e1 / den
-                l2 = -mu2 * e2 / den
-            # injection -(H*e_y) + Gamma*lambda_y
-            i0 = -(h00 * e0 + h01 * e1 + h02 * e2) + g00 * l0
-            i1 = -(h10 * e0 + h11 * e1 + h12 * e2) + l0
-            i2 = -(h20 * e0 + h21 * e1 + h22 * e2) + l1
-            i3 = -(h30 * e0 + h31 * e1 + h32 * e2) + l2
-            # f(x, rho_j) of eq 11 (design_model.f) + B*u (+ B_rear*d_r) + injection
-            f0 = a1 * x0 + a2 * x1
-            f1 = a3 * x0 + a4 * x1
-            f2 = x1 - v * rho_j
-            f3 = v * (x2 + x0)
-            if with_rear:
-                x0 = x0 + dt * ((f0 + (known0 + b4 * rear_j)) + i0)
-                x1 = x1 + dt * ((f1 + (known1 + b5 * rear_j)) + i1)
-            else:
-                x0 = x0 + dt * ((f0 + known0) + i0)
-                x1 = x1 + dt * ((f1 + known1) + i1)
-            x2 = x2 + dt * (f2 + i2)
-            x3 = x3 + dt * (f3 + i3)
-            s0 += i0
-            s1 += i1
-            s2 += i2
-            s3 += i3
-            # switching-gain law, eq 15' (Plestan) or eq 15 literal (product crossing)
-            m0, m1, m2 = abs(e0), abs(e1), abs(e2)
-            if plestan:
-                q0, q1, q2 = m0 - xi0_0, m1 - xi0_1, m2 - xi0_2
-            else:
-                q0 = (m0 - xi0_0) * (abs(ep0) - xi0_0)
-                q1 = (m1 - xi0_1) * (abs(ep1) - xi0_1)
-                q2 = (m2 - xi0_2) * (abs(ep2) - xi0_2)
-            # mu <- clip(mu + K*|e_y|*sgn(q), mu_min, mu_max)
-            mu0 = mu0 + k0 * m0 if q0 > 0.0 else mu0 - k0 * m0 if q0 < 0.0 else mu0
-            mu1 = mu1 + k1 * m1 if q1 > 0.0 else mu1 - k1 * m1 if q1 < 0.0 else mu1
-            mu2 = mu2 + k2 * m2 if q2 > 0.0 else mu2 - k2 * m2 if q2 < 0.0 else mu2
-            mu0 = hi0 if mu0 > hi0 else lo0 if mu0 < lo0 else mu0
-            mu1 = hi1 if mu1 > hi1 else lo1 if mu1 < lo1 else mu1
-            mu2 = hi2 if mu2 > hi2 else lo2 if mu2 < lo2 else mu2
-            ep0, ep1, ep2 = e0, e1, e2
-        self._mu = [mu0, mu1, mu2]
-        self._e_prev = [e0, e1, e2]
-        x = [x0, x1, x2, x3]
-        self._x = x
-        self._y_prev, self._rho_prev, self._rear_prev = yl, rho, rear
-        return self._publish(x, yl, [s0 / n, s1 / n, s2 / n, s3 / n])
+        vx = float(vx)
+        injection = smo_step(self._state, self._consts, self._gain(vx), y0, y1, y2, vx,
+                             float(rho), u0, u1, rear)
+        state = self._state.tolist()
+        return self._publish(state[K.S_X:K.S_X + 4], yl, state[K.S_MU:K.S_MU + 3],
+                             list(injection))
 
-    def _publish(self, x: list[float], y: list[float], injection: list[float]) -> ObserverOutput:
+    def _publish(self, x: list[float], y: list[float], mu: list[float],
+                 injection: list[float]) -> ObserverOutput:
         # one read-only block [x_hat, e_y, mu, injection], the fields are views of it
-        block = _frozen([*x, x[1] - y[0], x[2] - y[1], x[3] - y[2], *self._mu, *injection])
+        block = _frozen([*x, x[1] - y[0], x[2] - y[1], x[3] - y[2], *mu, *injection])
         out = ObserverOutput(x_hat=block[:4], output_error=block[4:7],
                              switching_gain=block[7:10], injection=block[10:])
         self._last = out
