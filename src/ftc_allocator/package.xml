@@ -12,6 +12,7 @@
   <exec_depend>ftc_common</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
 
   <test_depend>vehicle_sim</test_depend>
   <test_depend>python3-pytest</test_depend>

@@ -30,14 +30,20 @@ angles positive to the left. Every per-wheel array is in :data:`ftc_common.wheel
 3 = RL, 4 = RR, and :data:`ftc_common.wheels.SEED000_NUMBER` maps between the two wherever a
 printed formula depends on the number.
 
-Pure numpy; no ROS imports (the node ``allocator_node`` wraps :class:`TorqueAllocator`).
+The equations are numpy functions below (the readable forms); :meth:`TorqueAllocator.step` runs
+them as the compiled kernel :func:`ftc_allocator.allocation_kernel.allocation_step` (numba,
+equal to the last bit to the float-list code it replaced). No ROS imports (the node
+``allocator_node`` wraps :class:`TorqueAllocator`).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+import sys
 from typing import Any, Callable, Optional
 
+from ftc_allocator import allocation_kernel as _k
+from ftc_allocator.allocation_kernel import allocation_step
 from ftc_common.vehicle import G_ACC
 from ftc_common.wheels import IS_FRONT, SEED000_NUMBER, SIDE, WHEELS
 import numpy as np
@@ -59,8 +65,13 @@ _SEED_NUMBER = np.array([SEED000_NUMBER[name] for name in WHEELS])
 #: (-1)^n of the seed 000 wheel number n, WHEELS order (eq 3).
 _PAPER_SIGN = tuple(1.0 if n % 2 == 0 else -1.0 for n in _SEED_NUMBER.tolist())
 #: |Fx| above limit*(1 + _SAT_TOL) + _SAT_ABS counts as over the limit (rounding only).
-_SAT_TOL = 1e-9
-_SAT_ABS = 1e-9
+_SAT_TOL = _k.SAT_TOL
+_SAT_ABS = _k.SAT_ABS
+#: bool masks of the kernel's saturated-wheel bits (bit i: wheel i), copied per result
+_SATURATION_MASKS = tuple(np.array([(bits >> i) & 1 for i in range(4)], dtype=bool)
+                          for bits in range(16))
+_SPEED_KEEPING_CODE = {'augmented': _k.SK_AUGMENTED, 'load_proportional':
+                       _k.SK_LOAD_PROPORTIONAL, 'none': _k.SK_NONE}
 
 
 # --- parameters and result ---------------------------------------------------------------
@@ -200,12 +211,6 @@ class AllocationResult:
 
 
 # --- pure functions ----------------------------------------------------------------------
-
-
-def _frozen(values: list) -> FloatArray:
-    out = np.array(values, dtype=np.float64)
-    out.flags.writeable = False
-    return out
 
 
 def vertical_loads(vehicle: Any, ax: float, ay: float,
@@ -405,72 +410,6 @@ def allocate_with_limits(solve: Solver, rows: ArrayLike, demand: ArrayLike, limi
     return force, at_limit
 
 
-def _solve2(g00: float, g01: float, g10: float, g11: float, v0: float,
-            v1: float) -> tuple[float, float]:
-    """[g00 g01; g10 g11]^-1*[v0, v1] by LU with partial pivoting (as LAPACK's gesv)."""
-    if abs(g10) > abs(g00):  # pivot on the larger first-column entry
-        g00, g01, g10, g11, v0, v1 = g10, g11, g00, g01, v1, v0
-    ratio = g10 / g00
-    z1 = (v1 - ratio * v0) / (g11 - ratio * g01)
-    return (v0 - g01 * z1) / g00, z1
-
-
-def _allocate_augmented(rows: list[list[float]], w_inv: list[float], kf: float,
-                        demand: list[float], row_weights: list[float]) -> list[float]:
-    """:func:`allocate_augmented` on float lists, one or two rows restricted to the free
-    wheels, ``w_inv`` = 1/w_i of those wheels."""
-    ridge = kf / (1.0 - kf)
-    if len(rows) == 1:
-        (r0,), (q0,) = rows, row_weights
-        g00 = 0.0
-        for a, wi in zip(r0, w_inv):
-            g00 += a * wi * a
-        z0 = demand[0] / (g00 + ridge / q0)
-        return [wi * (a * z0) for a, wi in zip(r0, w_inv)]
-    r0, r1 = rows
-    q0, q1 = row_weights
-    g00 = g01 = g10 = g11 = 0.0
-    for a, b, wi in zip(r0, r1, w_inv):  # (Ba*W^-1)*Ba'
-        aw, bw = a * wi, b * wi
-        g00 += aw * a
-        g01 += aw * b
-        g10 += bw * a
-        g11 += bw * b
-    z0, z1 = _solve2(g00 + ridge / q0, g01, g10, g11 + ridge / q1, demand[0], demand[1])
-    return [wi * (a * z0 + b * z1) for a, b, wi in zip(r0, r1, w_inv)]
-
-
-def _allocate_with_limits(solve: Callable[[list[int], list[float]], list[float]],
-                          rows: list[list[float]], demand: list[float], limit: list[float],
-                          passes: int) -> tuple[list[float], list[bool]]:
-    """:func:`allocate_with_limits` on float lists; ``solve(free_indices, reduced_demand)``."""
-    n = len(limit)
-    force = [0.0] * n
-    free = [i for i in range(n) if limit[i] > _SAT_ABS]
-    fixed = [i for i in range(n) if not limit[i] > _SAT_ABS]
-    for _ in range(passes):
-        if not free:
-            break
-        v = [d - sum(row[i] * force[i] for i in fixed) for row, d in zip(rows, demand)] \
-            if fixed else demand
-        over = []
-        for i, fi in zip(free, solve(free, v)):
-            force[i] = fi
-            if abs(fi) > limit[i] * (1.0 + _SAT_TOL) + _SAT_ABS:
-                over.append(i)
-        if not over:
-            break
-        for i in over:
-            force[i] = min(max(force[i], -limit[i]), limit[i])
-        free = [i for i in free if i not in over]
-        fixed = [i for i in range(n) if i not in free]
-    force = [lim if f > lim else -lim if f < -lim else f  # clip(f, -lim, lim)
-             for f, lim in zip(force, limit)]
-    at_limit = [lim > _SAT_ABS and abs(f) >= lim * (1.0 - _SAT_TOL)
-                for f, lim in zip(force, limit)]
-    return force, at_limit
-
-
 def speed_force_demand(m: float, k_v: float, v_ref: float, vx: float, f_r: float,
                        integral_force: float = 0.0) -> float:
     """
@@ -491,7 +430,9 @@ class TorqueAllocator:
 
     One call of :meth:`step` is step 7 of the seed 000 per-step algorithm (docs/equations.md 1.9):
     Fz (29), W (31), kf (32' or fixed), Bx (3' or 3), Fx* (27 / augmented / load-proportional),
-    saturate and re-allocate, T_i = r*Fx_i. The only state is the speed integral.
+    saturate and re-allocate, T_i = r*Fx_i. The only state is the speed integral (and the forces
+    of the wheels the last result left at their limit, for its anti-windup); it lives in the
+    float64 array the kernel :func:`~ftc_allocator.allocation_kernel.allocation_step` updates.
     """
 
     def __init__(self, vehicle_like: Any, params: AllocatorParams = AllocatorParams(),
@@ -509,9 +450,11 @@ class TorqueAllocator:
         self._vehicle = vehicle_like
         self._params = params
         self._period = float(period)
-        self._integral = 0.0          # [m] int(v_ref - vx) dt
+        self._consts = _pack_constants(vehicle_like, params, self._period)
+        # [S_INTEGRAL] int(v_ref - vx) dt [m]; [S_SAT_FORCE..] forces at the limit of self._last
+        self._state = np.zeros(_k.N_STATE)
+        self._no_cap = np.zeros(4)    # the kernel's cap argument when there is none
         self._last: Optional[AllocationResult] = None
-        self._saturated_forces: list[float] = []  # of self._last (see _update_integral)
         self.invalid_inputs = 0       # periods with non-finite inputs since reset()
 
     @property
@@ -527,7 +470,7 @@ class TorqueAllocator:
     @property
     def speed_integral(self) -> float:
         """Integral of the speed error int(v_ref - vx) dt [m] (anti-windup applied)."""
-        return self._integral
+        return float(self._state[_k.S_INTEGRAL])
 
     @property
     def last(self) -> Optional[AllocationResult]:
@@ -543,15 +486,16 @@ class TorqueAllocator:
         """
         old_k_i = self._params.k_i
         self._params = params
+        self._consts = _pack_constants(self._vehicle, params, self._period)
+        integral = float(self._state[_k.S_INTEGRAL])
         if old_k_i > 0.0 and params.k_i > 0.0:
-            self._integral *= old_k_i / params.k_i
-        self._integral = self._clamped_integral(self._integral)
+            integral *= old_k_i / params.k_i
+        self._state[_k.S_INTEGRAL] = self._clamped_integral(integral)
 
     def reset(self) -> None:
         """Clear the speed integral, the last result and the invalid-input count."""
-        self._integral = 0.0
+        self._state[:] = 0.0
         self._last = None
-        self._saturated_forces = []
         self.invalid_inputs = 0
 
     def _clamped_integral(self, integral: float) -> float:
@@ -561,28 +505,15 @@ class TorqueAllocator:
         bound = p.integral_force_max / (self._vehicle.m * p.k_i)
         return min(max(integral, -bound), bound)
 
-    def _update_integral(self, error: float) -> None:
-        """
-        Integrate the speed error with anti-windup [proposed].
-
-        Clamping (|m*k_i*int| <= integral_force_max) and conditional integration: the error is
-        not integrated while the last allocation had a wheel at its limit in the direction the
-        error asks for (at +limit while vx < v_ref, at -limit while vx > v_ref).
-        """
-        p = self._params
-        if p.k_i <= 0.0 or p.speed_keeping == 'none':
-            self._integral = 0.0
-            return
-        # _saturated_forces: forces of the wheels at their limit in the last valid result
-        if any(f * error > 0.0 for f in self._saturated_forces):
-            return
-        self._integral = self._clamped_integral(self._integral + error * self._period)
-
     def step(self, yaw_moment: float, front_steer: float, ax: float, ay: float, vx: float,
              v_ref: float, beta_hat: float, g1_norm: float, rear_steer: float = 0.0,
              wheel_torque_limit: Optional[ArrayLike] = None) -> AllocationResult:
         """
         Allocate one control period.
+
+        The speed integral [proposed] is clamped (|m*k_i*int| <= integral_force_max) and not
+        integrated while the last allocation had a wheel at its limit in the direction the
+        error asks for (at +limit while vx < v_ref, at -limit while vx > v_ref).
 
         :param yaw_moment: DeltaMz demand [N m], CCW positive
         :param front_steer: front road-wheel angle delta_f [rad] (actual if measured)
@@ -597,98 +528,43 @@ class TorqueAllocator:
             known derated or dead motor), combined with torque_limit by min
         :returns: :class:`AllocationResult`; with non-finite inputs, zero torques and
             ``valid = False`` (the speed integral is left unchanged)
+        :raises ZeroDivisionError: a wheel load of exactly 0 (fz_min_fraction = 0), whose
+            weight (31) is undefined
         """
-        p = self._params
-        veh = self._vehicle
-        cap = None if wheel_torque_limit is None \
-            else np.asarray(wheel_torque_limit, dtype=np.float64)
-        isfinite = math.isfinite
-        if not (isfinite(yaw_moment) and isfinite(front_steer) and isfinite(ax)
-                and isfinite(ay) and isfinite(vx) and isfinite(v_ref)
-                and isfinite(rear_steer)) or (
-                cap is not None and (cap.shape != (4,) or not np.all(np.isfinite(cap)))):
-            return self._invalid(yaw_moment)
-
-        # The formulas of the pure functions above, on float lists (4 wheels: numpy's
-        # per-call cost would dominate).
-        fz = _vertical_loads(veh, ax, ay, p.fz_min_fraction)
-        mg = veh.m * G_ACC
-        w = [mg / (4.0 * z) for z in fz]                                  # weights(), eq 31
-        kf = (adaptive_kf(beta_hat, g1_norm, p.kf0, p.kf_min, p.kf_max)
-              if p.kf_mode == 'adaptive' else p.kf_fixed)
-        bx = _bx_row(veh, front_steer, rear_steer, p.bx_convention)
-        fr = _force_row(front_steer, rear_steer)
-
-        error = v_ref - vx
-        self._update_integral(error)
-        if p.speed_keeping == 'none':
-            total = 0.0
+        if wheel_torque_limit is None:
+            cap, has_cap = self._no_cap, False
         else:
-            total = speed_force_demand(veh.m, p.k_v, v_ref, vx, p.f_r,
-                                       veh.m * p.k_i * self._integral)
-
-        t_max = [p.torque_limit] * 4 if cap is None \
-            else [min(p.torque_limit, abs(c)) for c in cap.tolist()]
-        mu_road, r = p.mu_road, veh.r
-        limit = [min(t / r, mu_road * z) for t, z in zip(t_max, fz)]
-
-        rows, demand, solve = self._problem(p, bx, fr, w, fz, kf, yaw_moment, total)
-        force, at_limit = _allocate_with_limits(solve, rows, demand, limit, p.passes)
-
-        # one read-only block, one row per result array
-        torque_a, force_a, fz_a, w_a, limit_a = _frozen([[r * f for f in force], force, fz, w,
-                                                         limit])
-        at_limit_a = np.array(at_limit, dtype=bool)
+            cap = np.asarray(wheel_torque_limit, dtype=np.float64)
+            if cap.shape != (4,):
+                return self._invalid(yaw_moment)
+            cap, has_cap = np.ascontiguousarray(cap), True
+        block = np.empty((_k.N_OUT, 4))   # one read-only block, one row per result array
+        try:
+            status, kf, moment, total, force_total, bits = allocation_step(
+                self._consts, self._state, block, cap, has_cap, float(yaw_moment),
+                float(front_steer), float(ax), float(ay), float(vx), float(v_ref),
+                float(beta_hat), float(g1_norm), float(rear_steer))
+        except ZeroDivisionError:  # numba's own check; no divisor reaches 0 with valid params
+            raise ZeroDivisionError('float division by zero') from None
+        if status != _k.OK:
+            if status == _k.ZERO_LOAD:
+                raise ZeroDivisionError('float division by zero')
+            return self._invalid(yaw_moment)
+        block.flags.writeable = False
+        torque_a, force_a, fz_a = block[_k.O_TORQUE], block[_k.O_FORCE], block[_k.O_FZ]
+        w_a, limit_a = block[_k.O_WEIGHT], block[_k.O_LIMIT]
+        at_limit_a = _SATURATION_MASKS[bits].copy()
         at_limit_a.flags.writeable = False
-        self._saturated_forces = [f for f, at in zip(force, at_limit) if at]
-        result = AllocationResult(
+        # Filled in like AllocationResult(...) would, without the per-field
+        # object.__setattr__ of the frozen dataclass's __init__ (same fields and values).
+        result = object.__new__(AllocationResult)
+        result.__dict__.update(
             torque=torque_a, force=force_a, vertical_load=fz_a, kf=kf,
-            yaw_moment_demand=float(yaw_moment),
-            yaw_moment_achieved=bx[0] * force[0] + bx[1] * force[1] + bx[2] * force[2]
-            + bx[3] * force[3],
-            total_force_demand=float(total), saturated=any(at_limit),
-            total_force_achieved=fr[0] * force[0] + fr[1] * force[1] + fr[2] * force[2]
-            + fr[3] * force[3], force_limit=limit_a,
-            saturated_wheels=at_limit_a, weights=w_a)
+            yaw_moment_demand=float(yaw_moment), yaw_moment_achieved=moment,
+            total_force_demand=total, saturated=bits != 0, total_force_achieved=force_total,
+            force_limit=limit_a, saturated_wheels=at_limit_a, weights=w_a, valid=True)
         self._last = result
         return result
-
-    def _problem(self, p: AllocatorParams, bx: list[float], fr: list[float], w: list[float],
-                 fz: list[float], kf: float, yaw_moment: float, total: float
-                 ) -> tuple[list[list[float]], list[float],
-                            Callable[[list[int], list[float]], list[float]]]:
-        """Return the rows Ba, the demand v and the free-wheel solver of the speed-keeping mode."""
-        w_inv = [1.0 / wi for wi in w]
-        if p.speed_keeping == 'augmented':
-            b_s = 0.5 * (self._vehicle.bf + self._vehicle.br)
-            rows = [fr, bx]
-            q = [p.moment_row_weight * (p.force_row_weight * b_s * b_s),
-                 p.moment_row_weight * 1.0]
-
-            def solve(free: list[int], v: list[float]) -> list[float]:
-                if len(free) == 4:
-                    return _allocate_augmented(rows, w_inv, kf, v, q)
-                return _allocate_augmented([[fr[i] for i in free], [bx[i] for i in free]],
-                                           [w_inv[i] for i in free], kf, v, q)
-
-            return rows, [total, yaw_moment], solve
-        if p.speed_keeping == 'load_proportional':
-            def solve(free: list[int], v: list[float]) -> list[float]:
-                # eq 30 split of the remaining force plus (27) of the remaining moment
-                fz_free = [fz[i] for i in free]
-                fz_sum = sum(fz_free)
-                moment = _allocate_augmented([[bx[i] for i in free]], [w_inv[i] for i in free],
-                                             kf, v[1:], [p.moment_row_weight])
-                return [z / fz_sum * v[0] + m for z, m in zip(fz_free, moment)]
-
-            return [fr, bx], [total, yaw_moment], solve
-
-        def solve(free: list[int], v: list[float]) -> list[float]:
-            # (27) when moment_row_weight = 1
-            return _allocate_augmented([[bx[i] for i in free]], [w_inv[i] for i in free], kf,
-                                       v, [p.moment_row_weight])
-
-        return [bx], [yaw_moment], solve
 
     def _invalid(self, yaw_moment: float) -> AllocationResult:
         self.invalid_inputs += 1
@@ -698,5 +574,30 @@ class TorqueAllocator:
             yaw_moment_demand=float(yaw_moment), yaw_moment_achieved=0.0,
             total_force_demand=0.0, saturated=False, valid=False)
         self._last = result
-        self._saturated_forces = []
+        self._state[_k.S_SAT_FORCE:_k.S_SAT_FORCE + 4] = 0.0
         return result
+
+
+def _pack_constants(vehicle: Any, p: AllocatorParams, period: float) -> FloatArray:
+    """The kernel's constant array (allocation_kernel K_*) of a vehicle and parameter set."""
+    k = np.zeros(_k.N_CONST)
+    k[_k.K_M], k[_k.K_LF], k[_k.K_LR] = vehicle.m, vehicle.lf, vehicle.lr
+    k[_k.K_BF], k[_k.K_BR], k[_k.K_R], k[_k.K_H] = vehicle.bf, vehicle.br, vehicle.r, vehicle.h
+    k[_k.K_PERIOD] = period
+    k[_k.K_KF_ADAPTIVE] = p.kf_mode == 'adaptive'
+    k[_k.K_KF0], k[_k.K_KF_MIN], k[_k.K_KF_MAX] = p.kf0, p.kf_min, p.kf_max
+    k[_k.K_KF_FIXED] = p.kf_fixed
+    k[_k.K_BX_PHYSICAL] = p.bx_convention == 'physical'
+    k[_k.K_PAPER_SIGN:_k.K_PAPER_SIGN + 4] = _PAPER_SIGN
+    k[_k.K_SPEED_KEEPING] = _SPEED_KEEPING_CODE[p.speed_keeping]
+    k[_k.K_K_V], k[_k.K_K_I], k[_k.K_F_R] = p.k_v, p.k_i, p.f_r
+    k[_k.K_INTEGRAL_FORCE_MAX] = p.integral_force_max
+    b_s = 0.5 * (vehicle.bf + vehicle.br)
+    k[_k.K_Q_FORCE] = p.moment_row_weight * (p.force_row_weight * b_s * b_s)
+    k[_k.K_Q_MOMENT] = p.moment_row_weight
+    k[_k.K_TORQUE_LIMIT], k[_k.K_MU_ROAD] = p.torque_limit, p.mu_road
+    k[_k.K_FZ_MIN_FRACTION] = p.fz_min_fraction
+    k[_k.K_PASSES] = p.passes
+    # The float code this kernel replaced summed with sum(), compensated since CPython 3.12.
+    k[_k.K_COMPENSATED_SUM] = sys.version_info >= (3, 12)
+    return k

@@ -8,6 +8,7 @@ the seed 000 data are compared through SEED000_NUMBER, never a hard-coded order.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import subprocess
 import sys
@@ -457,17 +458,17 @@ def test_allocate_with_limits_passes():
 
 
 def _pure_function_step(p: AllocatorParams, yaw_moment, front_steer, ax, ay, vx, v_ref,
-                        beta_hat, g1_norm, rear_steer, cap):
-    """One first-period step of TorqueAllocator written with the public pure functions."""
+                        beta_hat, g1_norm, rear_steer, cap, integral=None):
+    """One step of TorqueAllocator written with the public pure functions: the first period,
+    or one whose speed integral (after this period's update) is ``integral``."""
     fz = vertical_loads(VEH, ax, ay, p.fz_min_fraction)
     w = weights(fz, VEH.m)
     kf = adaptive_kf(beta_hat, g1_norm, p.kf0, p.kf_min, p.kf_max) \
         if p.kf_mode == 'adaptive' else p.kf_fixed
     bx = bx_row(VEH, front_steer, rear_steer, p.bx_convention)
     fr = force_row(front_steer, rear_steer)
-    integral = 0.0 if p.k_i <= 0.0 or p.speed_keeping == 'none' else min(max(
-        (v_ref - vx) * 0.01, -p.integral_force_max / (VEH.m * p.k_i)),
-        p.integral_force_max / (VEH.m * p.k_i))
+    if integral is None:
+        integral = _speed_integral(p, 0.0, [], v_ref - vx)
     total = 0.0 if p.speed_keeping == 'none' else speed_force_demand(
         VEH.m, p.k_v, v_ref, vx, p.f_r, VEH.m * p.k_i * integral)
     t_max = np.full(4, p.torque_limit) if cap is None \
@@ -497,6 +498,19 @@ def _pure_function_step(p: AllocatorParams, yaw_moment, front_steer, ax, ay, vx,
                 yaw_moment_achieved=float(bx @ force), total_force_achieved=float(fr @ force))
 
 
+def _speed_integral(p: AllocatorParams, integral: float, saturated_forces, error: float,
+                    period: float = 0.01) -> float:
+    """The speed integral of TorqueAllocator.step's docstring after one period: int(e) dt
+    clamped to |m*k_i*int| <= integral_force_max, held while a wheel at its limit pushes the
+    way the error asks (``saturated_forces``: the forces at the limit in the last result)."""
+    if p.k_i <= 0.0 or p.speed_keeping == 'none':
+        return 0.0
+    if np.any(np.asarray(saturated_forces) * error > 0.0):
+        return integral
+    bound = p.integral_force_max / (VEH.m * p.k_i)
+    return min(max(integral + error * period, -bound), bound)
+
+
 @pytest.mark.parametrize('speed_keeping', ['augmented', 'load_proportional', 'none'])
 @pytest.mark.parametrize('convention, kf_mode', [('physical', 'adaptive'),
                                                  ('paper_literal', 'fixed')])
@@ -523,6 +537,167 @@ def test_step_is_the_pure_functions(speed_keeping, convention, kf_mode):
         assert got.saturated == bool(np.any(want['saturated_wheels']))
         saturated += got.saturated
     assert saturated > 20  # the re-allocation passes were exercised
+
+
+# --- the compiled kernel (allocation_kernel) against the readable numpy forms ---------------
+#
+# TorqueAllocator.step runs the numba kernel allocation_step. Against the numpy functions:
+# * Fz, w, kf, the limits, the speed integral and the total-force demand are the same scalar
+#   formulas in the same order: equal to the last bit.
+# * The forces differ by rounding only: the Gram matrix Ba*W^-1*Ba' and the reduced demand are
+#   sums of <= 4 terms taken in another order (BLAS), <= 4*eps of their |terms| each
+#   (Higham 2002, sec. 3.1); the 2x2 solve (LAPACK gesv against the written-out LU, both
+#   backward stable) carries that to the forces times the condition number kappa of the
+#   matrix it solves. So |dFx| <= c*kappa*eps*F, F the largest force limit of the period
+#   (every force either sits at a limit, where both clip to the same number, or is below
+#   it), with c a few units: measured c <= 0.5 on these sequences (kappa up to 7e3);
+#   KERNEL_ULPS = 16 is 30x that. One-row problems (kappa = 1) measured 0.
+KERNEL_ULPS = 16.0
+
+
+def _gram_condition(p: AllocatorParams, result, front_steer: float, rear_steer: float) -> float:
+    """Largest condition number of the augmented Gram matrix over the sets of available
+    wheels a re-solve pass can be left with (1 for the one-row modes)."""
+    if p.speed_keeping != 'augmented':
+        return 1.0
+    rows = np.vstack((force_row(front_steer, rear_steer),
+                      bx_row(VEH, front_steer, rear_steer, p.bx_convention)))
+    b_s = 0.5 * (VEH.bf + VEH.br)
+    ridge = np.diag(result.kf / (1.0 - result.kf)
+                    / (p.moment_row_weight * np.array([p.force_row_weight * b_s * b_s, 1.0])))
+    available = np.flatnonzero(result.force_limit > 1e-9)
+    kappa = 1.0
+    for n in range(1, available.size + 1):
+        for wheels in itertools.combinations(available, n):
+            a = rows[:, list(wheels)]
+            kappa = max(kappa, np.linalg.cond((a / result.weights[list(wheels)]) @ a.T + ridge))
+    return kappa
+
+
+@pytest.mark.parametrize('speed_keeping', ['augmented', 'load_proportional', 'none'])
+@pytest.mark.parametrize('convention, kf_mode, passes, changes', [
+    ('physical', 'adaptive', 3, {}), ('paper_literal', 'fixed', 1, {}),
+    ('physical', 'fixed', 10, {'force_row_weight': 1.0, **PRINTED})])
+def test_kernel_sequences_are_the_numpy_forms(speed_keeping, convention, kf_mode, passes,
+                                              changes):
+    # 150 periods of one allocator (the speed integral and its anti-windup carry over), with
+    # saturating moments, dead motors and random caps, against the numpy functions.
+    p = dataclasses.replace(AllocatorParams(), speed_keeping=speed_keeping,
+                            bx_convention=convention, kf_mode=kf_mode, passes=passes,
+                            mu_road=0.5, integral_force_max=1000.0, **changes)
+    alloc = TorqueAllocator(VEH, p)
+    rng = np.random.default_rng(31)
+    integral, at_limit_forces = 0.0, np.zeros(0)
+    held = saturated = 0
+    for k in range(150):
+        args = (rng.normal() * (15000.0 if k % 5 == 0 else 3000.0), rng.normal() * 0.1,
+                rng.normal() * 2.0, rng.normal() * 4.0, 20.0 + rng.normal(), 20.0,
+                rng.normal() * 0.02, abs(rng.normal()), rng.normal() * 0.05 if k % 2 else 0.0)
+        cap = None if k % 4 else np.array([400.0, 0.0, 400.0, 400.0]) if k % 8 \
+            else np.abs(rng.normal(size=4)) * 300.0
+        got = alloc.step(*args, wheel_torque_limit=cap)
+        new_integral = _speed_integral(p, integral, at_limit_forces, args[5] - args[4])
+        held += new_integral == integral != 0.0
+        integral = new_integral
+        want = _pure_function_step(p, *args, cap, integral=integral)
+        assert alloc.speed_integral == integral
+        for name in ('vertical_load', 'weights', 'force_limit', 'saturated_wheels'):
+            np.testing.assert_array_equal(getattr(got, name), want[name], err_msg=name)
+        assert got.kf == want['kf'] and got.total_force_demand == want['total_force_demand']
+        tol = KERNEL_ULPS * EPS * _gram_condition(p, got, args[1], args[8]) \
+            * float(np.max(want['force_limit']))
+        np.testing.assert_allclose(got.force, want['force'], rtol=0.0, atol=tol)
+        np.testing.assert_allclose(got.torque, want['torque'], rtol=0.0, atol=VEH.r * tol)
+        bx = bx_row(VEH, args[1], args[8], convention)
+        assert abs(got.yaw_moment_achieved - want['yaw_moment_achieved']) \
+            <= np.sum(np.abs(bx)) * tol
+        assert abs(got.total_force_achieved - want['total_force_achieved']) <= 4.0 * tol
+        at_limit_forces = want['force'][want['saturated_wheels']]
+        saturated += got.saturated
+    assert saturated > 30   # the re-solve passes and the anti-windup were exercised
+    assert held > 0 or speed_keeping == 'none'
+
+
+def test_kernel_runs_inside_compiled_code():
+    # The kernel is plain njit code: a compiled loop (the future fused period loop) that calls
+    # it on the allocator's own arrays gets what TorqueAllocator.step returns, to the bit.
+    numba = pytest.importorskip('numba')
+    from ftc_allocator import allocation_kernel as ak
+
+    @numba.njit
+    def run(k, state, inputs, cap, out):
+        n = inputs.shape[0]
+        scalars = np.empty((n, 6))
+        for j in range(n):
+            x = inputs[j]
+            status, kf, moment, total, force_total, bits = ak.allocation_step(
+                k, state, out[j], cap, j % 3 == 0, x[0], x[1], x[2], x[3], x[4], x[5], x[6],
+                x[7], x[8])
+            scalars[j, 0], scalars[j, 1], scalars[j, 2] = status, kf, moment
+            scalars[j, 3], scalars[j, 4], scalars[j, 5] = total, force_total, bits
+        return scalars
+
+    p = dataclasses.replace(AllocatorParams(), mu_road=0.5)
+    rng = np.random.default_rng(5)
+    inputs = np.column_stack((rng.normal(size=60) * 8000.0, rng.normal(size=60) * 0.1,
+                              rng.normal(size=(60, 2)) * 3.0, 19.0 + rng.normal(size=60),
+                              np.full(60, 20.0), rng.normal(size=60) * 0.02,
+                              np.abs(rng.normal(size=60)), np.zeros(60)))
+    inputs[7, 0] = math.nan   # an invalid period
+    cap = np.array([400.0, 0.0, 100.0, 400.0])
+    compiled = TorqueAllocator(VEH, p)
+    out = np.zeros((60, ak.N_OUT, 4))
+    scalars = run(compiled._consts, compiled._state, inputs, cap, out)
+    alloc = TorqueAllocator(VEH, p)
+    for j in range(60):
+        r = alloc.step(*inputs[j], wheel_torque_limit=cap if j % 3 == 0 else None)
+        assert scalars[j, 0] == (ak.OK if r.valid else ak.INVALID_INPUT)
+        if r.valid:
+            np.testing.assert_array_equal(out[j], np.vstack((r.torque, r.force,
+                                                             r.vertical_load, r.weights,
+                                                             r.force_limit)))
+            assert tuple(scalars[j, 1:5]) == (r.kf, r.yaw_moment_achieved,
+                                              r.total_force_demand, r.total_force_achieved)
+            assert scalars[j, 5] == sum(1 << i for i in range(4) if r.saturated_wheels[i])
+    assert compiled.speed_integral == alloc.speed_integral != 0.0
+
+
+def test_kernel_sums_as_the_interpreter_did():
+    # The re-solve's reduced demand and eq 30's load sum were sum() calls in the float code;
+    # CPython 3.12 compensates sum() of floats (Neumaier), 3.11 adds left to right. The kernel
+    # follows the interpreter it is packed on (K_COMPENSATED_SUM), so its results stay those
+    # of the float code to the bit on both.
+    from ftc_allocator import allocation_kernel as ak
+
+    def kernel_sum(values, compensated):
+        total = comp = 0.0
+        for x in values:
+            total, comp = ak._sum_add(total, comp, x, compensated)
+        return ak._sum_end(total, comp)
+
+    # CPython 3.12's own examples of the change, and plain left-to-right sums
+    assert kernel_sum([0.1] * 10, True) == 1.0 and kernel_sum([1e16, 1.0, -1e16], True) == 1.0
+    assert kernel_sum([0.1] * 10, False) == 0.9999999999999999
+    assert kernel_sum([1e16, 1.0, -1e16], False) == 0.0
+    compensated = sys.version_info >= (3, 12)
+    rng = np.random.default_rng(11)
+    for n in range(1, 5):
+        for _ in range(100):
+            values = (rng.normal(size=n) * 10.0 ** rng.integers(-3, 4, size=n)).tolist()
+            values.append(-math.fsum(values[1:]))   # cancellation
+            assert kernel_sum(values, compensated) == sum(values), values
+
+
+def test_zero_wheel_load_raises_and_keeps_the_state():
+    # fz_min_fraction = 0 lets a lifted wheel reach Fz = 0, where w = m*g/(4*Fz) (31) is
+    # undefined: the float code raised ZeroDivisionError before touching the state; so does
+    # the kernel's wrapper.
+    alloc = allocator(fz_min_fraction=0.0)
+    alloc.step(0.0, 0.0, 0.0, 0.0, 18.0, 20.0, 0.0, 0.0)
+    before, last = alloc.speed_integral, alloc.last
+    with pytest.raises(ZeroDivisionError, match='float division by zero'):
+        alloc.step(0.0, 0.0, 0.0, 50.0, 18.0, 20.0, 0.0, 0.0)
+    assert alloc.speed_integral == before and alloc.last is last
 
 
 def test_friction_limit_follows_the_loads():
