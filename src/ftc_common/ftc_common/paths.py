@@ -1,4 +1,4 @@
-"""Reference paths with arc-length parameterisation and projection (pure python, no rclpy).
+"""Reference paths with arc-length parameterisation and projection (numpy and numba, no rclpy).
 
 Conventions (docs/equations.md section 0 and 1.3): map frame x east/forward, y left; every path
 starts at the origin heading along +x. Curvature ``rho > 0`` turns left; lateral offset
@@ -20,8 +20,10 @@ the end tangent (curvature 0).
 Projection (:meth:`Path.project`) is a Newton iteration on the foot-point condition
 ``(p - r(s)) . t(s) = 0`` with the Frenet step ``ds = (p - r).t / (1 - rho*e)``; it starts
 from ``s_hint`` (O(1): a few interpolations, no search over the table) or, without a hint, from
-the nearest knot (one vectorised numpy pass). Because the interpolant is C1, ``e`` and ``psi``
-are smooth across knots.
+the nearest knot (one pass over the table). Because the interpolant is C1, ``e`` and ``psi``
+are smooth across knots. Evaluation and projection run as compiled numba kernels on the knot
+table (``_eval_kernel``, ``_newton_kernel``, ``_project_kernel``, callable from other compiled
+code); :meth:`Path._eval_array` is the readable numpy form they are tested against.
 
 Path types (:func:`make_path`, parameters in the ``*Params`` dataclasses below):
 
@@ -43,11 +45,11 @@ cone lanes); elsewhere the lane is the corridor ``|e| <= Path.lane_width / 2`` a
 from __future__ import annotations
 
 import math
-from bisect import bisect_right
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any, Final, NamedTuple
 
+from numba import njit
 import numpy as np
 from numpy.typing import NDArray
 
@@ -176,12 +178,12 @@ class Path:
         self.params = params
         self.lanes = lanes
         self.lane_width = lane_width
-        # Python lists: scalar indexing of lists is several times faster than of arrays,
-        # and project() runs at 100 Hz per vehicle and millions of times per campaign.
-        self._sl = self._s.tolist()
-        self._xl, self._yl = self._x.tolist(), self._y.tolist()
-        self._thl, self._kl = self._th.tolist(), self._k.tolist()
-        self._cl, self._snl = np.cos(self._th).tolist(), np.sin(self._th).tolist()
+        # The kernels' copy of the knots, one contiguous (7, n) float64 array (rows _S.._SIN):
+        # one array argument per call. cos/sin of the knot headings come from numpy, as
+        # _eval_array's do, so both evaluations use the same tangent tables.
+        self._table = np.ascontiguousarray(np.vstack(
+            (self._s, self._x, self._y, self._th, self._k, np.cos(self._th), np.sin(self._th))))
+        self._length = float(self._s[-1])
         self._n = n
 
     def __repr__(self) -> str:
@@ -190,39 +192,14 @@ class Path:
     @property
     def length(self) -> float:
         """Arc length of the path [m] (the straight extensions are not counted)."""
-        return self._sl[-1]
+        return self._length
 
     # --- evaluation ------------------------------------------------------------------------
 
     def _eval(self, s: float) -> tuple[float, float, float, float]:
-        """(x, y, unwrapped heading, curvature) at arc length s, extensions included."""
-        sl = self._sl
-        if s < 0.0 or s > sl[-1]:
-            j = 0 if s < 0.0 else self._n - 1
-            d = s - sl[j]
-            return (self._xl[j] + d * self._cl[j], self._yl[j] + d * self._snl[j],
-                    self._thl[j], 0.0)
-        i = min(max(bisect_right(sl, s) - 1, 0), self._n - 2)
-        j = i + 1
-        s_i = sl[i]
-        h = sl[j] - s_i
-        if h <= 0.0:  # s == length and the table ends with a curvature jump
-            return self._xl[j], self._yl[j], self._thl[j], self._kl[j]
-        t = (s - s_i) / h
-        # _hermite_basis(t) inlined (same expressions), h10 and h11 scaled by h
-        t2 = t * t
-        t3 = t2 * t
-        h00 = 2 * t3 - 3 * t2 + 1
-        h10 = (t3 - 2 * t2 + t) * h
-        h01 = -2 * t3 + 3 * t2
-        h11 = (t3 - t2) * h
-        xl, cl, yl, snl, thl, kl = self._xl, self._cl, self._yl, self._snl, self._thl, self._kl
-        k_i = kl[i]
-        x = h00 * xl[i] + h10 * cl[i] + h01 * xl[j] + h11 * cl[j]
-        y = h00 * yl[i] + h10 * snl[i] + h01 * yl[j] + h11 * snl[j]
-        th = h00 * thl[i] + h10 * k_i + h01 * thl[j] + h11 * kl[j]
-        k = k_i + t * (kl[j] - k_i)
-        return x, y, th, k
+        """(x, y, unwrapped heading, curvature) at arc length s, extensions included
+        (:func:`_eval_kernel`)."""
+        return _eval_kernel(self._table, float(s))
 
     def _eval_array(self, s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Vectorised :meth:`_eval` (unwrapped heading)."""
@@ -279,47 +256,28 @@ class Path:
         ``s_hint`` (e.g. the previous step's ``s``) makes the search local and O(1) and keeps
         the tracked branch on self-overlapping paths (several circle turns); without it the
         nearest knot of the whole table is the start. If the local search does not converge,
-        the global start is used.
+        the global start is used (:func:`_project_kernel`).
         """
-        x, y = float(x), float(y)
-        s = None
-        if s_hint is not None and math.isfinite(s_hint):
-            s = self._newton(x, y, float(s_hint))
-        if s is None:
-            s = self._newton(x, y, self._nearest_knot(x, y), converge_or_keep=True)
-        px, py, th, k = self._eval(s)
-        c, sn = math.cos(th), math.sin(th)
-        e = -(x - px) * sn + (y - py) * c
-        two_pi = 2.0 * math.pi
-        # ftc_common.angles.wrap_angle inlined (same expression)
-        psi = math.nan if heading is None else math.pi - (math.pi - (float(heading) - th)) % two_pi
-        # Projection(s, px, py, wrap_angle(th), k, e, psi) without the frozen __init__'s
-        # per-field object.__setattr__ (built twice per control period)
+        s, px, py, th, k, e, psi, _, _ = _project_kernel(
+            self._table, float(x), float(y), math.nan if heading is None else float(heading),
+            math.nan if s_hint is None else float(s_hint))
+        # Projection(s, px, py, th, k, e, psi) without the frozen __init__'s per-field
+        # object.__setattr__ (built two or three times per control period): its __dict__ is
+        # exactly its fields (checked by the tests against the dataclass __init__)
         out = _new_projection(Projection)
-        _set_dict(out, {'s': s, 'x_ref': px, 'y_ref': py, 'heading': math.pi - (math.pi - th) % two_pi,
-                        'curvature': k, 'lateral_offset': e, 'heading_error': psi})
+        _set_attr(out, '__dict__', {'s': s, 'x_ref': px, 'y_ref': py, 'heading': th,
+                                    'curvature': k, 'lateral_offset': e, 'heading_error': psi})
         return out
 
     def _nearest_knot(self, x: float, y: float) -> float:
-        d2 = (self._x - x) ** 2 + (self._y - y) ** 2
-        return self._sl[int(np.argmin(d2))]
+        """s of the knot nearest to (x, y) (:func:`_nearest_knot_kernel`)."""
+        return _nearest_knot_kernel(self._table, float(x), float(y))
 
     def _newton(self, x: float, y: float, s: float,
                 converge_or_keep: bool = False) -> float | None:
         """Foot-point Newton iteration from s; None if it does not converge (or the last s)."""
-        evaluate, cos, sin = self._eval, math.cos, math.sin
-        for _ in range(_NEWTON_MAX_ITER):
-            px, py, th, k = evaluate(s)
-            c, sn = cos(th), sin(th)
-            dx, dy = x - px, y - py
-            along = dx * c + dy * sn
-            e = -dx * sn + dy * c
-            step = along / max(1.0 - k * e, _MIN_FRENET_DENOM)
-            step = min(max(step, -_NEWTON_MAX_STEP), _NEWTON_MAX_STEP)
-            s += step
-            if abs(step) < _NEWTON_TOL:
-                return s
-        return s if converge_or_keep else None
+        s, converged, _ = _newton_kernel(self._table, float(x), float(y), float(s))
+        return s if converged or converge_or_keep else None
 
     # --- lanes -------------------------------------------------------------------------------
 
@@ -329,12 +287,7 @@ class Path:
 
 
 _new_projection = object.__new__
-
-
-def _set_dict(obj: Any, values: dict) -> None:
-    """Fill a frozen dataclass instance made by object.__new__: ``values`` (exactly its
-    fields) becomes its __dict__ (checked by the tests against the dataclass __init__)."""
-    object.__setattr__(obj, '__dict__', values)
+_set_attr = object.__setattr__
 
 
 def _hermite_basis(t: Any) -> tuple[Any, Any, Any, Any]:
@@ -342,6 +295,116 @@ def _hermite_basis(t: Any) -> tuple[Any, Any, Any, Any]:
     t2 = t * t
     t3 = t2 * t
     return 2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t, -2 * t3 + 3 * t2, t3 - t2
+
+
+# --- compiled kernels (docs/equations.md 1.3) -------------------------------------------------
+# They take Path._table, the knots as one contiguous (7, n) float64 array with these rows, and
+# are callable from other numba code (a fused period loop). Same operations, in the same order,
+# as the readable forms (_hermite_basis, _eval_array): IEEE results, no fastmath.
+
+_S, _X, _Y, _TH, _K, _COS, _SIN = range(7)
+
+
+@njit(cache=True)
+def _eval_kernel(table: FloatArray, s: float) -> tuple[float, float, float, float]:
+    """(x, y, unwrapped heading, curvature) at arc length s: cubic Hermite x, y (tangents = unit
+    headings) and heading (slopes = curvatures), linear curvature between knots, straight
+    beyond both ends (module docstring)."""
+    n = table.shape[1]
+    if s < 0.0 or s > table[_S, n - 1]:
+        j = 0 if s < 0.0 else n - 1
+        d = s - table[_S, j]
+        return (table[_X, j] + d * table[_COS, j], table[_Y, j] + d * table[_SIN, j],
+                table[_TH, j], 0.0)
+    lo, hi = 0, n              # bisect.bisect_right: also where s is NaN (lo = n)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if s < table[_S, mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    i = min(max(lo - 1, 0), n - 2)
+    j = i + 1
+    s_i = table[_S, i]
+    h = table[_S, j] - s_i
+    if h <= 0.0:  # s == length and the table ends with a curvature jump
+        return table[_X, j], table[_Y, j], table[_TH, j], table[_K, j]
+    t = (s - s_i) / h
+    # _hermite_basis(t) inlined (same expressions), h10 and h11 scaled by h
+    t2 = t * t
+    t3 = t2 * t
+    h00 = 2.0 * t3 - 3.0 * t2 + 1.0
+    h10 = (t3 - 2.0 * t2 + t) * h
+    h01 = -2.0 * t3 + 3.0 * t2
+    h11 = (t3 - t2) * h
+    k_i = table[_K, i]
+    x = h00 * table[_X, i] + h10 * table[_COS, i] + h01 * table[_X, j] + h11 * table[_COS, j]
+    y = h00 * table[_Y, i] + h10 * table[_SIN, i] + h01 * table[_Y, j] + h11 * table[_SIN, j]
+    th = h00 * table[_TH, i] + h10 * k_i + h01 * table[_TH, j] + h11 * table[_K, j]
+    k = k_i + t * (table[_K, j] - k_i)
+    return x, y, th, k
+
+
+@njit(cache=True)
+def _newton_kernel(table: FloatArray, x: float, y: float, s: float) -> tuple[float, bool, int]:
+    """Foot-point Newton iteration on (p - r(s)).t(s) = 0 from s with the Frenet step
+    ds = (p - r).t / max(1 - rho*e, _MIN_FRENET_DENOM), clipped to +-_NEWTON_MAX_STEP:
+    (s, converged, path evaluations); not converged: the last s."""
+    for it in range(_NEWTON_MAX_ITER):
+        px, py, th, k = _eval_kernel(table, s)
+        c, sn = math.cos(th), math.sin(th)
+        dx, dy = x - px, y - py
+        along = dx * c + dy * sn
+        e = -dx * sn + dy * c
+        step = along / max(1.0 - k * e, _MIN_FRENET_DENOM)
+        step = min(max(step, -_NEWTON_MAX_STEP), _NEWTON_MAX_STEP)
+        s += step
+        if abs(step) < _NEWTON_TOL:
+            return s, True, it + 1
+    return s, False, _NEWTON_MAX_ITER
+
+
+@njit(cache=True)
+def _nearest_knot_kernel(table: FloatArray, x: float, y: float) -> float:
+    """s of the knot nearest to (x, y); ties and NaN distances as numpy.argmin (the first)."""
+    best = (table[_X, 0] - x) ** 2 + (table[_Y, 0] - y) ** 2
+    index = 0
+    if best != best:
+        return table[_S, 0]
+    for i in range(1, table.shape[1]):
+        d2 = (table[_X, i] - x) ** 2 + (table[_Y, i] - y) ** 2
+        if not d2 >= best:
+            best, index = d2, i
+            if d2 != d2:
+                break
+    return table[_S, index]
+
+
+@njit(cache=True)
+def _project_kernel(table: FloatArray, x: float, y: float, heading: float, s_hint: float
+                    ) -> tuple[float, float, float, float, float, float, float, int, bool]:
+    """:meth:`Path.project` on floats (docs/equations.md 1.3): Newton from s_hint when it is
+    finite, else (or if that does not converge) from the nearest knot, keeping its last s.
+    Returns (s, x_ref, y_ref, psi_d wrapped, rho, e, psi = wrap(heading - psi_d), path
+    evaluations, global search used); heading NaN (none) gives psi NaN."""
+    evaluations = 0
+    converged = False
+    s = s_hint
+    if math.isfinite(s_hint):
+        s, converged, count = _newton_kernel(table, x, y, s_hint)
+        evaluations += count
+    global_search = not converged
+    if global_search:
+        s, _, count = _newton_kernel(table, x, y, _nearest_knot_kernel(table, x, y))
+        evaluations += count
+    px, py, th, k = _eval_kernel(table, s)
+    c, sn = math.cos(th), math.sin(th)
+    e = -(x - px) * sn + (y - py) * c
+    two_pi = 2.0 * math.pi
+    # ftc_common.angles.wrap_angle inlined (same expression; % as Python's, floored)
+    psi = math.pi - (math.pi - (heading - th)) % two_pi
+    return (s, px, py, math.pi - (math.pi - th) % two_pi, k, e, psi, evaluations + 1,
+            global_search)
 
 
 # --- building knot tables ----------------------------------------------------------------------

@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from ftc_common.paths import (PATH_TYPES, PathParamError, cone_lanes, dlc_reference,
-                              make_path, wrap_angle)
+from ftc_common.paths import (PATH_TYPES, PathParamError, _project_kernel, cone_lanes,
+                              dlc_reference, make_path, wrap_angle)
 
 ALL_TYPES = sorted(PATH_TYPES)
 
@@ -483,32 +483,24 @@ def test_projection_with_hint_is_fast(path_type: str) -> None:
     # "Fast" as a count of work, not a wall-clock time (a timing bound depends on the
     # machine and its load): with the previous s as hint, project() must stay local (never
     # the O(n) nearest-knot search over the ~1e3-4e3 knots) and converge like Newton, so
-    # O(1) path evaluations per call (each a bisect and ~30 flops; ~10 us measured). From a
-    # hint ~0.1 m off (the point spacing), quadratic convergence reaches the 1e-10 m step
-    # tolerance in <= 3 iterations (+ 1 final evaluation): measured <= 4 per call on every
-    # path type; 6 leaves room for a step that lands near the stopping tolerance, while a
-    # global search (thousands of distances) or a linearly converging iteration (~30) fails.
+    # O(1) path evaluations per call (each a bisect and ~30 flops). From a hint ~0.1 m off
+    # (the point spacing), quadratic convergence reaches the 1e-10 m step tolerance in <= 3
+    # iterations (+ 1 final evaluation): measured <= 4 per call on every path type; 6 leaves
+    # room for a step that lands near the stopping tolerance, while a global search (thousands
+    # of distances) or a linearly converging iteration (~30) fails. The kernel behind
+    # project() reports both counts.
     path = make_path(path_type, {})
     points = [offset_point(path, s, 0.3) for s in np.linspace(0.0, path.length, 4000)]
-    evaluations, global_searches = [0], [0]
-    evaluate, nearest = path._eval, path._nearest_knot
-
-    def counted_eval(s: float):
-        evaluations[0] += 1
-        return evaluate(s)
-
-    def counted_nearest(x: float, y: float) -> float:
-        global_searches[0] += 1
-        return nearest(x, y)
-
-    path._eval, path._nearest_knot = counted_eval, counted_nearest  # instance attributes
     hint, per_call = 0.0, []
     for x, y in points:
-        before = evaluations[0]
-        hint = path.project(x, y, 0.0, s_hint=hint).s
-        per_call.append(evaluations[0] - before)
-    assert global_searches[0] == 0
+        *proj, evaluations, global_search = _project_kernel(path._table, x, y, 0.0, hint)
+        assert not global_search
+        assert proj[0] == path.project(x, y, 0.0, s_hint=hint).s
+        hint = proj[0]
+        per_call.append(evaluations)
     assert max(per_call) <= 6 and min(per_call) >= 2   # >= 1 Newton step + the final eval
+    *_, global_search = _project_kernel(path._table, *points[0], 0.0, math.nan)
+    assert global_search
 
 
 # --- parameters ----------------------------------------------------------------------------------
@@ -571,45 +563,82 @@ def test_module_does_not_import_rclpy() -> None:
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
-def _reference_project(path, x: float, y: float, heading: float, s_hint: float):
-    """The projection as written before _newton inlined _eval and Projection skipped its
-    __init__: Newton steps through _eval, then Projection(...) with wrap_angle."""
+def _eval_readable(path, s: float) -> tuple[float, float, float, float]:
+    """The numpy form of the evaluation (Path._eval_array) at one arc length."""
+    return tuple(float(a[0]) for a in path._eval_array(np.array([s])))
+
+
+def _reference_project(path, x: float, y: float, heading: float | None,
+                       s_hint: float | None):
+    """The projection in its readable form: Newton steps through the numpy evaluation
+    (_eval_array), from s_hint or, when that is missing or does not converge, from the nearest
+    knot (numpy argmin over the knot table), then Projection(...) with wrap_angle."""
     from ftc_common import paths as P
 
-    s = s_hint
-    for _ in range(P._NEWTON_MAX_ITER):
-        px, py, th, k = path._eval(s)
-        c, sn = math.cos(th), math.sin(th)
-        dx, dy = x - px, y - py
-        step = (dx * c + dy * sn) / max(1.0 - k * (-dx * sn + dy * c), P._MIN_FRENET_DENOM)
-        step = min(max(step, -P._NEWTON_MAX_STEP), P._NEWTON_MAX_STEP)
-        s += step
-        if abs(step) < P._NEWTON_TOL:
-            break
-    else:
-        return None
-    px, py, th, k = path._eval(s)
+    def newton(s: float) -> tuple[float, bool]:
+        for _ in range(P._NEWTON_MAX_ITER):
+            px, py, th, k = _eval_readable(path, s)
+            c, sn = math.cos(th), math.sin(th)
+            dx, dy = x - px, y - py
+            step = (dx * c + dy * sn) / max(1.0 - k * (-dx * sn + dy * c), P._MIN_FRENET_DENOM)
+            step = min(max(step, -P._NEWTON_MAX_STEP), P._NEWTON_MAX_STEP)
+            s += step
+            if abs(step) < P._NEWTON_TOL:
+                return s, True
+        return s, False
+
+    converged = False
+    if s_hint is not None and math.isfinite(s_hint):
+        s, converged = newton(s_hint)
+    if not converged:
+        knots = path.knots()
+        s, _ = newton(float(knots.s[int(np.argmin((knots.x - x) ** 2 + (knots.y - y) ** 2))]))
+    px, py, th, k = _eval_readable(path, s)
     e = -(x - px) * math.sin(th) + (y - py) * math.cos(th)
-    return P.Projection(s, px, py, wrap_angle(th), k, e, wrap_angle(heading - th))
+    psi = math.nan if heading is None else wrap_angle(heading - th)
+    return P.Projection(s, px, py, wrap_angle(th), k, e, psi)
+
+
+def _same(a: tuple, b: tuple) -> bool:
+    """Equal floats, NaN equal to NaN."""
+    return all(u == v or (math.isnan(u) and math.isnan(v)) for u, v in zip(a, b))
 
 
 @pytest.mark.parametrize("path_type", ALL_TYPES)
-def test_project_is_bit_identical_to_the_eval_form(path_type: str) -> None:
-    # the inlined evaluation and the __init__-free Projection give the same floats, also on the
-    # straight extensions beyond both ends, and a Projection equal to a normally built one
+def test_eval_kernel_is_the_numpy_form(path_type: str) -> None:
+    # _eval (the compiled kernel) and _eval_array (numpy) do the same IEEE operations in the
+    # same order on the same tables (cos/sin of the knot headings from numpy, no fastmath):
+    # equal to the last bit, at the knots, between them and on both straight extensions
+    path = make_path(path_type)
+    s_knots = path.knots().s
+    s = np.concatenate([s_knots, s_knots[:-1] + 0.37 * np.diff(s_knots),
+                        [-25.0, -1e-9, 0.0, path.length, path.length + 1e-9, path.length + 25.0]])
+    readable = path._eval_array(s)
+    for i, si in enumerate(s.tolist()):
+        assert path._eval(si) == tuple(float(a[i]) for a in readable)
+
+
+@pytest.mark.parametrize("path_type", ALL_TYPES + ["circle, 3 turns"])
+def test_project_is_bit_identical_to_the_readable_form(path_type: str) -> None:
+    # the compiled projection (_project_kernel) and the readable one above agree to the last
+    # bit (same operations in the same order, IEEE without fastmath, math.cos/sin and the
+    # floored % of Python in both), on both sides of the path, beyond both ends, with a good
+    # hint, a far one (which may fall back to the global start), none and a non-finite one;
+    # and the __init__-free Projection equals a normally built one
     import dataclasses
 
-    path = make_path(path_type)
+    path = (make_path("circle", {"radius_m": 20.0, "turns": 3.0}) if path_type.endswith("turns")
+            else make_path(path_type))
     rng = np.random.default_rng(4)
-    for _ in range(300):
+    for i in range(400):
         s = float(rng.uniform(-20.0, path.length + 20.0))
         x, y = offset_point(path, s, float(rng.uniform(-3.0, 3.0)))
-        hint = s + float(rng.uniform(-0.5, 0.5))
-        heading = float(rng.uniform(-4.0, 4.0))
+        hint = (s + float(rng.uniform(-0.5, 0.5)), s + float(rng.uniform(-80.0, 80.0)), None,
+                math.inf)[i % 4]
+        heading = None if i % 5 == 4 else float(rng.uniform(-4.0, 4.0))
         ref = _reference_project(path, x, y, heading, hint)
-        if ref is None:
-            continue
         got = path.project(x, y, heading, s_hint=hint)
-        assert dataclasses.astuple(got) == dataclasses.astuple(ref)
-        assert got == ref and dataclasses.replace(got) == got
+        assert _same(dataclasses.astuple(got), dataclasses.astuple(ref))
+        if heading is not None:
+            assert got == ref and dataclasses.replace(got) == got
         assert set(vars(got)) == {f.name for f in dataclasses.fields(got)}

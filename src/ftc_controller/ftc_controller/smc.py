@@ -72,7 +72,9 @@ rho > 0 left turn, delta_f > 0 to the left, DeltaMz > 0 counter-clockwise. e > 0
 which lowers the yaw-acceleration demand b2*delta_f + b3*DeltaMz: the controller turns right
 (1.7 sign check).
 
-Pure numpy; no ROS imports (the node wraps :class:`SlidingModeController`).
+Pure numpy and numba (the step is the compiled :func:`ftc_controller.smc_kernel.smc_step_kernel`,
+tested equal to the matrix form of :mod:`ftc_controller.smc_reference`); no ROS imports (the
+node wraps :class:`SlidingModeController`).
 """
 from __future__ import annotations
 
@@ -80,11 +82,11 @@ from dataclasses import dataclass, field, replace
 import math
 from typing import Final, Optional
 
-from ftc_common.design_model import coefficients, DesignParams
+from ftc_common.design_model import DesignParams
 import numpy as np
 from numpy.typing import NDArray
 from ftc_common.params import param
-from ftc_common.filters import lag_gain
+from ftc_controller.smc_kernel import new_state, pack_constants, smc_step_kernel
 
 FloatArray = NDArray[np.float64]
 
@@ -285,7 +287,8 @@ class SlidingModeController:
         self._design = design
         self._params = params
         self._period = float(period)
-        self._rho_f: Optional[float] = None
+        self._consts = pack_constants(design, params, self._period)
+        self._state = new_state()  # curvature filter rho_f and the last output (smc_kernel)
         self._last: Optional[SmcOutput] = None
         self.invalid_inputs = 0  # count of periods with non-finite inputs since reset()
 
@@ -307,57 +310,13 @@ class SlidingModeController:
     def set_params(self, params: SmcParams) -> None:
         """Replace the parameters; the filter state and the last output are kept."""
         self._params = params
+        self._consts = pack_constants(self._design, params, self._period)
 
     def reset(self) -> None:
         """Forget the curvature filter, the last output and the invalid-input count."""
-        self._rho_f = None
+        self._state[:] = new_state()
         self._last = None
         self.invalid_inputs = 0
-
-    def _reference(self, rho: float, v: float, gamma: float) -> tuple[float, float]:
-        """gamma_d (clamped) and gamma_d_dot from the filtered curvature (1.7), filter update."""
-        p = self._params
-        limit = yaw_rate_limit(p, v)
-        if self._rho_f is None:
-            self._rho_f = min(max(gamma, -limit), limit) / v
-            rho_f_dot = 0.0
-        else:
-            # Exact discretisation of rho_f_dot = (rho - rho_f)/tau; the increment over dt is
-            # used as the derivative so that gamma_d_dot integrates exactly to a curvature step.
-            alpha = lag_gain(self._period, p.rho_filter_tau)
-            step = alpha * (rho - self._rho_f)
-            self._rho_f += step
-            rho_f_dot = step / self._period
-        gamma_d = min(max(v * rho, -limit), limit)
-        gamma_d_dot = v * rho_f_dot if abs(v * self._rho_f) < limit else 0.0
-        return gamma_d, gamma_d_dot
-
-    def _switching(self, s0: float, s1: float, g0: float, g1: float
-                   ) -> tuple[float, float, float, float, float, float, bool]:
-        """
-        u2 of eq 21 with the widened layer, on floats (s = [s0, s1], g1_hat = [g0, g1]).
-
-        Returns (u2_1, u2_2, tau_1, tau_2, xi2_eff_1, xi2_eff_2, in_layer).
-        """
-        p = self._params
-        kmax = p.layer_gain_max
-        if p.switching == 'vector_norm':
-            tau = (p.epsilon + p.tde_error_bound if p.explicit_compensation
-                   else math.sqrt(g0 * g0 + g1 * g1) + p.epsilon)
-            xi = max(p.xi2, tau / kmax)
-            norm = math.sqrt(s0 * s0 + s1 * s1)
-            den = max(norm, xi)
-            return -tau * s0 / den, -tau * s1 / den, tau, tau, xi, xi, norm <= xi
-        eps0, eps1 = p.epsilon_componentwise
-        if p.explicit_compensation:
-            tau0, tau1 = eps0 + p.tde_error_bound, eps1 + p.tde_error_bound
-        else:
-            tau0, tau1 = abs(g0) + eps0, abs(g1) + eps1
-        xi0 = max(p.xi2_componentwise[0], tau0 / kmax)
-        xi1 = max(p.xi2_componentwise[1], tau1 / kmax)
-        u0 = -tau0 * min(max(s0 / xi0, -1.0), 1.0)
-        u1 = -tau1 * min(max(s1 / xi1, -1.0), 1.0)
-        return u0, u1, tau0, tau1, xi0, xi1, abs(s0) <= xi0 and abs(s1) <= xi1
 
     def step(self, x_c: FloatArray, vx: float, rho: float, g_hat: FloatArray, *,
              rear_steer: float = 0.0) -> SmcOutput:
@@ -378,52 +337,39 @@ class SlidingModeController:
             (zero commands before the first valid period), the filter not advanced and
             ``invalid_inputs`` incremented
         """
-        beta, gamma, psi, e = np.asarray(x_c, dtype=float).reshape(4).tolist()
-        g0, g1 = np.asarray(g_hat, dtype=float).reshape(4)[:2].tolist()
-        rear = float(rear_steer)
-        isfinite = math.isfinite
-        if not (isfinite(beta) and isfinite(gamma) and isfinite(psi) and isfinite(e)
-                and isfinite(g0) and isfinite(g1)
-                and isfinite(vx) and isfinite(rho) and isfinite(rear)):
+        beta, gamma, psi, e = _four_floats(x_c)
+        g0, g1, _, _ = _four_floats(g_hat)
+        # reference (1.7), surface (18), switching term (21), equivalent control (19, 20) and
+        # limits (1.9 step 6) on floats: the operations of the matrix form, in smc_kernel
+        (delta, moment, s0, s1, tau, gamma_d, saturated, tau0, tau1, xi0, xi1, in_layer,
+         gamma_d_dot, held) = smc_step_kernel(self._consts, self._state, beta, gamma, psi, e,
+                                              g0, g1, float(vx), float(rho), float(rear_steer))
+        if held:
             self.invalid_inputs += 1
             last = self._last or SmcOutput(0.0, 0.0, np.zeros(2), 0.0, 0.0, False)
             return replace(last, held=True)
-        # Floats throughout (2-vectors): the operations of the matrix form in the comments.
-        p = self._params
-        v = max(float(vx), p.v_min)
-        rho = float(rho)
-        c = coefficients(self._design, v, v_min=p.v_min)
-        k21, k22 = 2.0 * p.zeta * p.wn, p.wn**2 / v                      # surface_matrix()
-        gamma_d, gamma_d_dot = self._reference(rho, v, gamma)
-        # x1r = [0, gamma_d], x1r_dot = [0, gamma_d_dot ('fixed') or 0]; f = f(x, rho, c)
-        fx0 = c.a1 * beta + c.a2 * gamma
-        fx1 = c.a3 * beta + c.a4 * gamma
-        fx2 = gamma - c.vx * rho
-        fx3 = c.vx * (psi + beta)
-        s0 = beta                                          # eq 18, x2r = 0: s = (x1 - x1r)
-        s1 = (gamma - gamma_d) + (k21 * psi + k22 * e)     # + k*x2, k = [0 0; k21 k22]
-        u2_0, u2_1, tau0, tau1, xi0, xi1, in_layer = self._switching(s0, s1, g0, g1)  # eq 21
-        # eqs 19, 20: w = -f1 - k*f2 + x1r_dot + u2
-        w0 = -fx0 + u2_0
-        w1 = ((-fx1 - (k21 * fx2 + k22 * fx3))
-              + (gamma_d_dot if p.feedforward == 'fixed' else 0.0)) + u2_1
-        if rear != 0.0:                                    # known rear input B_rear[:2]*d_r
-            w0 = w0 - c.b4 * rear
-            w1 = w1 - c.b5 * rear
-        if p.explicit_compensation:
-            w0 = w0 - g0
-            w1 = w1 - g1
-        u0 = (1.0 / c.b1) * w0                             # u = B1_inv(c) @ w, first entry
-        delta = min(max(u0, -p.steer_limit), p.steer_limit)
-        moment_raw = (w1 - c.b2 * delta) / c.b3            # = u[1] if unlimited
-        moment = min(max(moment_raw, -p.yaw_moment_limit), p.yaw_moment_limit)
-        saturated = delta != u0 or moment != moment_raw
         block = np.array((s0, s1, tau0, tau1, xi0, xi1))  # read-only, the arrays are views
         block.setflags(write=False)
-        surface, taus, xis = block[0:2], block[2:4], block[4:6]
-        tau = tau0 if p.switching == 'vector_norm' else math.sqrt(tau0 * tau0 + tau1 * tau1)
-        out = SmcOutput(front_steer=delta, yaw_moment=moment, surface=surface, tau=tau,
-                        reference_yaw_rate=gamma_d, saturated=saturated, tau_components=taus,
-                        layer=xis, in_layer=in_layer, reference_yaw_rate_dot=gamma_d_dot)
+        # SmcOutput(...) without the frozen __init__'s per-field object.__setattr__: its
+        # __dict__ is exactly its fields (checked by the tests against the dataclass __init__)
+        out = _new_output(SmcOutput)
+        _set_attr(out, '__dict__', {
+            'front_steer': delta, 'yaw_moment': moment, 'surface': block[0:2], 'tau': tau,
+            'reference_yaw_rate': gamma_d, 'saturated': saturated, 'tau_components': block[2:4],
+            'layer': block[4:6], 'in_layer': in_layer, 'reference_yaw_rate_dot': gamma_d_dot,
+            'held': False})
         self._last = out
         return out
+
+
+_new_output = object.__new__
+_set_attr = object.__setattr__
+_FLOAT64 = np.dtype(np.float64)
+
+
+def _four_floats(a: FloatArray) -> list[float]:
+    """np.asarray(a, dtype=float).reshape(4) as Python floats (a float64 array of shape (4,),
+    the usual input, without the conversion's cost)."""
+    if type(a) is np.ndarray and a.dtype is _FLOAT64 and a.shape == (4,):
+        return a.tolist()
+    return np.asarray(a, dtype=float).reshape(4).tolist()
