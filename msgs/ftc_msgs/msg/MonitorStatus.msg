@@ -1,11 +1,17 @@
-# Residual-threshold fault monitor (docs/equations.md 2.2; seed 001).
+# Fault monitor status: the residual-threshold monitor (docs/equations.md 2.2; seed 001) or the
+# learned detector (docs/equations.md 3.5); both latch the alarm that switches in rear steering.
 std_msgs/Header header      # stamp: time of the residual sample evaluated
 uint8 NOMINAL=0             # no alarm: front steering only
 uint8 REAR_STEER_ACTIVE=1   # alarm latched: rear steering switched in
 uint8 mode                  # NOMINAL or REAR_STEER_ACTIVE
+uint8 RESIDUAL=0            # detector: the residual-threshold monitor (fault_monitor node)
+uint8 LEARNED=1             # detector: the learned decision tree (learned_monitor node)
+uint8 detector              # which detector publishes this status
 float64 residual            # r = Y_ref - Y (or minus the lateral offset on curved paths) [m], left positive
-float64 threshold           # r_th [m]: |r| > r_th for the debounce count trips the alarm
+float64 threshold           # r_th [m]: |r| > r_th for the debounce count trips the alarm (0: learned)
 float64 fault_estimate_residual   # ||g_hat|| when the second residual is enabled, else 0 [mixed units]
 float64 fault_estimate_threshold  # its threshold, 0 when disabled
+float64 fault_probability         # learned: P(faulty) of the newest judged 20 Hz frame [-] (0 before any)
+float64 probability_threshold     # learned: a frame is faulty when P(faulty) exceeds it [-] (0: residual)
 bool alarm                  # latched alarm flag (true once tripped)
 builtin_interfaces/Time alarm_time  # when the alarm tripped (zero while none)

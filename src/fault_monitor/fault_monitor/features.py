@@ -43,7 +43,7 @@ feature importances show how little it carries here).
 from __future__ import annotations
 
 import math
-from typing import Final, Mapping
+from typing import Final, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -102,6 +102,89 @@ def first_order_response(command: ArrayLike, period: float, tau: float,
     return y
 
 
+class OnlineFeatures:
+    """
+    The frame features of one run computed sample by sample, as the online detector
+    (:mod:`fault_monitor.learned_monitor`) sees its inputs: :meth:`update` takes sample k's
+    values (the commands computed at sample k included) and returns the feature row (a tuple
+    in :data:`FEATURES` order) when k is a frame sample (k = 0, stride, 2*stride, ...), else
+    None. :func:`frame_features` is this class run over a whole series, so the campaigns that
+    train the tree and the node that runs it compute the same numbers.
+
+    The lag models start on the first command (y_0 = u_0) and then follow
+    :func:`first_order_response`; the g_hat_norm_mean is :func:`causal_mean`'s difference of
+    running sums; the first frame's displacement divergence is 0 (no frame before it).
+    """
+
+    def __init__(self, period: float, stride: int, steer_tau: float, motor_tau: float,
+                 steer_rate_max: float = math.inf) -> None:
+        if isinstance(stride, bool) or not isinstance(stride, int) or stride < 1:
+            raise ValueError(f'stride must be an integer >= 1, got {stride!r}')
+        self.stride = stride
+        self._steer_gain = lag_gain(period, steer_tau)
+        self._motor_gain = lag_gain(period, motor_tau)
+        self._steer_step = steer_rate_max * period
+        self._window = max(1, int(round(MEAN_WINDOW_S / period)))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the run (the next update is sample 0)."""
+        self.k = 0
+        # running sum of ||g_hat|| after each sample (sums[0] = 0: none yet), the last window+1
+        self._sums = [0.0]
+        self._steer_model = 0.0
+        self._steer_cmd = 0.0
+        self._torque_model = [0.0, 0.0, 0.0, 0.0]
+        self._torque_cmd = [0.0, 0.0, 0.0, 0.0]
+        self._position: tuple[float, float] | None = None
+
+    def update(self, lateral_offset: float, heading_error: float, g_hat: Sequence[float],
+               yaw_rate: float, speed: float, curvature: float, output_error: Sequence[float],
+               position: Sequence[float], front_steer_measured: float,
+               front_steer_command: float, wheel_torque_applied: Sequence[float],
+               wheel_torque_command: Sequence[float]) -> tuple[float, ...] | None:
+        """Sample k's values (:data:`SERIES` for the meaning of each) -> the frame's feature
+        row, or None between frames."""
+        k = self.k
+        g0, g1, g2, g3 = g_hat
+        g_norm = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2 + g3 * g3)
+        sums = self._sums
+        sums.append(sums[-1] + g_norm)
+        if len(sums) > self._window + 1:
+            del sums[0]
+        # the first-order response at k to the commands of samples < k (y_0 = u_0)
+        if k == 0:
+            steer = float(front_steer_command)
+            torque = [float(u) for u in wheel_torque_command]
+        else:
+            steer = self._steer_model
+            d = self._steer_gain * (self._steer_cmd - steer)
+            step = self._steer_step
+            steer = steer + (step if d > step else -step if d < -step else d)
+            a = self._motor_gain
+            torque = [y + a * (u - y) for y, u in zip(self._torque_model, self._torque_cmd)]
+        self._steer_model, self._steer_cmd = steer, float(front_steer_command)
+        self._torque_model = torque
+        self._torque_cmd = [float(u) for u in wheel_torque_command]
+        self.k = k + 1
+        if k % self.stride:
+            return None
+        x, y = float(position[0]), float(position[1])
+        if self._position is None:
+            divergence = 0.0
+        else:
+            dx, dy = x - self._position[0], y - self._position[1]
+            divergence = dx * dx + dy * dy
+        self._position = (x, y)
+        e0, e1, e2 = output_error
+        torque_res = max(abs(float(m) - y) for m, y in zip(wheel_torque_applied, torque))
+        return (abs(lateral_offset), abs(heading_error), g_norm,
+                (sums[-1] - sums[0]) / (len(sums) - 1), abs(g0), abs(g1),
+                abs(yaw_rate - speed * curvature), speed * speed * abs(curvature),
+                math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), abs(front_steer_measured - steer),
+                torque_res, divergence)
+
+
 def frame_features(series: Mapping[str, ArrayLike], period: float, stride: int,
                    steer_tau: float, motor_tau: float,
                    steer_rate_max: float = math.inf) -> NDArray[np.float64]:
@@ -113,8 +196,8 @@ def frame_features(series: Mapping[str, ArrayLike], period: float, stride: int,
     curvature), the IMU yaw_rate, GNSS position, the estimator's g_hat and output_error,
     the actuator-state front_steer_measured and wheel_torque_applied, and the commands
     computed at the same samples (front_steer_command, wheel_torque_command; each acts
-    over the following period). Frames are the samples 0, stride, 2*stride, ... The first
-    frame's displacement divergence is that of the second (no frame before it).
+    over the following period). Frames are the samples 0, stride, 2*stride, ...: the rows
+    :class:`OnlineFeatures` gives, run over the series.
     """
     missing = [k for k in SERIES if k not in series]
     if missing:
@@ -125,23 +208,14 @@ def frame_features(series: Mapping[str, ArrayLike], period: float, stride: int,
     if bad:
         raise ValueError('frame_features: every series needs one value per control period '
                          f'({n}); got {", ".join(bad)}')
-    g_norm = np.linalg.norm(a['g_hat'], axis=1)
-    g_mean = causal_mean(g_norm, max(1, int(round(MEAN_WINDOW_S / period))))
-    steer_res = np.abs(a['front_steer_measured']
-                       - first_order_response(a['front_steer_command'], period, steer_tau,
-                                              steer_rate_max))
-    torque_res = np.max(np.abs(a['wheel_torque_applied']
-                               - first_order_response(a['wheel_torque_command'], period, motor_tau)),
-                        axis=1)
-    f = {k: v[::stride] for k, v in a.items()}
-    d = np.sum(np.diff(f['position'], axis=0) ** 2, axis=1)
-    divergence = np.concatenate((d[:1], d)) if d.size else np.zeros(f['position'].shape[0])
-    return np.column_stack((
-        np.abs(f['lateral_offset']), np.abs(f['heading_error']), g_norm[::stride],
-        g_mean[::stride], np.abs(f['g_hat'][:, 0]), np.abs(f['g_hat'][:, 1]),
-        np.abs(f['yaw_rate'] - f['speed'] * f['curvature']),
-        f['speed'] ** 2 * np.abs(f['curvature']), np.linalg.norm(f['output_error'], axis=1),
-        steer_res[::stride], torque_res[::stride], divergence))
+    online = OnlineFeatures(period, stride, steer_tau, motor_tau, steer_rate_max)
+    update = online.update
+    rows = []
+    for values in zip(*(a[key].tolist() for key in SERIES)):
+        row = update(*values)
+        if row is not None:
+            rows.append(row)
+    return np.array(rows, dtype=float).reshape(len(rows), len(FEATURES))
 
 
 def frame_labels(frame_times: ArrayLike, onset_s: float | None) -> NDArray[np.bool_]:
@@ -150,4 +224,4 @@ def frame_labels(frame_times: ArrayLike, onset_s: float | None) -> NDArray[np.bo
     return np.zeros(t.shape, dtype=bool) if onset_s is None else t >= onset_s
 
 
-__all__ = ['FEATURES', 'MEAN_WINDOW_S', 'SERIES', 'causal_mean', 'first_order_response', 'frame_features', 'frame_labels', 'frame_stride']
+__all__ = ['FEATURES', 'MEAN_WINDOW_S', 'OnlineFeatures', 'SERIES', 'causal_mean', 'first_order_response', 'frame_features', 'frame_labels', 'frame_stride']

@@ -1,6 +1,7 @@
-"""The fault-monitor stage, declared once (:mod:`ftc_common.stage_spec`).
+"""The fault-monitor stages, declared once (:mod:`ftc_common.stage_spec`).
 
-Pure (no rclpy): the node, the headless runner and offline reprocessing run :data:`MONITOR`.
+Pure (no rclpy): the nodes, the headless runner and offline reprocessing run :data:`MONITOR`
+and :data:`LEARNED_MONITOR` (the learned detector, :mod:`fault_monitor.learned_monitor`).
 Per period k: the lateral residual r = -e of the path measurement (docs/equations.md 2.2) and,
 when ``fault_estimate_threshold`` > 0, ||g_hat_k|| of the fault estimator -> MonitorStatus
 (NOMINAL / REAR_STEER_ACTIVE, latched) stamped t_k. The alarm is also an ERROR on
@@ -8,12 +9,18 @@ when ``fault_estimate_threshold`` > 0, ||g_hat_k|| of the fault estimator -> Mon
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 import math
+from pathlib import Path
 
+from fault_monitor.learned_monitor import SOURCE_TREE, LearnedMonitor, LearnedOutput
 from fault_monitor.monitor import MonitorOutput, MonitorParams, ResidualMonitor
+from fault_monitor.tree_model import TreeModel
 from ftc_common import topics
-from ftc_common.params import param_specs
+from ftc_common.params import PERIOD, VEHICLE, param, param_specs
 from ftc_common.stage_spec import In, Out, Report, StageSpec, stamp_seconds, time_fields
+from ftc_common.vehicle import vehicle_params
+from ftc_common.wheels import wheel_tuple
 
 
 def monitor_from_params(p: dict) -> ResidualMonitor:
@@ -87,4 +94,110 @@ MONITOR = StageSpec(
     summary="residual-threshold monitor of seed 001 (lateral residual, optional norm of g_hat)",
     aliases=("monitor",))
 
-STAGES = (MONITOR,)
+
+# --- the learned detector ------------------------------------------------------------------
+
+#: the shipped model (trained by ``scripts/ftc train-detector``; docs/equations.md 3.6)
+SHIPPED_MODEL = 'detector_tree.json'
+
+
+def shipped_model_path() -> Path:
+    """``share/fault_monitor/config/detector_tree.json`` (the source tree's before install)."""
+    candidates = []
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        candidates.append(Path(get_package_share_directory('fault_monitor')) / 'config' / SHIPPED_MODEL)
+    except Exception:   # noqa: BLE001 - not installed (or no ament index): the source tree
+        pass
+    candidates.append(Path(__file__).resolve().parents[1] / 'config' / SHIPPED_MODEL)
+    for path in candidates:
+        if path.is_file():
+            return path
+    return candidates[-1]
+
+
+@dataclass(frozen=True)
+class LearnedMonitorParams:
+    """The learned detector node's own parameters (besides vehicle and period)."""
+
+    model_file: str = param('', 'detector model file (JSON, scripts/ftc train-detector); '
+                            'empty: the shipped one, fault_monitor/config/detector_tree.json')
+    arm_s: float = param(-1.0, '[s] frames before this time are not judged; < 0: the '
+                         "model's own (its training campaign's)", -1.0, 600.0)
+
+
+class LearnedMonitorStage:
+    """The learned monitor of a parameter set, with its last output."""
+
+    def __init__(self, p) -> None:
+        path = Path(p['model_file']) if p['model_file'] else shipped_model_path()
+        self.model_path = path
+        vehicle = vehicle_params(p['vehicle'])
+        self.monitor = LearnedMonitor(TreeModel.load(path), p['period'], vehicle.front_steer_tau,
+                                      vehicle.motor_tau, vehicle.front_steer_rate_max,
+                                      arm_s=None if p['arm_s'] < 0.0 else p['arm_s'])
+        self.output: LearnedOutput | None = None
+
+
+def learned_status_fields(out: LearnedOutput, threshold: float, lateral_offset: float) -> dict:
+    """MonitorStatus fields of the learned detector's output (alarm_time apart)."""
+    return {"mode": out.mode, "detector": 1,     # MonitorStatus.LEARNED
+            "residual": -float(lateral_offset), "threshold": 0.0,
+            "fault_probability": float(out.probability), "probability_threshold": float(threshold),
+            "alarm": bool(out.alarm)}
+
+
+def _learned_stage_step(stage: LearnedMonitorStage, p, i) -> dict:
+    path, odom, act = i["path"], i["odom"], i["actuators"]
+    position = odom.pose.pose.position
+    out = stage.monitor.step(
+        stamp_seconds(path.header.stamp), path.lateral_offset, path.heading_error,
+        i["fault"].g_hat, i["imu"].angular_velocity.z, path.longitudinal_speed, path.curvature,
+        i["state"].output_error, (position.x, position.y), act.front_steer_angle,
+        i["steer_cmd"].angle, wheel_tuple(act.applied_torque), wheel_tuple(i["torques"].torque))
+    stage.output = out
+    fields = learned_status_fields(out, stage.monitor.model.probability_threshold,
+                                   path.lateral_offset)
+    fields["alarm_time"] = time_fields(out.alarm_time if out.alarm_time is not None else 0.0)
+    return {"status": fields}
+
+
+def _learned_report(stage: LearnedMonitorStage) -> Report:
+    out = stage.output
+    if out is None:
+        return Report()
+    values: tuple = (("alarm", out.alarm), ("fault_probability", round(out.probability, 4)))
+    if not out.alarm:
+        return Report(values=values)
+    return Report(event=f"fault alarm at t={out.alarm_time:.3f} s ({SOURCE_TREE}, "
+                        f"P(faulty) {out.probability:.3f}); rear steering switched in",
+                  event_values=(("alarm_time", f"{out.alarm_time:.3f}"), ("source", SOURCE_TREE)),
+                  latched="fault alarm latched; rear steering active", values=values)
+
+
+LEARNED_MONITOR_PARAMS = {
+    **param_specs(LearnedMonitorParams),
+    "vehicle": VEHICLE,
+    "period": PERIOD,
+}
+
+#: Per period k: the frame-feature inputs of period k (the sensed path projection, IMU yaw
+#: rate, GNSS position, output error, g_hat, actuator state and the commands of period k)
+#: -> MonitorStatus stamped t_k (P(faulty) of the newest 20 Hz frame, the latched alarm).
+LEARNED_MONITOR = StageSpec(
+    name="learned_monitor", package="fault_monitor", config_file="learned_monitor.yaml",
+    params=LEARNED_MONITOR_PARAMS,
+    inputs=(In("path", topics.PATH_MEASUREMENT), In("imu", topics.IMU),
+            In("odom", topics.SENSED_ODOM), In("state", topics.STATE_ESTIMATE),
+            In("fault", topics.FAULT_ESTIMATE), In("actuators", topics.ACTUATOR_STATE),
+            In("steer_cmd", topics.FRONT_STEER_CMD), In("torques", topics.WHEEL_TORQUE_CMD)),
+    outputs=(Out("status", topics.MONITOR_STATUS, frame_id="map"),),
+    build=LearnedMonitorStage, step=_learned_stage_step,
+    initial=lambda p: {"status": {"detector": 1}},
+    report=_learned_report,
+    read_only=frozenset({"vehicle", "period", "scenario", "model_file"}),
+    summary="learned detector: online frame features, the trained decision tree "
+            "(scripts/ftc train-detector), debounced latched alarm",
+    aliases=("learned",))
+
+STAGES = (MONITOR, LEARNED_MONITOR)

@@ -107,7 +107,8 @@ def test_frame_features_by_hand():
     # constant commands: the lag models sit on them, the residuals are the faults themselves
     assert col['steer_residual'] == pytest.approx(0.03)
     assert col['torque_residual'] == pytest.approx(60.0)
-    assert col['displacement_divergence'] == pytest.approx(1.0)    # (20 m/s * 0.05 s)^2
+    # (20 m/s * 0.05 s)^2 from the second frame on; the first has no frame before it
+    assert col['displacement_divergence'].tolist() == pytest.approx([0.0, 1.0, 1.0])
     short = dict(series, lateral_offset=series['lateral_offset'][:-1])
     with pytest.raises(ValueError, match='one value per control period'):
         frame_features(short, period, stride, 0.03, 0.02)

@@ -10,6 +10,7 @@
     scripts/ftc reprocess BAG --stage STAGE [--params FILE] [--out BAG2]
     scripts/ftc campaign [--runs N] [--workers K] [--seed S] [--campaign FILE|NAME] [--out DIR]
     scripts/ftc report CAMPAIGN_DIR [--out DIR]
+    scripts/ftc train-detector CAMPAIGN_DIR --out FILE [--seed S]
     scripts/ftc check-interface [--duration S] [--config C] [--period T] [--domain N]
 """
 from __future__ import annotations
@@ -85,8 +86,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "metrics under OUT/<scenario>/<configuration>/).")
     compare.add_argument("--scenarios", nargs="+", metavar="S", help="default: every shipped scenario")
     compare.add_argument("--configs", nargs="+", metavar="C",
-                         default=["nominal", "no_ftc", "passive_ftc", "active_ftc", "combined_ftc"],
-                         help="default: nominal no_ftc passive_ftc active_ftc combined_ftc")
+                         default=["nominal", "no_ftc", "passive_ftc", "active_ftc", "combined_ftc",
+                                  "learned_ftc"],
+                         help="default: nominal no_ftc passive_ftc active_ftc combined_ftc learned_ftc")
     compare.add_argument("--out", type=Path, help="default: runs/compare-<timestamp>/")
     compare.add_argument("--multi-process", action="store_true",
                          help="the graph in separate processes, as scripts/ftc run (slower; same "
@@ -183,6 +185,19 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("campaign_dir", type=Path, metavar="CAMPAIGN_DIR",
                         help="a directory written by scripts/ftc campaign")
     report.add_argument("--out", type=Path, metavar="DIR", help="default: CAMPAIGN_DIR/report/")
+    train = sub.add_parser(
+        "train-detector", help="the learned detector's model file from a campaign directory",
+        description="Train the decision tree that scripts/ftc report scores (the campaign's 'train' "
+                    "runs, its tree parameters, the probability threshold calibrated on their healthy "
+                    "frames, its debounce and arming time) and write it as plain JSON, the model file "
+                    "of the learned_monitor node (configuration learned_ftc; its model_file "
+                    "parameter). Deterministic: the same directory and seed give the same file.")
+    train.add_argument("campaign_dir", type=Path, metavar="CAMPAIGN_DIR",
+                       help="a directory written by scripts/ftc campaign")
+    train.add_argument("--out", type=Path, metavar="FILE", required=True,
+                       help="model file to write (JSON), e.g. src/fault_monitor/config/detector_tree.json")
+    train.add_argument("--seed", type=int, metavar="S",
+                       help="the tree's random_state (default: the campaign's seed)")
     return parser
 
 
@@ -670,6 +685,28 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_train_detector(args) -> int:
+    from ftc_tools.campaign import CampaignError
+    from ftc_tools.train_detector import main as train
+
+    if args.out.is_dir():
+        print(f"scripts/ftc train-detector: --out {args.out} is a directory; name the model file",
+              file=sys.stderr)
+        return 2
+    try:
+        model = train(args.campaign_dir, args.out, args.seed)
+    except CampaignError as err:
+        print(f"scripts/ftc train-detector: {err}", file=sys.stderr)
+        return 2
+    t = model.training
+    print(f"{args.out}: tree of {len(model.left)} nodes (depth {model.depth}) from "
+          f"{t['train_runs']} training runs ({t['train_faulty_runs']} faulty, {t['train_frames']} "
+          f"armed frames) of {t['campaign']}, seed {t['seed']}; P(faulty) > "
+          f"{model.probability_threshold:.4g} on {model.debounce_frames} frames in a row, armed "
+          f"from {model.arm_s:g} s")
+    return 0
+
+
 def _terminate_as_interrupt(signum, frame) -> None:
     # SIGTERM (e.g. from `timeout` or a job scheduler) stops a run like Ctrl-C does: the
     # launcher then stops its node processes in order and the bag is finalised, instead of
@@ -686,13 +723,17 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     # every --out, checked before anything runs: a file there cost a traceback (exit 1)
-    problem = out_problem(getattr(args, "out", None), new=args.command == "reprocess")
+    out = getattr(args, "out", None)
+    if args.command == "train-detector":    # --out names a file: its directory is checked
+        problem = out_problem(out.parent, label=f"--out {out}")
+    else:
+        problem = out_problem(out, new=args.command == "reprocess")
     if problem:
         print(f"scripts/ftc {args.command}: {problem}", file=sys.stderr)
         return 2
     return {"run": cmd_run, "scenarios": cmd_scenarios, "metrics": cmd_metrics, "compare": cmd_compare,
             "replay": cmd_replay, "plot": cmd_plot, "reprocess": cmd_reprocess,
-            "campaign": cmd_campaign, "report": cmd_report,
+            "campaign": cmd_campaign, "report": cmd_report, "train-detector": cmd_train_detector,
             "check-interface": cmd_check_interface}[args.command](args)
 
 

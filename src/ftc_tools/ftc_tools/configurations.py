@@ -74,10 +74,15 @@ def _monitor_and_rear(fault_estimate_threshold: float = 0.0, rear: dict | None =
     return (
         NodeSpec("fault_monitor", "fault_monitor", "fault_monitor.yaml", "fault_monitor.monitor_node",
                  "MonitorNode", params=monitor, scenario_params=("period", "lane_width_m")),
-        NodeSpec("rear_steer_controller", "ftc_controller", "rear_steer_controller.yaml",
-                 "ftc_controller.rear_steer_node", "RearSteerNode", params=dict(rear or {}),
-                 scenario_params=("vehicle", "period")),
+        _rear_steer(rear),
     )
+
+
+def _rear_steer(rear: dict | None = None) -> NodeSpec:
+    """The rear-steer controller (seed 001, docs/equations.md 2.3-2.6) with gain overrides."""
+    return NodeSpec("rear_steer_controller", "ftc_controller", "rear_steer_controller.yaml",
+                    "ftc_controller.rear_steer_node", "RearSteerNode", params=dict(rear or {}),
+                    scenario_params=("vehicle", "period"))
 
 
 #: ||g_hat|| threshold of combined_ftc's second residual: above the largest fault-free value
@@ -90,6 +95,11 @@ COMBINED_G_HAT_THRESHOLD = 3.0
 #: moment (double lane change: 1.34 m, out of the lane). wn 0.5 rad/s, zeta 0.7: 0.258 m
 #: (passive 0.311, active 0.347), rear angle 4.2 deg; case 2 0.161 m (passive 0.166).
 COMBINED_REAR_GAINS = {"K0": 0.25, "K1": 0.7}
+
+#: the learned detector (fault_monitor.learned_monitor_node) in place of the threshold monitor
+LEARNED_MONITOR = NodeSpec("learned_monitor", "fault_monitor", "learned_monitor.yaml",
+                           "fault_monitor.learned_monitor_node", "LearnedMonitorNode",
+                           scenario_params=("vehicle", "period"))
 
 CONFIGURATIONS: dict[str, Configuration] = {
     "nominal": Configuration(
@@ -117,6 +127,11 @@ CONFIGURATIONS: dict[str, Configuration] = {
     "combined_ftc": Configuration(
         "combined_ftc", "passive seed-000 chain + monitor (lateral and ||g_hat|| residuals) + rear steering",
         (*_seed000_chain(without_ftc=False), *_monitor_and_rear(COMBINED_G_HAT_THRESHOLD, COMBINED_REAR_GAINS)),
+        ("front_steer", "wheel_torques", "rear_steer")),
+    "learned_ftc": Configuration(
+        "learned_ftc", "passive seed-000 chain + learned detector (decision tree on online frame "
+        "features) + rear steering",
+        (*_seed000_chain(without_ftc=False), LEARNED_MONITOR, _rear_steer(COMBINED_REAR_GAINS)),
         ("front_steer", "wheel_torques", "rear_steer")),
 }
 

@@ -317,11 +317,15 @@ def _cut_scenario(tmp_path, name: str, duration_s: float):
     return load_scenario(str(path))
 
 
-def test_headless_metrics_equal_the_graphs(tmp_path, monkeypatch):
+@pytest.mark.parametrize('name, configuration_name, cut_s', [
+    (CASE2, 'combined_ftc', 3.0), ('haddad2014_double_lane_change', 'learned_ftc', 4.5)])
+def test_headless_metrics_equal_the_graphs(tmp_path, monkeypatch, name, configuration_name, cut_s):
     """
     Issue 6: a graph run and the headless run of one scenario give the same metrics.json (to
     1e-9; measured: identical) and the same recorded commands. Case 2 with combined_ftc, cut
-    at 3 s: the whole seed-000 chain, the ||g_hat|| alarm (~2.4 s) and rear steering after it.
+    at 3 s: the whole seed-000 chain, the ||g_hat|| alarm (~2.4 s) and rear steering after it;
+    the double lane change with learned_ftc, cut at 4.5 s: the learned detector's alarm
+    (fault at 3.6 s) and rear steering after it.
     """
     pytest.importorskip('rclpy')
     from ftc_tools.configurations import configuration
@@ -332,13 +336,13 @@ def test_headless_metrics_equal_the_graphs(tmp_path, monkeypatch):
     # other graphs on the machine
     if 'ROS_DOMAIN_ID' not in os.environ:
         monkeypatch.setenv('ROS_DOMAIN_ID', str(30 + os.getpid() % 60))
-    scenario = _cut_scenario(tmp_path, CASE2, 3.0)
-    config = configuration('combined_ftc')
+    scenario = _cut_scenario(tmp_path, name, cut_s)
+    config = configuration(configuration_name)
     params = write_params(tmp_path, scenario, config, tmp_path / 'bag')
     result = run_in_process(config, params, scenario.duration_s, 'graph')
     assert result.status == 'complete', result.message
-    graph = metrics_from_bag(tmp_path / 'bag', scenario, 'combined_ftc', result.wall_time_s)
-    run = run_headless(scenario, 'combined_ftc')
+    graph = metrics_from_bag(tmp_path / 'bag', scenario, configuration_name, result.wall_time_s)
+    run = run_headless(scenario, configuration_name)
     assert set(graph) - {'timing'} == set(run.metrics)
     assert graph['timing'] == {'mode': 'lockstep', 'timeouts': 0, 'late_commands': 0,
                                'missed_periods': 0, 'nan_commands': 0}
@@ -449,7 +453,7 @@ def test_combined_ftc_double_lane_change(dlc):
 
 def test_configurations_cover_the_graphs():
     assert set(CONFIGURATIONS) == {'nominal', 'passive_ftc', 'no_ftc', 'active_ftc',
-                                   'combined_ftc'}
+                                   'combined_ftc', 'learned_ftc'}
 
 
 def test_series_columns_cover_every_array_field_and_record_false_matches():

@@ -1,0 +1,101 @@
+"""
+The learned fault detector online (docs/equations.md 3.6), pure (no rclpy, no scikit-learn).
+
+Per control period k the detector takes the values the campaigns' features are made of
+(:data:`fault_monitor.features.SERIES`: the sensed path projection, IMU yaw rate, GNSS
+position, the observer's output error, the fault estimate g_hat, the actuator state and the
+commands of period k), computes the frame features with :class:`OnlineFeatures` (the code the
+campaigns train on) and, on every frame sample (20 Hz), P(faulty) with the trained tree
+(:class:`fault_monitor.tree_model.TreeModel`). As the campaigns score the tree: frames before
+``arm_s`` are not judged (the observer and the estimator are still converging), a judged
+frame is faulty when P(faulty) > the model's ``probability_threshold``, and
+``debounce_frames`` faulty frames in a row trip the alarm, which then stays (latched; rear
+steering is switched in from it on).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Optional, Sequence
+
+from fault_monitor.features import OnlineFeatures, frame_stride
+from fault_monitor.monitor import NOMINAL, REAR_STEER_ACTIVE
+from fault_monitor.tree_model import TreeModel
+
+#: tolerance of the arming time against the frame stamps (the campaigns' 1e-9 s)
+_ARM_TOL = 1e-9
+#: MonitorStatus.alarm_source of the learned detector's alarm
+SOURCE_TREE = 'tree'
+
+
+@dataclass(frozen=True)
+class LearnedOutput:
+    """The detector after one period: ``frame`` (this period was a frame sample),
+    ``judged`` (... and armed), ``probability`` P(faulty) of the newest judged frame (0 before
+    any), ``faulty_frames`` the current run of faulty frames, the latched ``alarm`` and its
+    ``alarm_time`` [s] (None before)."""
+
+    t: float
+    frame: bool
+    judged: bool
+    probability: float
+    faulty_frames: int
+    alarm: bool
+    alarm_time: Optional[float]
+
+    @property
+    def mode(self) -> int:
+        return REAR_STEER_ACTIVE if self.alarm else NOMINAL
+
+
+class LearnedMonitor:
+    """Online features -> tree -> debounced, latched alarm (module docstring)."""
+
+    def __init__(self, model: TreeModel, period: float, steer_tau: float, motor_tau: float,
+                 steer_rate_max: float = math.inf, arm_s: Optional[float] = None) -> None:
+        self.model = model
+        self.arm_s = model.arm_s if arm_s is None else float(arm_s)
+        self.features = OnlineFeatures(period, frame_stride(period, model.frame_period_s),
+                                       steer_tau, motor_tau, steer_rate_max)
+        self.reset()
+
+    def reset(self) -> None:
+        self.features.reset()
+        self._count = 0
+        self._probability = 0.0
+        self._alarm_time: Optional[float] = None
+        self.last_row: Optional[tuple[float, ...]] = None
+
+    @property
+    def alarm(self) -> bool:
+        return self._alarm_time is not None
+
+    def step(self, t: float, lateral_offset: float, heading_error: float,
+             g_hat: Sequence[float], yaw_rate: float, speed: float, curvature: float,
+             output_error: Sequence[float], position: Sequence[float],
+             front_steer_measured: float, front_steer_command: float,
+             wheel_torque_applied: Sequence[float],
+             wheel_torque_command: Sequence[float]) -> LearnedOutput:
+        """One period at stamp ``t`` [s] (the values of :meth:`OnlineFeatures.update`)."""
+        row = self.features.update(lateral_offset, heading_error, g_hat, yaw_rate, speed,
+                                   curvature, output_error, position, front_steer_measured,
+                                   front_steer_command, wheel_torque_applied,
+                                   wheel_torque_command)
+        judged = False
+        if row is not None:
+            self.last_row = row
+            if t >= self.arm_s - _ARM_TOL:
+                judged = True
+                self._probability = self.model.probability(row)
+                faulty = self._probability > self.model.probability_threshold
+                self._count = self._count + 1 if faulty else 0
+                if self._count >= self.model.debounce_frames and self._alarm_time is None:
+                    self._alarm_time = float(t)
+            else:
+                self._count = 0
+        return LearnedOutput(t=float(t), frame=row is not None, judged=judged,
+                             probability=self._probability, faulty_frames=self._count,
+                             alarm=self.alarm, alarm_time=self._alarm_time)
+
+
+__all__ = ['LearnedMonitor', 'LearnedOutput', 'SOURCE_TREE']
