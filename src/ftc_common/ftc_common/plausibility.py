@@ -20,8 +20,9 @@ Pure (no rclpy). Three tables:
   parameters where that depends on them). ``header`` is not listed: the stamp is the lockstep
   key, already matched by the input collection.
 * :func:`compile_checks`: per spec input, the precompiled getters (``operator.attrgetter``)
-  with their bounds, built once when the stage starts; :func:`violations` runs them on one
-  period's inputs (a handful of attribute reads and two comparisons per field).
+  with their bounds, built once when the stage starts, and the same checks generated as one
+  function of inline comparisons; :func:`violations` runs that one on a period's inputs and
+  the getters only when a value is refused (to name it).
 """
 from __future__ import annotations
 
@@ -216,6 +217,15 @@ READS: dict[str, dict[str, tuple[str, ...] | Callable[[Mapping[str, Any]], tuple
     "fault_monitor": {
         "path": ("lateral_offset",), "fault": ("g_hat_norm",),
     },
+    "learned_monitor": {
+        "path": _PATH_SEED000, "imu": _YAW_RATE, "odom": _ODOM[:2], "state": ("output_error",),
+        "fault": ("g_hat",),
+        "actuators": ("front_steer_angle", "applied_torque.front_left", "applied_torque.front_right",
+                      "applied_torque.rear_left", "applied_torque.rear_right"),
+        "steer_cmd": ("angle",),
+        "torques": ("torque.front_left", "torque.front_right", "torque.rear_left",
+                    "torque.rear_right"),
+    },
 }
 
 
@@ -243,10 +253,45 @@ class Violation:
 Checks = tuple[tuple[str, str, tuple[tuple[str, Callable[[Any], Any], float, float, int | None, Bound], ...]], ...]
 
 
+class CompiledChecks(tuple):
+    """:data:`Checks` with ``fast(inputs) -> bool``: every read field in range, as one
+    generated function of plain attribute reads and comparisons (:func:`_fast_check`);
+    :func:`violations` runs it first and the detailed checks only when it says no."""
+
+    fast: Callable[[Mapping[str, Any]], bool]
+
+
+def _fast_check(checks: Checks) -> Callable[[Mapping[str, Any]], bool]:
+    """One function doing the comparisons of ``checks`` inline (the bounds are bound as
+    constants, the field paths are attribute chains): True when every present input's every
+    read field is within its bound. It may raise on a malformed message (a missing field, a
+    string); :func:`violations` then takes the detailed path, which names it."""
+    lines = ['def fast(inputs):', '    get = inputs.get']
+    consts: dict[str, Any] = {}
+    for j, (key, _topic, fields) in enumerate(checks):
+        lines += [f'    m = get({key!r})', '    if m is not None:']
+        for i, (path, _get, lo, hi, size, _bound) in enumerate(fields):
+            if not all(part.isidentifier() for part in path.split('.')):
+                raise ValueError(f'field path {path!r} is not an attribute chain')
+            a, b = f'lo_{j}_{i}', f'hi_{j}_{i}'
+            consts[a], consts[b] = lo, hi
+            lines.append(f'        v = m.{path}')
+            if size is None:
+                lines += [f'        if not {a} <= v <= {b}:', '            return False']
+            else:
+                lines += [f'        if len(v) != {int(size)}:', '            return False',
+                          '        for x in v:', f'            if not {a} <= x <= {b}:',
+                          '                return False']
+    lines.append('    return True')
+    namespace = dict(consts)
+    exec('\n'.join(lines), namespace)     # noqa: S102 - our own source, from BOUNDS and READS
+    return namespace['fast']
+
+
 def compile_checks(spec: Any, params: Mapping[str, Any]) -> Checks:
     """The precompiled checks of ``spec``'s inputs with ``params`` (every input it reads;
     KeyError naming the field when a read field has no bound, so a stage cannot start
-    with an unchecked input)."""
+    with an unchecked input), with their one-function form (:class:`CompiledChecks`)."""
     out = []
     for inp in (*spec.current(params), *spec.previous(params)):
         table = BOUNDS.get(inp.type_name, {})
@@ -259,12 +304,21 @@ def compile_checks(spec: Any, params: Mapping[str, Any]) -> Checks:
             fields.append((path, operator.attrgetter(path), b.lo, b.hi, b.size, b))
         if fields:
             out.append((inp.key, inp.topic, tuple(fields)))
-    return tuple(out)
+    checks = CompiledChecks(out)
+    checks.fast = _fast_check(checks)
+    return checks
 
 
 def violations(checks: Checks, inputs: Mapping[str, Any]) -> list[Violation]:
     """Every read field of ``inputs`` (input key -> message, None: absent, e.g. the previous
     command at the first period) outside its bound; [] when all are plausible."""
+    fast = getattr(checks, 'fast', None)
+    if fast is not None:
+        try:
+            if fast(inputs):
+                return []
+        except Exception:   # noqa: BLE001 - malformed: the detailed checks below name it
+            pass
     bad: list[Violation] = []
     for key, topic, fields in checks:
         msg = inputs.get(key)
