@@ -450,3 +450,83 @@ def outputs(x: np.ndarray, k: int, dt: float, p: np.ndarray, u: np.ndarray,
     if mods[M_RSTUCK] > 0.0:
         xs[S_DR_DOT] = 0.0
     derivative(xs, t, p, u, mods, faults, act, dx, aux)
+
+
+# --- Plant.truth and Plant.advance in one call each ------------------------------------------
+# Plant.truth's buffer: the aux outputs (A_*), then the wheel spin speeds (its arrays are
+# disjoint 4-slices of it).
+T_OMEGA = N_AUX   # [rad/s] wheel spin speeds, 4 entries
+N_TRUTH = N_AUX + 4
+
+# advance_held's result codes
+ADVANCED = 0             # inputs stored, state advanced (or n_steps = 0) and finite
+INPUTS_NOT_FINITE = 1    # nothing changed: a command is NaN or infinite
+STATE_NOT_FINITE = 2     # inputs stored, state advanced and no longer finite
+
+
+@njit(cache=True)
+def wrap_angle(angle: float) -> float:
+    """``ftc_common.angles.wrap_angle``: angle [rad] wrapped to (-pi, pi] (docs/equations.md
+    section 0). Same expression; numba's float ``%`` is Python's (floored, fmod-based)."""
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
+
+
+@njit(cache=True)
+def py_atan2(y: float, x: float) -> float:
+    """``math.atan2`` as CPython evaluates it: its own NaN, infinity and zero cases (those
+    values, e.g. 0.75*pi, not the C library's), else the C library's atan2 (as numba's)."""
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    if math.isinf(y):
+        if math.isinf(x):
+            return math.copysign(0.25 * math.pi if x > 0.0 else 0.75 * math.pi, y)
+        return math.copysign(0.5 * math.pi, y)
+    if math.isinf(x) or y == 0.0:
+        return math.copysign(0.0 if math.copysign(1.0, x) == 1.0 else math.pi, y)
+    return math.atan2(y, x)
+
+
+@njit(cache=True)
+def truth_outputs(x: np.ndarray, k: int, dt: float, p: np.ndarray, u: np.ndarray,
+                  faults: np.ndarray, buf: np.ndarray
+                  ) -> tuple[float, float, float, float, float, float, float, float, float,
+                             float, float, float, float, float, float, float, float, float,
+                             float, bool]:
+    """:func:`outputs` at t = k*dt into ``buf[:N_AUX]``, the wheel speeds into
+    ``buf[T_OMEGA:]``, and the scalars of ``vehicle_sim.plant.PlantTruth`` but the speed:
+    (t, x, y, wrapped heading, vx, vy, yaw rate, sideslip atan2(vy, vx), ax, ay, front angle,
+    front rate, rear road-wheel angle, rear rate, front command applied, rear command applied,
+    rear torque applied, yaw-moment disturbance, lateral-force disturbance, torque mode)."""
+    outputs(x, k, dt, p, u, faults, buf[:N_AUX])
+    for i in range(4):
+        buf[T_OMEGA + i] = x[S_OMEGA + i]
+    vx = x[S_VX]
+    vy = x[S_VY]
+    return (k * dt, x[S_X], x[S_Y], wrap_angle(x[S_PSI]), vx, vy, x[S_R], py_atan2(vy, vx),
+            buf[A_AX], buf[A_AY], x[S_DF], buf[A_DF_RATE], buf[A_DR_WHEEL], buf[A_DR_RATE],
+            buf[A_DF_CMD], buf[A_DR_CMD], buf[A_UR], buf[A_MDIST], buf[A_FDIST],
+            u[U_MODE] > 0.5)
+
+
+@njit(cache=True)
+def advance_held(x: np.ndarray, k0: int, n_steps: int, dt: float, p: np.ndarray,
+                 u: np.ndarray, faults: np.ndarray, front_steer: float, rear_steer: float,
+                 rear_steer_torque: float, mode: float, wheel_torque: np.ndarray) -> int:
+    """Store the commands in ``u`` (layout ``U_*``; ``wheel_torque`` has 4 entries) and
+    :func:`advance` n_steps >= 0 steps with them held; a code: ADVANCED, INPUTS_NOT_FINITE
+    (then u and x are unchanged) or STATE_NOT_FINITE."""
+    if not (math.isfinite(front_steer) and math.isfinite(rear_steer)
+            and math.isfinite(rear_steer_torque)):
+        return INPUTS_NOT_FINITE
+    for i in range(4):
+        if not math.isfinite(wheel_torque[i]):
+            return INPUTS_NOT_FINITE
+    u[U_DF] = front_steer
+    u[U_DR] = rear_steer
+    u[U_UR] = rear_steer_torque
+    u[U_MODE] = mode
+    for i in range(4):
+        u[U_T + i] = wheel_torque[i]
+    if n_steps == 0:
+        return ADVANCED
+    return ADVANCED if advance(x, k0, n_steps, dt, p, u, faults) else STATE_NOT_FINITE

@@ -43,7 +43,6 @@ from ftc_common.vehicle import G_ACC, VehicleParams, static_wheel_loads, wheel_p
 from ftc_common.wheels import IS_FRONT, WHEELS, index as wheel_index
 from vehicle_sim import _kernel as K
 from vehicle_sim.faults import FAULT_KINDS, STEER_TARGETS, FaultSpec, fault_problem
-from ftc_common.angles import wrap_angle
 
 FloatArray = NDArray[np.float64]
 
@@ -64,6 +63,12 @@ if set(KIND_CODE) != set(FAULT_KINDS):
 ROLLING_SIGN_SPEED = 0.1
 #: Lower clamp of a wheel load as a fraction of the static mean load m*g/4 (wheel lift).
 FZ_MIN_FRACTION = 0.01
+
+_FLOAT64 = np.dtype(np.float64)
+_SHAPE_4 = (4,)
+#: Plant.truth's arrays: 4-slices of its buffer (layout vehicle_sim._kernel.A_*, T_OMEGA)
+(_FX, _FY, _FZ, _ALPHA, _KAPPA, _TDEL, _OMEGA) = (
+    slice(i, i + 4) for i in (K.A_FX, K.A_FY, K.A_FZ, K.A_ALPHA, K.A_KAPPA, K.A_TDEL, K.T_OMEGA))
 
 
 @dataclass
@@ -317,6 +322,24 @@ class Plant:
         """
         if n_steps < 0:
             raise ValueError(f"n_steps must be >= 0, got {n_steps}")
+        front, rear, rear_torque = inputs.front_steer, inputs.rear_steer, inputs.rear_steer_torque
+        torque = inputs.wheel_torque
+        # The commands as the nodes build them (floats, 4 float64 torques) are checked,
+        # stored and integrated in one compiled call; any other form (ints, numpy scalars,
+        # lists, ...) takes the general path below, which converts them as numpy does.
+        if (type(n_steps) is int and type(front) is float and type(rear) is float
+                and type(rear_torque) is float and type(torque) is np.ndarray
+                and torque.dtype is _FLOAT64 and torque.shape == _SHAPE_4):
+            code = K.advance_held(self._x, self._k, n_steps, self.dt, self._p, self._u,
+                                  self._table, front, rear, rear_torque,
+                                  1.0 if inputs.rear_torque_mode else 0.0, torque)
+            if code == K.INPUTS_NOT_FINITE:
+                raise ValueError(f"non-finite or malformed plant inputs refused: {inputs!r}")
+            self._k += n_steps
+            if code == K.STATE_NOT_FINITE:
+                raise FloatingPointError(
+                    f"plant state is not finite at t = {self.t:.4f} s: {self._x}")
+            return
         if not inputs_finite(inputs):
             raise ValueError(f"non-finite or malformed plant inputs refused: {inputs!r}")
         u = self._u
@@ -335,41 +358,40 @@ class Plant:
     # --- outputs -------------------------------------------------------------------------------
     def truth(self) -> PlantTruth:
         """Ground truth now, evaluated with the inputs of the last advance call."""
-        aux = np.empty(K.N_AUX)
-        K.outputs(self._x, self._k, self.dt, self._p, self._u, self._table, aux)
-        x = self._x
-        # python floats of the same float64 values, read once (scalar indexing is slower)
-        xl = x.tolist()
-        a = aux.tolist()
-        vx, vy = xl[K.S_VX], xl[K.S_VY]
+        buf = np.empty(K.N_TRUTH)
+        (t, x, y, heading, vx, vy, yaw_rate, sideslip, ax, ay, front_angle, front_rate,
+         rear_angle, rear_rate, front_applied, rear_applied, rear_torque, yaw_moment,
+         lateral_force, torque_mode) = K.truth_outputs(self._x, self._k, self.dt, self._p,
+                                                       self._u, self._table, buf)
         return frozen_instance(PlantTruth, {
-            't': self._k * self.dt,
-            'x': xl[K.S_X],
-            'y': xl[K.S_Y],
-            'heading': wrap_angle(xl[K.S_PSI]),
+            't': t,
+            'x': x,
+            'y': y,
+            'heading': heading,
             'vx': vx,
             'vy': vy,
-            'yaw_rate': xl[K.S_R],
-            'sideslip': math.atan2(vy, vx),
+            'yaw_rate': yaw_rate,
+            'sideslip': sideslip,
+            # CPython's own hypot (not the C library's, which numba calls)
             'speed': math.hypot(vx, vy),
-            'ax': a[K.A_AX],
-            'ay': a[K.A_AY],
-            'wheel_speed': x[K.S_OMEGA:K.S_OMEGA + 4].copy(),
-            'front_steer_angle': xl[K.S_DF],
-            'front_steer_rate': a[K.A_DF_RATE],
-            'rear_steer_angle': a[K.A_DR_WHEEL],
-            'rear_steer_rate': a[K.A_DR_RATE],
+            'ax': ax,
+            'ay': ay,
             # disjoint slices of this call's own buffer (nothing else holds or writes it)
-            'applied_torque': aux[K.A_TDEL:K.A_TDEL + 4],
-            'Fx': aux[K.A_FX:K.A_FX + 4],
-            'Fy': aux[K.A_FY:K.A_FY + 4],
-            'Fz': aux[K.A_FZ:K.A_FZ + 4],
-            'slip_angle': aux[K.A_ALPHA:K.A_ALPHA + 4],
-            'slip_ratio': aux[K.A_KAPPA:K.A_KAPPA + 4],
-            'front_steer_applied': a[K.A_DF_CMD],
-            'rear_steer_applied': a[K.A_DR_CMD],
-            'rear_steer_torque_applied': a[K.A_UR],
-            'rear_torque_mode': bool(self._u[K.U_MODE] > 0.5),
-            'yaw_moment_disturbance': a[K.A_MDIST],
-            'lateral_force_disturbance': a[K.A_FDIST],
+            'wheel_speed': buf[_OMEGA],
+            'front_steer_angle': front_angle,
+            'front_steer_rate': front_rate,
+            'rear_steer_angle': rear_angle,
+            'rear_steer_rate': rear_rate,
+            'applied_torque': buf[_TDEL],
+            'Fx': buf[_FX],
+            'Fy': buf[_FY],
+            'Fz': buf[_FZ],
+            'slip_angle': buf[_ALPHA],
+            'slip_ratio': buf[_KAPPA],
+            'front_steer_applied': front_applied,
+            'rear_steer_applied': rear_applied,
+            'rear_steer_torque_applied': rear_torque,
+            'rear_torque_mode': torque_mode,
+            'yaw_moment_disturbance': yaw_moment,
+            'lateral_force_disturbance': lateral_force,
         })
