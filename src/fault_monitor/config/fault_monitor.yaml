@@ -9,3 +9,4 @@ fault_monitor:
     fault_estimate_debounce: 3    # [-] consecutive samples over it
     lane_width_m: 3.5             # [m] W_lane for the road-exit report (scripts/ftc run: scenario)
     vehicle_width_m: 1.7          # [m] W_veh
+    arm_s: 1.0                    # [s] no sample before it is judged (observer/estimator converging)

@@ -103,6 +103,10 @@ class MonitorParams:
     # [s] control period
     period: float = param(0.01, "control period [s]", 1e-4, 1.0)
     max_age_periods: float = 3.0           # [-] older than this behind `now`: stale
+    # [s] arming (issue 14 item 5): no sample before it is judged
+    arm_s: float = param(
+        1.0, "[s] samples before this time are not judged (the observer and the fault "
+        "estimator still converging; the campaigns' arm_s)", 0.0, 600.0)
 
     def __post_init__(self) -> None:
         for name in ('threshold_m', 'lane_width_m', 'vehicle_width_m', 'period',
@@ -110,6 +114,8 @@ class MonitorParams:
             _check_positive(name, getattr(self, name))
         if self.fault_estimate_threshold is not None:
             _check_positive('fault_estimate_threshold', self.fault_estimate_threshold)
+        if not (math.isfinite(self.arm_s) and self.arm_s >= 0.0):
+            raise ValueError(f'arm_s must be >= 0, got {self.arm_s!r}')
         for name in ('debounce_samples', 'fault_estimate_debounce'):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -279,8 +285,9 @@ class ResidualMonitor:
                                 else f'invalid fault estimate norm {g!r}')
                 self._count('invalid_fault_estimate')
         road_exit = False
+        armed = t >= p.arm_s - _STAMP_TOL
         if use_r:
-            self._count_r = self._count_r + 1 if abs(residual) > p.threshold_m else 0
+            self._count_r = self._count_r + 1 if armed and abs(residual) > p.threshold_m else 0
             road_exit = abs(residual) > p.road_exit_margin
             if road_exit and self._road_exit_time is None:
                 self._road_exit_time = t
@@ -288,7 +295,7 @@ class ResidualMonitor:
                 self._trip(t, SOURCE_RESIDUAL)
         if use_g:
             assert p.fault_estimate_threshold is not None
-            self._count_g = self._count_g + 1 if g_value > p.fault_estimate_threshold else 0
+            self._count_g = self._count_g + 1 if armed and g_value > p.fault_estimate_threshold else 0
             if self._count_g >= p.fault_estimate_debounce:
                 self._trip(t, SOURCE_FAULT_ESTIMATE)
         if use_r or use_g:

@@ -29,7 +29,8 @@ def monitor_from_params(p: dict) -> ResidualMonitor:
     return ResidualMonitor(MonitorParams(
         threshold_m=p["threshold_m"], debounce_samples=p["debounce_samples"],
         fault_estimate_threshold=threshold, fault_estimate_debounce=p["fault_estimate_debounce"],
-        lane_width_m=p["lane_width_m"], vehicle_width_m=p["vehicle_width_m"], period=p["period"]))
+        lane_width_m=p["lane_width_m"], vehicle_width_m=p["vehicle_width_m"], period=p["period"],
+        arm_s=p["arm_s"]))
 
 
 def monitor_step(monitor: ResidualMonitor, t: float, path, fault=None) -> tuple[MonitorOutput, dict]:

@@ -18,9 +18,9 @@ DT = 0.01
 def streaming_alarm(values, threshold: float, debounce: int, channel: str):
     """Index of the sample at which ResidualMonitor trips, feeding ``values`` one per period."""
     if channel == 'residual':
-        monitor = ResidualMonitor(MonitorParams(threshold_m=threshold, debounce_samples=debounce))
+        monitor = ResidualMonitor(MonitorParams(arm_s=0.0, threshold_m=threshold, debounce_samples=debounce))
     else:   # the ||g_hat|| channel; the lateral residual held far below its threshold
-        monitor = ResidualMonitor(MonitorParams(threshold_m=1e9, fault_estimate_threshold=threshold,
+        monitor = ResidualMonitor(MonitorParams(arm_s=0.0, threshold_m=1e9, fault_estimate_threshold=threshold,
                                                 fault_estimate_debounce=debounce))
     for k, v in enumerate(values):
         if channel == 'residual':

@@ -37,7 +37,7 @@ def feed(monitor: ResidualMonitor, residuals: list[float], t0: float = 0.0,
 
 @pytest.mark.parametrize('n', [1, 3, 5])
 def test_n_minus_one_samples_over_threshold_do_not_trip_n_do(n: int) -> None:
-    mon = ResidualMonitor(MonitorParams(debounce_samples=n))
+    mon = ResidualMonitor(MonitorParams(arm_s=0.0, debounce_samples=n))
     outs = feed(mon, [0.0] * 5 + [0.6] * (n - 1) + [0.1])
     assert not any(o.alarm for o in outs) and outs[-1].mode == NOMINAL
     outs = feed(mon, [-0.6] * n, t0=1.0)  # either side of the path
@@ -47,14 +47,14 @@ def test_n_minus_one_samples_over_threshold_do_not_trip_n_do(n: int) -> None:
 
 
 def test_threshold_is_strict_and_counts_reset_below_it() -> None:
-    mon = ResidualMonitor()
+    mon = ResidualMonitor(MonitorParams(arm_s=0.0))
     outs = feed(mon, [0.5, 0.5, 0.5, 0.51, 0.51, 0.49, 0.51, 0.51])
     assert not outs[-1].alarm and outs[-1].residual_count == 2
     assert mon.step(1.0, 0.7).alarm
 
 
 def test_alarm_is_latched_with_its_time() -> None:
-    mon = ResidualMonitor()
+    mon = ResidualMonitor(MonitorParams(arm_s=0.0))
     outs = feed(mon, [0.0, 0.8, 0.8, 0.8] + [0.0] * 50 + [-0.1])
     tripped = outs[3]
     assert tripped.alarm and tripped.alarm_time == pytest.approx(3 * DT)
@@ -70,7 +70,7 @@ def test_alarm_is_latched_with_its_time() -> None:
 
 @pytest.mark.parametrize('bad', [math.nan, math.inf, -math.inf])
 def test_non_finite_residual_never_trips_and_holds_the_count(bad: float) -> None:
-    mon = ResidualMonitor()
+    mon = ResidualMonitor(MonitorParams(arm_s=0.0))
     outs = feed(mon, [0.8, 0.8, bad, bad, bad])
     assert not any(o.alarm for o in outs)
     assert [o.accepted for o in outs] == [True, True, False, False, False]
@@ -81,14 +81,14 @@ def test_non_finite_residual_never_trips_and_holds_the_count(bad: float) -> None
 
 
 def test_non_finite_residual_never_clears_the_alarm() -> None:
-    mon = ResidualMonitor()
+    mon = ResidualMonitor(MonitorParams(arm_s=0.0))
     feed(mon, [0.8] * 3)
     out = mon.step(1.0, math.nan)
     assert out.alarm and not out.accepted and out.alarm_time == pytest.approx(2 * DT)
 
 
 def test_stale_samples_are_rejected() -> None:
-    mon = ResidualMonitor()
+    mon = ResidualMonitor(MonitorParams(arm_s=0.0))
     feed(mon, [0.8, 0.8])               # t = 0.00, 0.01
     for t in (0.01, 0.005):             # duplicate and older stamps
         out = mon.step(t, 0.8)
@@ -102,7 +102,7 @@ def test_stale_samples_are_rejected() -> None:
 
 
 def test_stale_or_bad_stamp_never_clears_the_alarm_nor_resets_the_count() -> None:
-    mon = ResidualMonitor()
+    mon = ResidualMonitor(MonitorParams(arm_s=0.0))
     feed(mon, [0.8, 0.8])
     assert not mon.step(0.005, 0.0).accepted         # stale low sample: count kept
     assert not mon.step(math.nan, 0.0).accepted      # non-finite stamp
@@ -115,14 +115,14 @@ def test_stale_or_bad_stamp_never_clears_the_alarm_nor_resets_the_count() -> Non
 
 
 def test_fault_estimate_residual_is_off_by_default() -> None:
-    mon = ResidualMonitor()
+    mon = ResidualMonitor(MonitorParams(arm_s=0.0))
     outs = feed(mon, [0.0] * 10, g=[100.0] * 10)
     assert not outs[-1].alarm and outs[-1].accepted
     assert outs[-1].fault_estimate_residual == 0.0 and outs[-1].fault_estimate_threshold == 0.0
 
 
 def test_fault_estimate_residual_trips_before_the_car_drifts() -> None:
-    mon = ResidualMonitor(MonitorParams(fault_estimate_threshold=3.0, fault_estimate_debounce=2))
+    mon = ResidualMonitor(MonitorParams(arm_s=0.0, fault_estimate_threshold=3.0, fault_estimate_debounce=2))
     outs = feed(mon, [0.01] * 6, g=[0.5, 3.5, 0.5, 3.5, 3.5, 0.0])
     assert [o.alarm for o in outs] == [False] * 4 + [True, True]
     assert outs[4].alarm_time == pytest.approx(4 * DT)
@@ -137,7 +137,7 @@ def test_fault_estimate_residual_trips_before_the_car_drifts() -> None:
 
 @pytest.mark.parametrize('bad', [None, math.nan, math.inf, -1.0])
 def test_invalid_fault_estimate_is_skipped_in_its_channel_only(bad: Optional[float]) -> None:
-    mon = ResidualMonitor(MonitorParams(fault_estimate_threshold=3.0))
+    mon = ResidualMonitor(MonitorParams(arm_s=0.0, fault_estimate_threshold=3.0))
     outs = feed(mon, [0.8, 0.8, 0.8], g=[5.0, 5.0, bad])
     assert outs[2].alarm and outs[2].alarm_source == SOURCE_RESIDUAL
     assert not outs[2].accepted and 'fault estimate' in outs[2].problem
@@ -146,7 +146,7 @@ def test_invalid_fault_estimate_is_skipped_in_its_channel_only(bad: Optional[flo
 
 
 def test_either_channel_tripping_alone() -> None:
-    mon = ResidualMonitor(MonitorParams(fault_estimate_threshold=3.0))
+    mon = ResidualMonitor(MonitorParams(arm_s=0.0, fault_estimate_threshold=3.0))
     outs = feed(mon, [math.nan] * 3, g=[4.0] * 3)  # lateral channel broken, estimate valid
     assert outs[-1].alarm and outs[-1].alarm_source == SOURCE_FAULT_ESTIMATE
 
@@ -298,3 +298,15 @@ def test_plant_fault_estimate_residual_detects_within_0_3_s(faulty_dlc) -> None:
     out = run_monitor(MonitorParams(fault_estimate_threshold=G_THRESHOLD), t, r, g)
     assert out.alarm and out.alarm_source == SOURCE_FAULT_ESTIMATE
     assert 0.0 < out.alarm_time - onset <= 0.3  # measured 0.23 s (paper: 0.56 s)
+
+
+def test_nothing_is_judged_before_the_arming_time() -> None:
+    """Issue 14 item 5: as the campaigns score it, no sample before arm_s (default 1 s: the
+    observer and the estimator converging) counts toward the alarm, however large."""
+    mon = ResidualMonitor(MonitorParams(fault_estimate_threshold=3.0))
+    assert mon.params.arm_s == 1.0
+    outs = feed(mon, [5.0] * 110, g=[10.0] * 110)       # 0 .. 1.09 s, both residuals over
+    first = next(k for k, o in enumerate(outs) if o.alarm)
+    # counting starts at t = 1.00 s: the third armed sample (1.02 s) trips (debounce 3)
+    assert outs[first].alarm_time == pytest.approx(1.02) and first == 102
+    assert all(o.residual_count == 0 for o in outs[:100])

@@ -175,6 +175,24 @@ class Envelope:
                                             self.plant_yaw_inertia_scale))
 
 
+@dataclass(frozen=True)
+class SensorDraws:
+    """
+    Sensor realism drawn per run (campaign file key ``sensor_draws``): ``noise_scale`` multiplies
+    every noise standard deviation of the campaign's ``sensors`` (uniform in the range), and
+    ``biases`` draws a constant bias per named channel (``<channel>_bias`` of
+    :class:`vehicle_sim.sensors.SensorConfig`, uniform in its range, replacing the ``sensors``
+    value). Empty: every run has the campaign's ``sensors`` as they are.
+    """
+
+    noise_scale: Optional[tuple[float, float]] = None
+    biases: tuple[tuple[str, tuple[float, float]], ...] = ()
+
+    @property
+    def drawn(self) -> bool:
+        return self.noise_scale is not None or bool(self.biases)
+
+
 ENVELOPE_RANGES = {'speed_mps': (1.0, 50.0), 'mu': (0.05, 1.5), 'plant_mass_scale': (0.2, 5.0),
                    'plant_yaw_inertia_scale': (0.2, 5.0)}
 
@@ -202,6 +220,7 @@ class CampaignConfig:
     source: str = ''
     configurations: tuple[str, ...] = ()
     envelope: Envelope = Envelope()
+    sensor_draws: SensorDraws = SensorDraws()
 
     def __post_init__(self) -> None:
         if not self.configurations:
@@ -257,7 +276,7 @@ def load_campaign(path: Optional[str | Path] = None) -> CampaignConfig:
         _fail(name, f'not valid YAML ({str(err).splitlines()[0]})')
     top = _keys(name, data, ('configuration', 'fault_free_fraction', 'train_fraction', 'onset_s',
                              'min_fault_s', 'scenarios', 'sensors', 'faults', 'detectors',
-                             'envelope'),
+                             'envelope', 'sensor_draws'),
                 ('configuration', 'scenarios', 'faults'))
     conf = top['configuration']
     confs = conf if isinstance(conf, list) else [conf]
@@ -289,6 +308,14 @@ def load_campaign(path: Optional[str | Path] = None) -> CampaignConfig:
     _keys(f'{name}: sensors', sensors, sensor_fields)
     for key, value in sensors.items():
         _number(f'{name}: sensors.{key}', value, -1e3 if key.endswith('_bias') else 0.0, 1e3)
+    bias_fields = [f for f in sensor_fields if f.endswith('_bias')]
+    draws_in = _keys(f'{name}: sensor_draws', top.get('sensor_draws') or {},
+                     ['noise_scale', *bias_fields])
+    sensor_draws = SensorDraws(
+        noise_scale=_range(f'{name}: sensor_draws.noise_scale', draws_in['noise_scale'], 0.0, 100.0)
+        if 'noise_scale' in draws_in else None,
+        biases=tuple((k, _range(f'{name}: sensor_draws.{k}', v, -1e3, 1e3))
+                     for k, v in draws_in.items() if k != 'noise_scale'))
     faults_in = _keys(f'{name}: faults', top['faults'], FAULT_KINDS)
     if not faults_in:
         _fail(f'{name}: faults', 'lists no fault kind')
@@ -347,6 +374,7 @@ def load_campaign(path: Optional[str | Path] = None) -> CampaignConfig:
         _fail(f'{name}: detectors.tree', str(err))
     return CampaignConfig(
         configuration=', '.join(confs), configurations=tuple(confs), envelope=envelope,
+        sensor_draws=sensor_draws,
         fault_free_fraction=_number(f'{name}: fault_free_fraction', top.get('fault_free_fraction', 0.2), 0.0, 1.0),
         train_fraction=_number(f'{name}: train_fraction', top.get('train_fraction', 0.5), 0.0, 1.0),
         onset_s=_range(f'{name}: onset_s', top.get('onset_s', [3.0, 12.0]), 0.0, 600.0),
@@ -374,6 +402,9 @@ class RunSpec:
     mu: Optional[float] = None
     mass_scale: float = 1.0
     yaw_inertia_scale: float = 1.0
+    #: the drawn sensor realism (SensorDraws): noise std scale, (channel bias, value) pairs
+    noise_scale: float = 1.0
+    sensor_biases: tuple[tuple[str, float], ...] = ()
 
     @property
     def onset_s(self) -> Optional[float]:
@@ -424,8 +455,12 @@ def draw_run(config: CampaignConfig, seed: int, index: int, durations: Mapping[s
         return None if r is None else round(float(rng.uniform(*r)), 6)
     speed, mu = uniform(env.speed_mps), uniform(env.mu)
     mass, inertia = uniform(env.plant_mass_scale), uniform(env.plant_yaw_inertia_scale)
+    draws = config.sensor_draws
+    scale = uniform(draws.noise_scale)
+    biases = tuple((k, uniform(r)) for k, r in draws.biases)
     return RunSpec(index, scenario, duration, noise_seed, fault, split, configuration, speed, mu,
-                   1.0 if mass is None else mass, 1.0 if inertia is None else inertia)
+                   1.0 if mass is None else mass, 1.0 if inertia is None else inertia,
+                   1.0 if scale is None else scale, biases)
 
 
 def draw_runs(config: CampaignConfig, runs: int, seed: int,
@@ -468,8 +503,18 @@ def run_scenario(spec: RunSpec, config: CampaignConfig):
     return dataclasses.replace(
         base, name=f'{base.name}-campaign-{spec.index}', duration_s=spec.duration_s,
         faults=() if spec.fault is None else (spec.fault,),
-        sensor_overrides=FrozenDict(dict(config.sensors)), seed=spec.seed,
+        sensor_overrides=FrozenDict(run_sensors(spec, config)), seed=spec.seed,
         mu=base.mu if spec.mu is None else spec.mu, plant_overrides=FrozenDict(plant))
+
+
+def run_sensors(spec: RunSpec, config: CampaignConfig) -> dict[str, float]:
+    """The sensor settings of run ``spec``: the campaign's, every noise std times the drawn
+    scale, the drawn biases in place of the campaign's (:class:`SensorDraws`)."""
+    sensors = dict(config.sensors)
+    if spec.noise_scale != 1.0:
+        sensors = {k: v * spec.noise_scale if k.endswith('_std') else v for k, v in sensors.items()}
+    sensors.update(spec.sensor_biases)
+    return sensors
 
 
 _PATH_CACHE: dict[str, tuple[Any, np.ndarray, np.ndarray]] = {}
@@ -978,6 +1023,8 @@ def run_rows(data: CampaignData, scored: Scored, config: CampaignConfig) -> list
                **physical_demand(s, config), 'mass_scale': s.mass_scale,
                'yaw_inertia_scale': s.yaw_inertia_scale, 'max_abs_e_m': r.get('max_abs_e_m'),
                'left_lane': r.get('left_lane'), 'crashed': is_crashed(r)}
+        if config.sensor_draws.drawn:     # columns of their own only where drawn
+            row.update({'noise_scale': s.noise_scale, **dict(s.sensor_biases)})
         for name in DETECTORS:
             j = position.get(s.index)
             if name not in scored.outcomes or j is None:
@@ -1154,8 +1201,10 @@ def write_campaign(out: Path, data: CampaignData, config: CampaignConfig, wall_s
 
 
 def _write_runs_csv(out: Path, rows: list[dict[str, str]]) -> None:
-    columns = list(RUN_COLUMNS) + [f'{d}_{k}' for d in DETECTORS for k in (
+    detector_columns = [f'{d}_{k}' for d in DETECTORS for k in (
         'alarm_s', 'delay_s', 'false_alarm', 'faulty_frames', 'detected_frames')]
+    extra = [k for k in (rows[0] if rows else {}) if k not in RUN_COLUMNS and k not in detector_columns]
+    columns = list(RUN_COLUMNS) + extra + detector_columns
     with open(out / 'runs.csv', 'w', newline='') as fh:
         writer = csv.DictWriter(fh, fieldnames=columns)
         writer.writeheader()

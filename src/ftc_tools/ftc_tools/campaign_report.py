@@ -81,7 +81,10 @@ def read_specs(path: Path, config: Optional[CampaignConfig] = None) -> list[RunS
                 drawn(row, 'speed_mps', env and env.speed_mps, None),
                 drawn(row, 'mu', env and env.mu, None),
                 drawn(row, 'mass_scale', env and env.plant_mass_scale, 1.0),
-                drawn(row, 'yaw_inertia_scale', env and env.plant_yaw_inertia_scale, 1.0)))
+                drawn(row, 'yaw_inertia_scale', env and env.plant_yaw_inertia_scale, 1.0),
+                _float(row.get('noise_scale') or '') or 1.0,
+                tuple((k, float(row[k])) for k, _ in (config.sensor_draws.biases if config else ())
+                      if row.get(k))))
     return specs
 
 

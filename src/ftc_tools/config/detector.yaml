@@ -1,0 +1,82 @@
+# The learned detector's training campaign (issue 14; `scripts/ftc campaign --campaign
+# detector`, then `scripts/ftc train-detector DIR --out src/fault_monitor/config/detector_tree.json`).
+# As campaign.yaml (its comments explain every key), with every fault-free shipped drive as a
+# base scenario (the ISO 3888-1 and -2 tracks and the 80 km/h limit drive included: the
+# detector must stay quiet on hard but healthy drives) and the sensor realism drawn per run
+# (sensor_draws): every noise std of `sensors` times 1 to 3, and a yaw-rate gyro bias of up to
+# 0.5 deg/s either way, the range the false-alarm sweep tests (tests/test_learned_ftc.py).
+configuration: passive_ftc      # learned_ftc is this loop until its alarm
+fault_free_fraction: 0.3        # more healthy drives: false alarms are what the threshold buys
+train_fraction: 0.5
+onset_s: [3.0, 12.0]
+min_fault_s: 2.0
+scenarios:
+  - chen2019_case1_lane_change_nofault
+  - steady_state_circle
+  - haddad2014_double_lane_change_nofault
+  - chen2019_case2_circle_nofault
+  - iso3888_1_double_lane_change_nofault        # 0.7 g at its speed on mu 1
+  - iso3888_1_double_lane_change_80kmh_nofault  # the standard's 80 km/h: at the grip limit
+  - iso3888_2_obstacle_avoidance_nofault
+sensor_draws:
+  noise_scale: [1.0, 3.0]       # x every *_noise_std below, uniform per run
+  yaw_rate_bias: [-0.0087, 0.0087]  # [rad/s] +-0.5 deg/s, uniform per run
+sensors:                        # vehicle_sim.sensors.SensorConfig: white noise on every run
+  yaw_rate_noise_std: 0.002     # [rad/s] automotive MEMS gyro, 100 Hz
+  accel_noise_std: 0.05         # [m/s^2]
+  wheel_speed_noise_std: 0.05   # [rad/s]
+  steer_angle_noise_std: 0.0005 # [rad]
+  position_noise_std: 0.02      # [m] RTK GNSS
+  heading_noise_std: 0.002      # [rad] dual-antenna GNSS / INS
+  speed_noise_std: 0.02         # [m/s]
+  course_noise_std: 0.002       # [rad]
+  motor_torque_noise_std: 4.0   # [N m] inverter torque estimate from phase currents (~1 % of
+                                # the 400 N m rating); the detectors read it, not the true torque
+faults:                         # kind: weight, targets, magnitude range (vehicle_sim.faults)
+  front_steer_gain:             # applied angle = magnitude * command
+    weight: 1.0
+    targets: [front_steer]
+    magnitude: [1.3, 2.0]
+  front_steer_efficiency:       # servo tracks magnitude * command (seed 001: 0.5)
+    weight: 1.0
+    targets: [front_steer]
+    magnitude: [0.3, 0.7]
+  steer_stuck:                  # front wheels held at their angle at onset
+    weight: 1.0
+    targets: [front_steer]
+  steer_offset:                 # applied angle = command + magnitude [rad]
+    weight: 1.0
+    targets: [front_steer]
+    magnitude: [0.01, 0.04]     # [rad] 0.6-2.3 deg
+    either_sign: true
+  motor_loss:                   # one motor delivers magnitude * its command
+    weight: 1.0
+    targets: [front_left, front_right, rear_left, rear_right]
+    magnitude: [0.0, 0.5]
+  motor_dead:                   # one motor delivers nothing
+    weight: 1.0
+    targets: [front_left, front_right, rear_left, rear_right]
+  dynamic_input:                # additive sine yaw moment (seed 000 case 2)
+    weight: 1.0
+    targets: [body]
+    magnitude: [1500.0, 5000.0] # [N m] amplitude
+    either_sign: true
+    frequency_hz: [0.2, 1.0]
+detectors:
+  arm_s: 1.0                    # [s] no detector judges the first second: the observer and
+                                # the fault estimator start from zero and converge (healthy
+                                # ||g_hat|| reaches 4.5 before 1 s, 2.6 after, seed-7 campaign)
+  residual:                     # seed 001's monitor on |r| = |e| (fault_monitor defaults)
+    threshold: 0.5              # [m] r_th (docs/equations.md 2.2 [proposed]); or 'calibrate'
+    debounce: 3                 # control periods in a row
+  g_hat:                        # seed 000's ||g_hat|| (configurations.COMBINED_G_HAT_THRESHOLD)
+    threshold: 3.0              # or 'calibrate': the training runs' healthy maximum x (1 + margin)
+    debounce: 3
+  tree:                         # fault_monitor.tree_detector.TreeParams
+    max_depth: 6
+    min_samples_leaf: 40
+    probability_threshold: calibrate  # P(faulty): the lowest value at which no healthy
+                                      # training frame sequence alarms (unweighted leaves mix
+                                      # classes; 0.5 alarms on most healthy runs)
+    debounce_frames: 3             # frames in a row (0.1 s of evidence at 20 Hz): 2 let one
+                                   # run in 70 of the 3x-noise sweep alarm on a noise burst
