@@ -72,7 +72,10 @@ def _status_feed(context):
     from ftc_common import topics
     from ftc_common.ros_io import make_executor, qos_for, time_from_seconds
 
-    monitor = MonitorNode(context=context)
+    from rclpy.parameter import Parameter
+
+    # judged from the first sample (arm_s 0): the rule itself is under test, not the arming
+    monitor = MonitorNode(context=context, parameter_overrides=[Parameter("arm_s", value=0.0)])
     feeder = Node("monitor_feeder", context=context)
     statuses, diags = [], []
     feeder.create_subscription(MonitorStatus, topics.MONITOR_STATUS, statuses.append, qos_for(topics.MONITOR_STATUS))

@@ -38,6 +38,7 @@ equal to the last bit to the float-list code it replaced). No ROS imports (the n
 from __future__ import annotations
 
 from dataclasses import dataclass
+import copy
 import math
 import sys
 from typing import Any, Callable, Optional
@@ -504,6 +505,12 @@ class TorqueAllocator:
             return 0.0
         bound = p.integral_force_max / (self._vehicle.m * p.k_i)
         return min(max(integral, -bound), bound)
+
+    def warm(self) -> None:
+        """Compile (or load from numba's disk cache) the kernels :meth:`step` calls, on a
+        scratch copy: a node calls it while it starts, so its first period does not stall
+        in the compiler (ftc_common.stage_node)."""
+        copy.deepcopy(self).step(0.0, 0.0, 0.0, 0.0, 10.0, 10.0, 0.0, 0.0, 0.0)
 
     def step(self, yaw_moment: float, front_steer: float, ax: float, ay: float, vx: float,
              v_ref: float, beta_hat: float, g1_norm: float, rear_steer: float = 0.0,

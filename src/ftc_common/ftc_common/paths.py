@@ -922,3 +922,15 @@ def make_path(path_type: str, params: Mapping[str, Any] | None = None, *,
         raise PathParamError(path_type, "lane_width_m",
                              f"{lane_width_m!r} is out of range; allowed: [0.5, 20] m")
     return maker(params_type(**values), float(lane_width_m))
+
+
+def warm_kernels() -> None:
+    """Compile (or load from numba's disk cache) the projection kernels on a three-knot path:
+    a node reading a path calls it while it starts (ftc_common.stage_node), before the path
+    arrives, so its first projection does not stall in the compiler."""
+    s = np.array([0.0, 5.0, 10.0])
+    path = Path(s, s.copy(), np.zeros(3), np.zeros(3), np.zeros(3))
+    path.project(1.0, 0.5, 0.0)
+    path.project(2.0, 0.5, 0.0, s_hint=1.0)
+    path.pose_at(3.0)
+    path.curvature_at(3.0)

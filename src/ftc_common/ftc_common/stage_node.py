@@ -74,6 +74,26 @@ def _plain(values: dict) -> dict:
     return {k: list(v) if not isinstance(v, (str, bool, int, float)) else v for k, v in values.items()}
 
 
+def _warm_kernels(algorithm) -> None:
+    """Compile (or load from numba's cache) the kernels a stage will call, before the node
+    subscribes to anything: numba compiles a kernel at its first call (seconds on a fresh
+    clone, 0.5 s of start-up even from the cache), which inside the first period's callback
+    stalls it past its inputs' queues (a timed stage or a replayed bag then loses periods).
+    The algorithm's ``warm()`` runs its kernels on a scratch copy; the path projection is
+    warmed once per process for every stage."""
+    global _PATHS_WARM
+    if not _PATHS_WARM:
+        from ftc_common.paths import warm_kernels
+        warm_kernels()
+        _PATHS_WARM = True
+    warm = getattr(algorithm, "warm", None)
+    if callable(warm):
+        warm()
+
+
+_PATHS_WARM = False
+
+
 class StageNode(Node):
     """Lockstep input collection, hold-last-output on bad input, diagnostics (see module doc)."""
 
@@ -119,6 +139,7 @@ class StageNode(Node):
         self.exceptions: dict[str, int] = {}
         self._checks = plausibility.compile_checks(spec, self.p)
         self.algorithm = spec.build(self.p)
+        _warm_kernels(self.algorithm)
         self._out_classes = {}
         for out in spec.outputs:
             self._out_classes[out.key] = message_class(out.type_name)

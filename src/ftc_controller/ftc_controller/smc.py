@@ -79,6 +79,7 @@ node wraps :class:`SlidingModeController`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+import copy
 import math
 from typing import Final, Optional
 
@@ -317,6 +318,12 @@ class SlidingModeController:
         self._state[:] = new_state()
         self._last = None
         self.invalid_inputs = 0
+
+    def warm(self) -> None:
+        """Compile (or load from numba's disk cache) the kernels :meth:`step` calls, on a
+        scratch copy: a node calls it while it starts, so its first period does not stall
+        in the compiler (ftc_common.stage_node)."""
+        copy.deepcopy(self).step(np.zeros(4), 10.0, 0.0, np.zeros(4), rear_steer=0.0)
 
     def step(self, x_c: FloatArray, vx: float, rho: float, g_hat: FloatArray, *,
              rear_steer: float = 0.0) -> SmcOutput:

@@ -53,6 +53,7 @@ numpy/numba, no ROS.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import copy
 import math
 from typing import Optional
 
@@ -126,6 +127,14 @@ class TimeDelayEstimator:
     def ready(self) -> bool:
         """True once the estimator has produced a (non-placeholder) estimate."""
         return bool(self._state[K.S_HAS_G] != 0.0)
+
+    def warm(self) -> None:
+        """Compile (or load from numba's disk cache) the kernels :meth:`step` calls, on a
+        scratch copy: a node calls it while it starts, so its first period does not stall
+        in the compiler (ftc_common.stage_node)."""
+        scratch = copy.deepcopy(self)
+        for _ in range(3):          # enough history for eq 16
+            scratch.step(np.zeros(4), 10.0, 0.0, np.zeros(2), np.zeros(4), rear_steer=0.0)
 
     def step(self, x_hat: ArrayLike, vx: float, rho: float, u_prev: ArrayLike,
              injection: Optional[ArrayLike] = None, *, rear_steer: float = 0.0) -> FloatArray:

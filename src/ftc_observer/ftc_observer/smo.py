@@ -69,6 +69,7 @@ speed bin. Pure numpy/scipy/numba, no ROS.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import copy
 import math
 from typing import Optional
 
@@ -317,6 +318,14 @@ class SlidingModeObserver:
     def gain(self, vx: float) -> FloatArray:
         """Output-injection gain H (4x3) used at speed vx (per speed bin, cached; a copy)."""
         return self._gain(vx).copy()
+
+    def warm(self) -> None:
+        """Compile (or load from numba's disk cache) the kernels :meth:`step` calls, on a
+        scratch copy: a node calls it while it starts, so its first period does not stall
+        in the compiler (ftc_common.stage_node)."""
+        scratch = copy.deepcopy(self)
+        for y0 in (0.0, 0.01):      # the first sample initialises, the second integrates
+            scratch.step(np.array([y0, 0.0, 0.0]), 10.0, 0.0, np.zeros(2), rear_steer=0.0)
 
     def step(self, y: ArrayLike, vx: float, rho: float, u_prev: ArrayLike, *,
              rear_steer: float = 0.0) -> ObserverOutput:

@@ -10,8 +10,11 @@ and message stamps match between the simulator and the nodes that answer it.
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from ftc_common.paths import Path, Projection
 from ftc_common.vehicle import vehicle_params
@@ -97,6 +100,15 @@ class Simulation:
     @property
     def finished(self) -> bool:
         return self.k >= self.n_steps
+
+    def warm(self) -> None:
+        """Compile (or load from numba's disk cache) the plant's and the sensors' kernels on a
+        scratch copy (this simulation's state, noise stream and faults untouched): the
+        simulator node calls it while it starts, so its first sample does not stall."""
+        scratch = copy.deepcopy(self)
+        scratch.outputs()
+        scratch.step(PlantInputs(front_steer=0.0, wheel_torque=np.zeros(4)))
+        scratch.outputs()
 
     def outputs(self) -> StepOutputs:
         """Truth, sensor values and path projections at the current sample (draws sensor noise once)."""

@@ -83,6 +83,7 @@ class SimulatorNode(Node):
         p = self._declare_parameters()
         self.scenario = load_scenario(p["scenario"])
         self.sim = Simulation(self.scenario, project_sensed=False)
+        self.sim.warm()     # numba compiles at the first call: not inside the first sample
         self.mode = p["mode"]
         self.required = tuple(p["required_commands"])
         self.command_timeout_s = p["command_timeout_s"]
