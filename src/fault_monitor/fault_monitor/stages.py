@@ -63,6 +63,12 @@ class MonitorStage:
 def _monitor_stage_step(stage: MonitorStage, p, i) -> dict:
     out, fields = monitor_step(stage.monitor, stamp_seconds(i["path"].header.stamp), i["path"],
                                i.get("fault"))
+    return _status(stage, out, fields)
+
+
+def _status(stage, out, fields: dict) -> dict:
+    """The status output of a monitor stage (either kind): keeps ``out`` for the report and
+    adds the alarm time (zero while none)."""
     stage.output = out
     fields["alarm_time"] = time_fields(out.alarm_time if out.alarm_time is not None else 0.0)
     return {"status": fields}
@@ -156,11 +162,8 @@ def _learned_stage_step(stage: LearnedMonitorStage, p, i) -> dict:
         i["fault"].g_hat, i["imu"].angular_velocity.z, path.longitudinal_speed, path.curvature,
         i["state"].output_error, (position.x, position.y), act.front_steer_angle,
         i["steer_cmd"].angle, wheel_tuple(act.applied_torque), wheel_tuple(i["torques"].torque))
-    stage.output = out
-    fields = learned_status_fields(out, stage.monitor.model.probability_threshold,
-                                   path.lateral_offset)
-    fields["alarm_time"] = time_fields(out.alarm_time if out.alarm_time is not None else 0.0)
-    return {"status": fields}
+    return _status(stage, out, learned_status_fields(out, stage.monitor.model.probability_threshold,
+                                                     path.lateral_offset))
 
 
 def _learned_report(stage: LearnedMonitorStage) -> Report:
