@@ -24,7 +24,8 @@ from fault_monitor.tree_model import TreeModel
 
 #: tolerance of the arming time against the frame stamps (the campaigns' 1e-9 s)
 _ARM_TOL = 1e-9
-#: MonitorStatus.alarm_source of the learned detector's alarm
+#: the learned detector's alarm source (as MonitorOutput.alarm_source names the threshold
+#: monitor's)
 SOURCE_TREE = 'tree'
 
 
@@ -46,6 +47,11 @@ class LearnedOutput:
     @property
     def mode(self) -> int:
         return REAR_STEER_ACTIVE if self.alarm else NOMINAL
+
+    @property
+    def alarm_source(self) -> str:
+        """What tripped the alarm ('' before it), as :class:`MonitorOutput` says it."""
+        return SOURCE_TREE if self.alarm else ''
 
 
 class LearnedMonitor:

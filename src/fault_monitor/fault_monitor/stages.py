@@ -110,17 +110,14 @@ SHIPPED_MODEL = 'detector_tree.json'
 
 def shipped_model_path() -> Path:
     """``share/fault_monitor/config/detector_tree.json`` (the source tree's before install)."""
-    candidates = []
+    from ftc_common.node_config import config_path
     try:
-        from ament_index_python.packages import get_package_share_directory
-        candidates.append(Path(get_package_share_directory('fault_monitor')) / 'config' / SHIPPED_MODEL)
+        installed = config_path('fault_monitor', SHIPPED_MODEL)
     except Exception:   # noqa: BLE001 - not installed (or no ament index): the source tree
-        pass
-    candidates.append(Path(__file__).resolve().parents[1] / 'config' / SHIPPED_MODEL)
-    for path in candidates:
-        if path.is_file():
-            return path
-    return candidates[-1]
+        installed = None
+    if installed is not None and installed.is_file():
+        return installed
+    return Path(__file__).resolve().parents[1] / 'config' / SHIPPED_MODEL
 
 
 @dataclass(frozen=True)

@@ -120,7 +120,7 @@ class TreeModel:
         x = np.asarray(rows, dtype=float)
         if x.ndim != 2 or x.shape[1] != len(self.features):
             raise ValueError(f'rows need shape (frames, {len(self.features)}), got {x.shape}')
-        return np.array([self.probability(r) for r in x.astype(np.float32).astype(float)])
+        return np.array([self.probability(r) for r in x])
 
     # --- files -----------------------------------------------------------------------------
 

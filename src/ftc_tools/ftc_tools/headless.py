@@ -69,7 +69,6 @@ from ftc_common.stage_spec import StageSpec, order_stages, without_execution
 from ftc_common.validation import InvalidInput
 from ftc_common.vehicle import load_vehicle_params
 from ftc_common.wheels import wheel_tuple
-from fault_monitor.learned_monitor import SOURCE_TREE
 from fault_monitor.stages import LearnedMonitorStage, MonitorStage
 from ftc_tools import configurations as graph_configurations
 from ftc_tools.configurations import stage_spec
@@ -602,8 +601,7 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
         scenario=scenario, configuration=configuration, params=params,
         reference_yaw_rate=series['vx'] * series['curvature'], recorded=recorded,
         metrics=metrics, alarm_time_s=None if mon_out is None else mon_out.alarm_time,
-        alarm_source='' if mon_out is None or mon_out.alarm_time is None
-        else getattr(mon_out, 'alarm_source', SOURCE_TREE),
+        alarm_source='' if mon_out is None else mon_out.alarm_source,
         wall_time_s=wall, notes=notes, **series)
     result.stage_exceptions = {s.name: s.exception_record() for s in stages if s.counters['exceptions']}
     return result

@@ -42,8 +42,9 @@ def train_model(campaign_dir: Path, seed: Optional[int] = None) -> TreeModel:
     tree = train_tree(specs, series, config.tree, seed, config.arm_s)
     thresholds, notes = resolve_thresholds(specs, series, config, tree, config.residual,
                                            config.g_hat, config.tree_threshold)
-    if notes and any(n.startswith('tree') for n in notes):
-        raise CampaignError('; '.join(n for n in notes if n.startswith('tree')))
+    tree_notes = [n for n in notes if n.startswith('tree')]
+    if tree_notes:
+        raise CampaignError('; '.join(tree_notes))
     train = [s for s in specs if s.split == 'train' and s.index in series]
     frames = sum(int((series[s.index]['frame_t'] >= config.arm_s - 1e-9).sum()) for s in train)
     configurations = sorted({s.configuration for s in train})
