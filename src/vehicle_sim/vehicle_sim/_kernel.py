@@ -28,6 +28,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ftc_common.actuator_model import servo_accel as _servo
+
 # --- state vector x -------------------------------------------------------------------------
 S_X = 0        # [m] global X of the CG
 S_Y = 1        # [m] global Y of the CG
@@ -231,14 +233,6 @@ def fault_modifiers(t: float, faults: np.ndarray, mods: np.ndarray, act: np.ndar
             mods[M_K + target] *= mag
         elif kind == K_MOTOR_DEAD:
             mods[M_K + target] = 0.0
-
-
-@njit(cache=True)
-def _servo(angle: float, rate: float, target: float, tau: float, rate_max: float,
-           tau_v: float) -> float:
-    """Angle servo: rate-limited first-order lag tracked by a velocity loop; returns d_ddot."""
-    v_des = _clamp((target - angle) / tau, -rate_max, rate_max)
-    return (v_des - rate) / tau_v
 
 
 @njit(cache=True)
@@ -530,3 +524,4 @@ def advance_held(x: np.ndarray, k0: int, n_steps: int, dt: float, p: np.ndarray,
     if n_steps == 0:
         return ADVANCED
     return ADVANCED if advance(x, k0, n_steps, dt, p, u, faults) else STATE_NOT_FINITE
+
