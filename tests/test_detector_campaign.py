@@ -14,11 +14,11 @@ from ftc_tools.campaign_report import read_specs
 def test_sensor_draws_are_drawn_in_range_and_change_nothing_else():
     config = campaign.load_campaign('detector')
     draws = config.sensor_draws
-    assert draws.noise_scale == (1.0, 3.0) and dict(draws.biases) == {'yaw_rate_bias': (-0.0087, 0.0087)}
+    assert draws.noise_scale == (1.0, 3.5) and dict(draws.biases) == {'yaw_rate_bias': (-0.0087, 0.0087)}
     specs = campaign.draw_runs(config, 300, 5)
     scales = [s.noise_scale for s in specs]
     biases = [dict(s.sensor_biases)['yaw_rate_bias'] for s in specs]
-    assert 1.0 <= min(scales) < 1.2 and 2.8 < max(scales) <= 3.0
+    assert 1.0 <= min(scales) < 1.2 and 3.3 < max(scales) <= 3.5
     assert -0.0087 <= min(biases) < -0.007 and 0.007 < max(biases) <= 0.0087
     # the same file without the section draws the same runs otherwise
     plain = dataclasses.replace(config, sensor_draws=campaign.SensorDraws())

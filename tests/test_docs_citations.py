@@ -47,7 +47,7 @@ SKIP_DIRS = {".git", ".venv", "venv", "ros2_ws", "runs", "__pycache__", "build",
 EQUATIONS_SECTIONS = (
     ["0", "1"] + [f"1.{i}" for i in range(1, 13)]
     + ["2"] + [f"2.{i}" for i in range(1, 9)]
-    + ["3"] + [f"3.{i}" for i in range(1, 7)]
+    + ["3"] + [f"3.{i}" for i in range(1, 8)]
     + ["4"] + [f"4.{i}" for i in range(1, 4)]
     + ["5"])
 

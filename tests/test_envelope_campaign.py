@@ -176,4 +176,4 @@ def test_bad_envelope_keys_are_one_sentence(tmp_path, text, message):
 def test_a_missing_campaign_names_the_shipped_ones():
     with pytest.raises(campaign.CampaignError) as err:
         campaign.load_campaign('no_such_campaign')
-    assert 'shipped campaigns: campaign, detector, envelope' in str(err.value)
+    assert 'shipped campaigns: campaign, detector, detector_learned_ftc, envelope' in str(err.value)

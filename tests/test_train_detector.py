@@ -36,9 +36,16 @@ def test_the_model_file_is_deterministic_and_decides_as_the_campaigns_tree(campa
     scored = score(specs, series, config, int(summary['seed']))
     assert model.probability_threshold == pytest.approx(scored.thresholds['tree'], abs=0.0)
     assert model.training['seed'] == 11 and model.training['campaign'] == 'camp'
+    from fault_monitor.features import DETECTION_FEATURES, FEATURES
+
     frames = np.concatenate([run['features'] for run in series.values()])
+    # the detector reads its own columns of the frame row (the residual gains are left out)
+    assert model.features == DETECTION_FEATURES
+    columns = [FEATURES.index(f) for f in model.features]
     # the same leaf for every frame of the campaign: equal, not close
-    assert model.probabilities(frames).tolist() == scored.tree.probability(frames).tolist()
+    assert model.probabilities(frames[:, columns]).tolist() == scored.tree.probability(frames).tolist()
+    # and the isolation tree in the file is the campaign's, leaf for leaf
+    assert model.isolation == scored.isolation_tree
     # another seed grows its tree with another random_state (here: the same splits or not,
     # but recorded)
     assert cli(['train-detector', str(campaign_dir), '--out', str(b), '--seed', '3']) == 0

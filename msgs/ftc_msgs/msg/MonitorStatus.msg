@@ -15,3 +15,8 @@ float64 fault_probability         # learned: P(faulty) of the newest judged 20 H
 float64 probability_threshold     # learned: a frame is faulty when P(faulty) exceeds it [-] (0: residual)
 bool alarm                  # latched alarm flag (true once tripped)
 builtin_interfaces/Time alarm_time  # when the alarm tripped (zero while none)
+# Fault isolation (learned detector with an isolation tree, docs/equations.md 3.7): empty
+# strings until decided (a fixed number of frames after the alarm), then latched.
+string failed_actuator      # front_steer, rear_steer, front_left, front_right, rear_left, rear_right, or body (external disturbance)
+string fault_kind           # the FaultEvent kind it most resembles (e.g. motor_dead, front_steer_gain, dynamic_input)
+float64 isolation_confidence  # the failed actuator's share of the summed class probability [0..1] (0 until decided)

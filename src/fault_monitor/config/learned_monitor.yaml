@@ -6,3 +6,4 @@ learned_monitor:
     period: 0.01                  # [s] control period (scripts/ftc run sets the scenario's)
     model_file: ''                # detector model (JSON); '' = the shipped detector_tree.json
     arm_s: -1.0                   # [s] frames before it are not judged; < 0: the model's own
+    actuator_model_dt: 0.001      # [s] step of the healthy actuator model (scripts/ftc run sets the plant's)

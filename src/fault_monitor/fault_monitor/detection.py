@@ -22,6 +22,12 @@ Worked example of the paper (3.4): 25 frames, 5 faulty, 4 detected -> FD_rate 80
 L_r = 1/25 = 4 %. A frame is one 20 Hz sample (the TME dataset's rate; 3.3 [proposed]).
 Beside those, the engineering figures of a latched detector: run-level detection, false
 alarm (an alarm before the onset, or on a fault-free run) and the delay alarm - onset.
+
+Observability (docs/equations.md 3.7 [proposed]): a fault is observable from the frame on
+which its actuator's true output has differed from its healthy output by more than
+:data:`OBSERVABLE_SIGMAS` standard deviations of the matching sensor's noise for
+:data:`OBSERVABLE_FRAMES` frames in a row (:func:`observable_since`); the detection rate over
+the observable faulty runs and the delays after that time are reported beside the plain ones.
 """
 from __future__ import annotations
 
@@ -34,6 +40,10 @@ from numpy.typing import ArrayLike, NDArray
 
 #: Seed 002's frame period [s]: the TME Motorway dataset is recorded at 20 Hz (docs/equations.md 3.3).
 FRAME_PERIOD_S = 0.05
+#: A fault is observable once its effect exceeds this many noise standard deviations ...
+OBSERVABLE_SIGMAS = 3.0
+#: ... on this many consecutive frames (docs/equations.md 3.7).
+OBSERVABLE_FRAMES = 3
 
 
 def first_alarm_index(values: ArrayLike, threshold: float, debounce: int = 1) -> Optional[int]:
@@ -65,6 +75,24 @@ def first_alarm_index(values: ArrayLike, threshold: float, debounce: int = 1) ->
         run = np.convolve(over.astype(np.int64), np.ones(n, dtype=np.int64), mode='valid')
         hits = np.flatnonzero(run == n) + (n - 1)
     return int(finite[hits[0]]) if hits.size else None
+
+
+def observable_since(frame_t: ArrayLike, deviation: ArrayLike, sigma: float) -> Optional[float]:
+    """
+    Time [s] of the frame from which a fault is observable (None: never in the run): the
+    :data:`OBSERVABLE_FRAMES`-th consecutive frame on which ``|deviation|`` (the faulty
+    actuator's true output minus its healthy output, one value per frame) exceeds
+    :data:`OBSERVABLE_SIGMAS` x ``sigma`` (the matching sensor's noise standard deviation;
+    0 for a noiseless sensor: any deviation counts).
+    """
+    if not (math.isfinite(sigma) and sigma >= 0.0):
+        raise ValueError(f'sigma must be a finite number >= 0, got {sigma!r}')
+    t = np.asarray(frame_t, dtype=float)
+    d = np.abs(np.asarray(deviation, dtype=float))
+    if t.shape != d.shape:
+        raise ValueError(f'one deviation per frame: {d.shape} for {t.shape} frame times')
+    k = first_alarm_index(d, OBSERVABLE_SIGMAS * sigma, OBSERVABLE_FRAMES)
+    return None if k is None else float(t[k])
 
 
 def trip_level(values: ArrayLike, debounce: int = 1) -> float:
@@ -228,22 +256,52 @@ class DetectorSummary:
     median_delay_s: Optional[float]
     p95_delay_s: Optional[float]
     frames: int
+    #: observability (:func:`observable_since`; None/NaN when not assessed): faulty runs
+    #: observable, their share [%], detected observable runs over observable runs [%], and
+    #: the delays alarm - observable time over those runs [s] (negative: the alarm came
+    #: before the actuator's effect reached 3 sigma, e.g. through the vehicle's motion)
+    observable_runs: Optional[int] = None
+    observable_pct: float = float('nan')
+    observable_detection_rate_pct: float = float('nan')
+    observable_median_delay_s: Optional[float] = None
+    observable_p95_delay_s: Optional[float] = None
 
 
-def summarise(counts: Sequence[FrameCounts], outcomes: Sequence[RunOutcome]) -> DetectorSummary:
+def _percentiles(delays: list[float]) -> tuple[Optional[float], Optional[float]]:
+    a = np.array(delays, dtype=float)
+    return ((float(np.median(a)), float(np.percentile(a, 95))) if a.size else (None, None))
+
+
+def summarise(counts: Sequence[FrameCounts], outcomes: Sequence[RunOutcome],
+              observable_s: Optional[Sequence[Optional[float]]] = None) -> DetectorSummary:
     """
     Summary of one detector over runs (``counts[i]`` and ``outcomes[i]`` of run i).
 
     detection_rate: faulty runs detected (alarm at or after the onset) over faulty runs;
     false_alarm_rate: runs with a false alarm over all runs; delays over detected runs
-    (median and 95th percentile, numpy's linear interpolation).
+    (median and 95th percentile, numpy's linear interpolation). ``observable_s[i]``, when
+    given: the time run i's fault became observable (None: never; ignored for fault-free
+    runs), for the observable figures (:class:`DetectorSummary`).
     """
     if len(counts) != len(outcomes):
         raise ValueError(f'{len(counts)} frame counts for {len(outcomes)} outcomes')
+    if observable_s is not None and len(observable_s) != len(outcomes):
+        raise ValueError(f'{len(observable_s)} observable times for {len(outcomes)} outcomes')
     total = pooled(counts)
     faulty = [o for o in outcomes if o.faulty]
     delays = np.array([o.delay_s for o in outcomes if o.delay_s is not None])
     false_alarms = sum(o.false_alarm for o in outcomes)
+    observable: dict = {}
+    if observable_s is not None:
+        seen = [(o, t) for o, t in zip(outcomes, observable_s) if o.faulty and t is not None]
+        after = [o.alarm_s - t for o, t in seen if o.detected]   # type: ignore[operator]
+        median, p95 = _percentiles(after)
+        observable = dict(
+            observable_runs=len(seen),
+            observable_pct=100.0 * len(seen) / len(faulty) if faulty else float('nan'),
+            observable_detection_rate_pct=(100.0 * sum(o.detected for o, _ in seen) / len(seen)
+                                           if seen else float('nan')),
+            observable_median_delay_s=median, observable_p95_delay_s=p95)
     return DetectorSummary(
         runs=len(outcomes), faulty_runs=len(faulty), fd_rate_pct=fd_rate(total),
         fd_time_ms=fd_time_ms(total),
@@ -254,10 +312,11 @@ def summarise(counts: Sequence[FrameCounts], outcomes: Sequence[RunOutcome]) -> 
         false_alarm_runs=int(false_alarms),
         median_delay_s=float(np.median(delays)) if delays.size else None,
         p95_delay_s=float(np.percentile(delays, 95)) if delays.size else None,
-        frames=total.frames)
+        frames=total.frames, **observable)
 
 
 __all__ = ['DetectorSummary', 'FRAME_PERIOD_S', 'FrameCounts', 'RunOutcome', 'calibrated_threshold',
            'debounced_latch', 'trip_level',
            'false_positive_rate', 'fd_rate', 'fd_time_ms', 'first_alarm_index', 'frame_counts',
-           'latched_decisions', 'loss_rate', 'pooled', 'summarise']
+           'latched_decisions', 'loss_rate', 'observable_since', 'OBSERVABLE_FRAMES',
+           'OBSERVABLE_SIGMAS', 'pooled', 'summarise']

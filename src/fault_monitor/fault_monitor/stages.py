@@ -128,6 +128,9 @@ class LearnedMonitorParams:
                             'empty: the shipped one, fault_monitor/config/detector_tree.json')
     arm_s: float = param(-1.0, '[s] frames before this time are not judged; < 0: the '
                          "model's own (its training campaign's)", -1.0, 600.0)
+    actuator_model_dt: float = param(0.001, '[s] integration step of the healthy actuator model '
+                                     'the residual features compare with (scripts/ftc run sets '
+                                     "the simulator's plant step)", 1e-5, 0.01)
 
 
 class LearnedMonitorStage:
@@ -137,8 +140,8 @@ class LearnedMonitorStage:
         path = Path(p['model_file']) if p['model_file'] else shipped_model_path()
         self.model_path = path
         vehicle = vehicle_params(p['vehicle'])
-        self.monitor = LearnedMonitor(TreeModel.load(path), p['period'], vehicle.front_steer_tau,
-                                      vehicle.motor_tau, vehicle.front_steer_rate_max,
+        self.monitor = LearnedMonitor(TreeModel.load(path), p['period'], vehicle,
+                                      p['actuator_model_dt'],
                                       arm_s=None if p['arm_s'] < 0.0 else p['arm_s'])
         self.output: LearnedOutput | None = None
 
@@ -148,7 +151,10 @@ def learned_status_fields(out: LearnedOutput, threshold: float, lateral_offset: 
     return {"mode": out.mode, "detector": 1,     # MonitorStatus.LEARNED
             "residual": -float(lateral_offset), "threshold": 0.0,
             "fault_probability": float(out.probability), "probability_threshold": float(threshold),
-            "alarm": bool(out.alarm)}
+            "alarm": bool(out.alarm),
+            "failed_actuator": '' if out.isolation is None else out.isolation.actuator,
+            "fault_kind": '' if out.isolation is None else out.isolation.kind,
+            "isolation_confidence": 0.0 if out.isolation is None else float(out.isolation.confidence)}
 
 
 def _learned_stage_step(stage: LearnedMonitorStage, p, i) -> dict:
@@ -170,10 +176,15 @@ def _learned_report(stage: LearnedMonitorStage) -> Report:
     values: tuple = (("alarm", out.alarm), ("fault_probability", round(out.probability, 4)))
     if not out.alarm:
         return Report(values=values)
+    latched = "fault alarm latched; rear steering active"
+    iso = out.isolation
+    if iso is not None:
+        latched += f"; isolated: {iso.actuator} {iso.kind} (confidence {iso.confidence:.2f})"
+        values += (("failed_actuator", iso.actuator), ("fault_kind", iso.kind))
     return Report(event=f"fault alarm at t={out.alarm_time:.3f} s ({SOURCE_TREE}, "
                         f"P(faulty) {out.probability:.3f}); rear steering switched in",
                   event_values=(("alarm_time", f"{out.alarm_time:.3f}"), ("source", SOURCE_TREE)),
-                  latched="fault alarm latched; rear steering active", values=values)
+                  latched=latched, values=values)
 
 
 LEARNED_MONITOR_PARAMS = {
@@ -184,7 +195,8 @@ LEARNED_MONITOR_PARAMS = {
 
 #: Per period k: the frame-feature inputs of period k (the sensed path projection, IMU yaw
 #: rate, GNSS position, output error, g_hat, actuator state and the commands of period k)
-#: -> MonitorStatus stamped t_k (P(faulty) of the newest 20 Hz frame, the latched alarm).
+#: -> MonitorStatus stamped t_k (P(faulty) of the newest 20 Hz frame, the latched alarm, the
+#: isolation once decided).
 LEARNED_MONITOR = StageSpec(
     name="learned_monitor", package="fault_monitor", config_file="learned_monitor.yaml",
     params=LEARNED_MONITOR_PARAMS,
@@ -194,9 +206,10 @@ LEARNED_MONITOR = StageSpec(
             In("steer_cmd", topics.FRONT_STEER_CMD), In("torques", topics.WHEEL_TORQUE_CMD)),
     outputs=(Out("status", topics.MONITOR_STATUS, frame_id="map"),),
     build=LearnedMonitorStage, step=_learned_stage_step,
-    initial=lambda p: {"status": {"detector": 1}},
+    initial=lambda p: {"status": {"detector": 1, "failed_actuator": "", "fault_kind": "",
+                                  "isolation_confidence": 0.0}},
     report=_learned_report,
-    read_only=frozenset({"vehicle", "period", "scenario", "model_file"}),
+    read_only=frozenset({"vehicle", "period", "scenario", "model_file", "actuator_model_dt"}),
     summary="learned detector: online frame features, the trained decision tree "
             "(scripts/ftc train-detector), debounced latched alarm",
     aliases=("learned",))

@@ -92,10 +92,26 @@ class TreeDetector:
     """A weighted-Gini decision tree over frame features, latched by a debounce."""
 
     def __init__(self, params: TreeParams = TreeParams(),
-                 feature_names: Optional[Sequence[str]] = None) -> None:
+                 feature_names: Optional[Sequence[str]] = None,
+                 use: Optional[Sequence[str]] = None) -> None:
+        """``feature_names``: the columns of the frames given to :meth:`fit` and
+        :meth:`probability`; ``use``: the names of the columns the tree reads (all by default)."""
         self.params = params
         self.feature_names = list(feature_names) if feature_names is not None else None
+        if use is not None and self.feature_names is None:
+            raise ValueError('use needs feature_names')
+        self._columns = None if use is None else [self.feature_names.index(u) for u in use]
         self._tree = None
+
+    @property
+    def used_features(self) -> Optional[list[str]]:
+        """The names of the columns the tree reads, in its own column order."""
+        if self._columns is None:
+            return self.feature_names
+        return [self.feature_names[c] for c in self._columns]
+
+    def _select(self, X: np.ndarray) -> np.ndarray:
+        return X if self._columns is None else X[:, self._columns]
 
     def fit(self, features: ArrayLike, labels: ArrayLike,
             weights: Optional[ArrayLike] = None) -> 'TreeDetector':
@@ -111,6 +127,7 @@ class TreeDetector:
         if not np.all(np.isfinite(X)):
             raise ValueError('the training features contain NaN or inf')
         w = balanced_weights(y) if weights is None else np.asarray(weights, dtype=float)
+        X = self._select(X)
         p = self.params
         self._tree = DecisionTreeClassifier(criterion='gini', max_depth=p.max_depth,
                                             min_samples_leaf=p.min_samples_leaf,
@@ -128,7 +145,7 @@ class TreeDetector:
     def probability(self, features: ArrayLike) -> NDArray[np.float64]:
         """P(faulty) of each frame (the weighted class fraction of its leaf)."""
         tree = self.tree
-        proba = tree.predict_proba(np.asarray(features, dtype=float))
+        proba = tree.predict_proba(self._select(np.asarray(features, dtype=float)))
         if proba.shape[1] == 1:     # a tree that saw a single class (fit() refuses it)
             return np.full(proba.shape[0], float(tree.classes_[0]))
         return proba[:, list(tree.classes_).index(True)]
@@ -144,14 +161,14 @@ class TreeDetector:
 
     def importances(self) -> dict[str, float]:
         """Weighted-Gini importance of each feature (sums to 1)."""
-        names = self.feature_names or [f'x{i}' for i in range(self.tree.n_features_in_)]
+        names = self.used_features or [f'x{i}' for i in range(self.tree.n_features_in_)]
         return {name: float(v) for name, v in zip(names, self.tree.feature_importances_)}
 
     def describe(self) -> str:
         """The tree as text (sklearn.tree.export_text)."""
         from sklearn.tree import export_text
 
-        return export_text(self.tree, feature_names=self.feature_names, decimals=4)
+        return export_text(self.tree, feature_names=self.used_features, decimals=4)
 
 
 __all__ = ['TreeDetector', 'TreeParams', 'balanced_weights', 'diagnostic_rate', 'gini',

@@ -12,7 +12,7 @@ back gives the trained thresholds bit for bit):
 =====================  ==========================================================
 key                    value
 =====================  ==========================================================
-format                 ``ftc_tree_detector/1``
+format                 ``ftc_tree_detector/2`` (``/1``: the same without ``isolation``)
 features               the feature names, in the column order of the thresholds
                        (:data:`fault_monitor.features.FEATURES`)
 left, right            child node of each node (-1: the node is a leaf)
@@ -26,6 +26,10 @@ arm_s                  [s] no frame before this time is judged
 frame_period_s         [s] frame period (seed 002's 20 Hz)
 training               where the tree comes from: campaign directory name, seed, runs,
                        configuration(s), frames, git commit
+isolation              the isolation tree (null: none),
+                       :class:`fault_monitor.isolation.IsolationTree`: features,
+                       classes, left, right, feature, threshold, fractions (per
+                       node, per class), frames (summed after the alarm)
 =====================  ==========================================================
 
 scikit-learn compares a feature cast to float32 with a float64 threshold (its trees store X as
@@ -38,14 +42,20 @@ from dataclasses import dataclass, field
 import json
 import math
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-FORMAT = 'ftc_tree_detector/1'
+from fault_monitor.isolation import IsolationTree
+from fault_monitor.tree_nodes import leaf, node_problem, sklearn_nodes
+
+FORMAT = 'ftc_tree_detector/2'
+#: formats this evaluator reads (/1 files have no isolation tree)
+FORMATS = ('ftc_tree_detector/1', FORMAT)
 _KEYS = ('format', 'features', 'left', 'right', 'feature', 'threshold', 'p_faulty',
          'probability_threshold', 'debounce_frames', 'arm_s', 'frame_period_s', 'training')
+_OPTIONAL_KEYS = ('isolation',)
 
 
 class ModelFileError(ValueError):
@@ -67,25 +77,18 @@ class TreeModel:
     arm_s: float = 1.0
     frame_period_s: float = 0.05
     training: Mapping[str, Any] = field(default_factory=dict)
+    isolation: Optional[IsolationTree] = None
 
     def __post_init__(self) -> None:
-        n = len(self.left)
-        if n == 0:
-            raise ValueError('a tree needs at least one node')
-        for name in ('right', 'feature', 'threshold', 'p_faulty'):
-            if len(getattr(self, name)) != n:
-                raise ValueError(f'{name} has {len(getattr(self, name))} entries, left has {n}')
-        for i in range(n):
-            a, b, f = self.left[i], self.right[i], self.feature[i]
-            if (a == -1) != (b == -1):
-                raise ValueError(f'node {i}: one child only')
-            if a != -1 and not (i < a < n and i < b < n and 0 <= f < len(self.features)):
-                raise ValueError(f'node {i}: children {a}, {b} or feature {f} out of range '
-                                 '(children come after their parent)')
-            if not 0.0 <= self.p_faulty[i] <= 1.0:
-                raise ValueError(f'node {i}: p_faulty {self.p_faulty[i]} outside [0, 1]')
-            if a != -1 and not math.isfinite(self.threshold[i]):
-                raise ValueError(f'node {i}: threshold {self.threshold[i]} is not finite')
+        problem = node_problem(self.left, self.right, self.feature, self.threshold,
+                               len(self.features))
+        if problem:
+            raise ValueError(problem)
+        if len(self.p_faulty) != len(self.left):
+            raise ValueError(f'p_faulty has {len(self.p_faulty)} entries, left has {len(self.left)}')
+        for i, p in enumerate(self.p_faulty):
+            if not 0.0 <= p <= 1.0:
+                raise ValueError(f'node {i}: p_faulty {p} outside [0, 1]')
         if not 0.0 <= self.probability_threshold <= 1.0:
             raise ValueError(f'probability_threshold {self.probability_threshold} outside [0, 1]')
         if isinstance(self.debounce_frames, bool) or not isinstance(self.debounce_frames, int) \
@@ -107,13 +110,8 @@ class TreeModel:
 
     def probability(self, row: Sequence[float]) -> float:
         """P(faulty) of one frame (feature values in :attr:`features` order)."""
-        left, right, feature, threshold = self.left, self.right, self.feature, self.threshold
-        node = 0
-        while left[node] != -1:
-            # float32 as scikit-learn's trees compare (module docstring)
-            node = left[node] if float(np.float32(row[feature[node]])) <= threshold[node] \
-                else right[node]
-        return self.p_faulty[node]
+        # float32 as scikit-learn's trees compare (module docstring)
+        return self.p_faulty[leaf(self.left, self.right, self.feature, self.threshold, row)]
 
     def probabilities(self, rows: ArrayLike) -> NDArray[np.float64]:
         """:meth:`probability` of each row of a (frames, features) matrix."""
@@ -130,17 +128,19 @@ class TreeModel:
                 'threshold': list(self.threshold), 'p_faulty': list(self.p_faulty),
                 'probability_threshold': self.probability_threshold,
                 'debounce_frames': self.debounce_frames, 'arm_s': self.arm_s,
-                'frame_period_s': self.frame_period_s, 'training': dict(self.training)}
+                'frame_period_s': self.frame_period_s, 'training': dict(self.training),
+                'isolation': None if self.isolation is None else self.isolation.to_dict()}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = 'model') -> 'TreeModel':
         """The model of a :meth:`to_dict` mapping; ModelFileError naming ``where`` and the key."""
         if not isinstance(data, Mapping):
             raise ModelFileError(f'{where}: expected a JSON object, got {type(data).__name__}')
-        if data.get('format') != FORMAT:
-            raise ModelFileError(f"{where}: format {data.get('format')!r} is not {FORMAT!r}")
+        if data.get('format') not in FORMATS:
+            raise ModelFileError(f"{where}: format {data.get('format')!r} is not one of "
+                                 f"{', '.join(FORMATS)}")
         missing = [k for k in _KEYS if k not in data]
-        unknown = sorted(set(data) - set(_KEYS))
+        unknown = sorted(set(data) - set(_KEYS) - set(_OPTIONAL_KEYS))
         if missing or unknown:
             raise ModelFileError(f'{where}: missing keys {missing}, unknown keys {unknown}'
                                  f' (allowed: {", ".join(_KEYS)})')
@@ -154,14 +154,17 @@ class TreeModel:
             def floats(key: str) -> tuple[float, ...]:
                 return tuple(float(v) for v in data[key])
 
-            return cls(features=tuple(str(f) for f in data['features']), left=ints('left'),
+            features = tuple(str(f) for f in data['features'])
+            isolation = data.get('isolation')
+            return cls(features=features, left=ints('left'),
                        right=ints('right'), feature=ints('feature'),
                        threshold=floats('threshold'), p_faulty=floats('p_faulty'),
                        probability_threshold=float(data['probability_threshold']),
                        debounce_frames=data['debounce_frames'], arm_s=float(data['arm_s']),
                        frame_period_s=float(data['frame_period_s']),
-                       training=dict(data['training'] or {}))
-        except (TypeError, ValueError) as err:
+                       training=dict(data['training'] or {}),
+                       isolation=None if isolation is None else IsolationTree.from_dict(isolation))
+        except (TypeError, ValueError, AttributeError) as err:
             raise ModelFileError(f'{where}: {err}') from None
 
     def save(self, path: str | Path) -> None:
@@ -185,20 +188,11 @@ class TreeModel:
     def from_sklearn(cls, tree: Any, features: Sequence[str], **kwargs: Any) -> 'TreeModel':
         """The plain-data form of a fitted ``sklearn.tree.DecisionTreeClassifier`` with
         boolean classes (P(faulty) = the weighted fraction of class True in each node)."""
-        t = tree.tree_
+        left, right, feature, threshold, fractions = sklearn_nodes(tree)
         classes = list(tree.classes_)
-        value = np.asarray(t.value)[:, 0, :]
-        # scikit-learn >= 1.4 stores the class fractions that predict_proba returns as they
-        # are (renormalising would move their last bits); older releases stored weights
-        sums = value.sum(axis=1, keepdims=True)
-        frac = value if np.allclose(sums, 1.0, rtol=0.0, atol=1e-9) else value / sums
-        p = frac[:, classes.index(True)] if True in classes else np.zeros(t.node_count)
-        leaf = t.children_left == -1
-        return cls(features=tuple(features), left=tuple(int(v) for v in t.children_left),
-                   right=tuple(int(v) for v in t.children_right),
-                   feature=tuple(-1 if leaf[i] else int(f) for i, f in enumerate(t.feature)),
-                   threshold=tuple(0.0 if leaf[i] else float(v) for i, v in enumerate(t.threshold)),
-                   p_faulty=tuple(float(v) for v in p), **kwargs)
+        p = fractions[:, classes.index(True)] if True in classes else np.zeros(len(left))
+        return cls(features=tuple(features), left=left, right=right, feature=feature,
+                   threshold=threshold, p_faulty=tuple(float(v) for v in p), **kwargs)
 
 
 __all__ = ['FORMAT', 'ModelFileError', 'TreeModel']

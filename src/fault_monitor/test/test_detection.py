@@ -130,3 +130,19 @@ def test_latched_decisions():
     assert detection.latched_decisions(4, 2).tolist() == [False, False, True, True]
     assert detection.latched_decisions(3, None).tolist() == [False] * 3
     assert detection.debounced_latch([1, 0, 1, 1, 0], 2).tolist() == [False, False, False, True, True]
+
+
+def test_observable_since_is_the_third_frame_over_three_sigma():
+    from fault_monitor.detection import observable_since
+
+    t = np.arange(10) * 0.05
+    sigma = 0.01
+    # over 3 sigma (0.03) on frames 2, 3 (a run of two), then 5, 6, 7: observable at frame 7
+    dev = np.array([0.0, 0.02, 0.04, -0.05, 0.0, 0.031, -0.04, 0.05, 0.0, 0.1])
+    assert observable_since(t, dev, sigma) == pytest.approx(t[7])
+    assert observable_since(t, np.full(10, 0.03), sigma) is None     # strictly over 3 sigma
+    assert observable_since(t, np.full(10, 1e-12), 0.0) == t[2]      # noiseless: any effect
+    with pytest.raises(ValueError, match='sigma'):
+        observable_since(t, dev, -1.0)
+    with pytest.raises(ValueError, match='one deviation per frame'):
+        observable_since(t, dev[:-1], sigma)

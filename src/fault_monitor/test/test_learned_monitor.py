@@ -13,8 +13,11 @@ from fault_monitor.features import FEATURES, OnlineFeatures, frame_features, fra
 from fault_monitor.learned_monitor import LearnedMonitor
 from fault_monitor.tree_detector import TreeDetector, TreeParams
 from fault_monitor.tree_model import FORMAT, ModelFileError, TreeModel
+from ftc_common.vehicle import vehicle_params
 import numpy as np
 import pytest
+
+VEHICLE = vehicle_params('chen2019')
 
 
 def _fitted(seed: int = 3) -> tuple[TreeDetector, np.ndarray]:
@@ -97,8 +100,8 @@ def test_online_features_are_the_batch_frames():
     period, n = 0.01, 503
     series = _series(n)
     stride = frame_stride(period)
-    batch = frame_features(series, period, stride, 0.03, 0.02, 1.0)
-    online = OnlineFeatures(period, stride, 0.03, 0.02, 1.0)
+    batch = frame_features(series, period, stride, VEHICLE)
+    online = OnlineFeatures(period, stride, VEHICLE)
     rows = [online.update(*(series[k][i] for k in series)) for i in range(n)]
     frames = [r for r in rows if r is not None]
     assert [i for i, r in enumerate(rows) if r is not None] == list(range(0, n, stride))
@@ -120,13 +123,13 @@ def test_learned_monitor_alarm_is_the_campaign_rule():
     series['wheel_torque_applied'] = 100.0 + 0.02 * series['wheel_torque_applied'] - 2.0
     series['g_hat'][450:] += 2.0
     stride = frame_stride(period)
-    frames = frame_features(series, period, stride, 0.03, 0.02, 1.0)
+    frames = frame_features(series, period, stride, VEHICLE)
     frame_t = np.arange(0, n, stride) * period
     flags = model.probabilities(frames) > 0.6
     flags[frame_t < 1.0 - 1e-9] = False
     j = first_alarm_index(flags.astype(float), 0.5, 2)
     assert j is not None and frame_t[j] >= 4.5 - 1e-9
-    monitor = LearnedMonitor(model, period, 0.03, 0.02, 1.0)
+    monitor = LearnedMonitor(model, period, VEHICLE)
     outs = [monitor.step(k * period, *(series[key][k] for key in series)) for k in range(n)]
     assert outs[-1].alarm and outs[-1].alarm_time == pytest.approx(frame_t[j], abs=1e-12)
     first = next(k for k, o in enumerate(outs) if o.alarm)
@@ -142,7 +145,7 @@ def test_learned_monitor_arming_override():
     row = {k: v[:1].repeat(300, axis=0) for k, v in _series(1).items()}
     row['g_hat'][:] = 5.0
     for arm, expected in ((None, 1.0), (0.0, 0.0), (2.0, 2.0)):
-        monitor = LearnedMonitor(model, 0.01, 0.03, 0.02, 1.0, arm_s=arm)
+        monitor = LearnedMonitor(model, 0.01, VEHICLE, arm_s=arm)
         for k in range(300):
             out = monitor.step(k * 0.01, *(row[key][k] for key in row))
         assert math.isclose(out.alarm_time, expected, abs_tol=1e-12), arm

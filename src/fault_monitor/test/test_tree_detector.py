@@ -5,12 +5,15 @@ computations, the sklearn tree splitting where eq 11 says it should, and the fra
 """
 from __future__ import annotations
 
-from fault_monitor.features import (FEATURES, causal_mean, first_order_response, frame_features,
+from fault_monitor.features import (FEATURES, causal_mean, frame_features,
                                     frame_labels, frame_stride)
 from fault_monitor.tree_detector import (TreeDetector, TreeParams, balanced_weights,
                                          diagnostic_rate, gini, information_gain)
+from ftc_common.vehicle import vehicle_params
 import numpy as np
 import pytest
+
+VEHICLE = vehicle_params('chen2019')
 
 
 def test_weighted_gini_by_hand():
@@ -90,9 +93,14 @@ def test_frame_features_by_hand():
     stride = frame_stride(period)
     assert stride == 5
     series = _series(n, period)
-    series['wheel_torque_applied'][:, 2] = 40.0       # one motor delivers 40 of 100 N m
-    series['front_steer_measured'][:] = 0.08          # the wheels steer 0.03 rad more
-    F = frame_features(series, period, stride, steer_tau=0.03, motor_tau=0.02)
+    # no command: the healthy actuator model stays centred at 0 N m, so the residuals are
+    # what the actuators report: one motor delivers -60 N m, the wheels steer 0.03 rad
+    series['front_steer_command'][:] = 0.0
+    series['wheel_torque_command'][:] = 0.0
+    series['wheel_torque_applied'][:] = 0.0
+    series['wheel_torque_applied'][:, 2] = -60.0
+    series['front_steer_measured'][:] = 0.03
+    F = frame_features(series, period, stride, VEHICLE)
     assert F.shape == (3, len(FEATURES))
     col = {name: F[:, i] for i, name in enumerate(FEATURES)}
     assert col['abs_lateral_residual'].tolist() == pytest.approx([0.1, 0.0, 0.1])
@@ -104,34 +112,75 @@ def test_frame_features_by_hand():
     assert col['abs_yaw_rate_error'] == pytest.approx(0.1)         # 0.3 - 20 * 0.01
     assert col['abs_reference_lateral_accel'] == pytest.approx(4.0)  # 20^2 * 0.01
     assert col['output_error_norm'] == pytest.approx(0.1 * np.sqrt(3))
-    # constant commands: the lag models sit on them, the residuals are the faults themselves
     assert col['steer_residual'] == pytest.approx(0.03)
     assert col['torque_residual'] == pytest.approx(60.0)
+    # constant residuals: their 0.1 s means are the same, signed
+    assert col['steer_residual_mean'] == pytest.approx(0.03)
+    assert col['g_hat_yaw_mean'] == pytest.approx(2.0)
+    assert col['torque_residual_mean_rear_left'] == pytest.approx(-60.0)
+    assert col['torque_residual_mean_front_left'] == pytest.approx(0.0)
+    assert col['torque_residual_mean_max'] == pytest.approx(60.0)
+    # no model output to scale: the residual gains are 0
+    assert col['steer_residual_gain'] == pytest.approx(0.0)
+    assert col['torque_residual_gain'] == pytest.approx(0.0)
     # (20 m/s * 0.05 s)^2 from the second frame on; the first has no frame before it
     assert col['displacement_divergence'].tolist() == pytest.approx([0.0, 1.0, 1.0])
     short = dict(series, lateral_offset=series['lateral_offset'][:-1])
     with pytest.raises(ValueError, match='one value per control period'):
-        frame_features(short, period, stride, 0.03, 0.02)
+        frame_features(short, period, stride, VEHICLE)
     with pytest.raises(ValueError, match='missing series g_hat'):
-        frame_features({k: v for k, v in series.items() if k != 'g_hat'}, period, stride, 0.03, 0.02)
+        frame_features({k: v for k, v in series.items() if k != 'g_hat'}, period, stride, VEHICLE)
     with pytest.raises(ValueError, match='not a multiple'):
         frame_stride(0.03)
-
-
-def test_first_order_response_is_the_zoh_lag():
-    # a step from 0 to 1 at sample 1: y_k = 1 - exp(-(k - 1) T / tau) for k >= 1
-    period, tau = 0.01, 0.03
-    u = np.array([0.0] + [1.0] * 10)
-    y = first_order_response(u, period, tau)
-    k = np.arange(1, 11)
-    assert y[0] == 0.0 and y[1] == 0.0
-    assert y[2:] == pytest.approx(1.0 - np.exp(-(k[1:] - 1) * period / tau))
-    # a rate limit of 2 rad/s caps each 10 ms step at 0.02
-    limited = first_order_response(u, period, tau, rate_max=2.0)
-    assert limited[2:6] == pytest.approx([0.02, 0.04, 0.06, 0.08])
 
 
 def test_causal_mean_and_labels():
     assert causal_mean([1.0, 3.0, 5.0, 7.0], 2).tolist() == [1.0, 2.0, 4.0, 6.0]
     assert frame_labels([0.0, 0.05, 0.1], 0.05).tolist() == [False, True, True]
     assert frame_labels([0.0, 0.05], None).tolist() == [False, False]
+
+
+def test_residual_gains_tell_a_gain_from_a_loss():
+    """A steering that turns 1.5x the model's angle has a steer residual gain of 0.5 (less the
+    regularisation: 0.05^2 / (0.05^2 + eps^2) of it); a motor delivering 30 % of its torque
+    a torque residual gain of -0.7 (as much less) on that wheel, the one of the largest mean
+    residual."""
+    from ftc_common.actuator_model import ActuatorModel
+    from fault_monitor.features import STEER_GAIN_EPS, TORQUE_GAIN_EPS
+
+    period, n = 0.01, 301
+    series = _series(n, period)
+    series['front_steer_command'][:] = 0.05
+    series['wheel_torque_command'][:] = 200.0
+    angle, torque = ActuatorModel(VEHICLE, 1e-3, 10).response(series['front_steer_command'][:-1],
+                                                              series['wheel_torque_command'][:-1])
+    series['front_steer_measured'] = 1.5 * angle
+    applied = torque.copy()
+    applied[:, 3] *= 0.3
+    series['wheel_torque_applied'] = applied
+    F = frame_features(series, period, frame_stride(period), VEHICLE)
+    col = {name: F[-1, i] for i, name in enumerate(FEATURES)}
+    assert col['steer_residual_gain'] == pytest.approx(0.5 * 0.05 ** 2 / (0.05 ** 2 + STEER_GAIN_EPS ** 2), rel=1e-3)
+    assert col['torque_residual_gain'] == pytest.approx(
+        -0.7 * 200.0 ** 2 / (200.0 ** 2 + TORQUE_GAIN_EPS ** 2), rel=1e-3)
+    assert col['torque_residual_mean_rear_right'] == pytest.approx(-140.0, rel=1e-3)
+
+
+def test_z_features_measure_the_mean_in_standard_errors_of_the_noise():
+    """The steer residual is white noise of 1 mrad plus a 3 mrad offset: the online noise
+    estimate (median sample-to-sample change / (0.6745 sqrt 2)) finds the 1 mrad, so the z
+    feature is the 0.2 s mean (20 samples) over its standard error: 3 sqrt(20) ~ 13.4. The
+    tolerance is the sampling error of a median of 49 changes (about 15 % of sigma, 2.5 of
+    its standard deviations) and of the mean."""
+    period, n = 0.01, 401
+    rng = np.random.default_rng(11)
+    series = _series(n, period)
+    series['front_steer_command'][:] = 0.0
+    series['wheel_torque_command'][:] = 0.0
+    series['front_steer_measured'] = 0.003 + rng.normal(0.0, 0.001, n)
+    series['wheel_torque_applied'] = rng.normal(0.0, 4.0, (n, 4))
+    F = frame_features(series, period, frame_stride(period), VEHICLE)
+    col = {name: F[10:, i] for i, name in enumerate(FEATURES)}
+    assert np.median(col['steer_residual_z']) == pytest.approx(3.0 * np.sqrt(20), rel=0.2)
+    # pure noise on the torques: z of the worst of four wheels stays a few units
+    assert np.all(np.abs(col['torque_residual_z']) < 5.0)

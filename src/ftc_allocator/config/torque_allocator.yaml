@@ -22,3 +22,4 @@ torque_allocator:
     torque_limit: 400.0           # [N m] per in-wheel motor
     fz_min_fraction: 0.05         # [-] Fz_i >= this*m*g/4 (wheel lift)
     passes: 3                     # [-] saturate / re-solve passes
+    use_isolation: false          # read MonitorStatus (previous period): an isolated failed motor gets 0 N m

@@ -807,3 +807,36 @@ def test_speed_keeping_holds_vx_on_the_plant():
     assert 0.25 < p_only[-1] < 0.45
     assert abs(with_i[-1]) < 0.03
     assert np.abs(with_i).max() < 0.35      # the initial dip before the integral builds up
+
+
+def test_isolated_failed_motor_gets_no_torque_and_the_others_take_its_share():
+    """docs/equations.md 3.7: a motor the monitor isolates as failed (any motor fault kind) is
+    capped at 0 N m; the re-allocation gives the yaw moment and the speed-keeping force to the
+    other three wheels; any other isolation (or none) leaves the allocation as it is."""
+    from types import SimpleNamespace
+
+    from ftc_allocator.stages import isolated_wheel_caps
+    from ftc_common.vehicle import vehicle_params
+    from ftc_common.wheels import WHEELS
+
+    def status(actuator, kind):
+        return SimpleNamespace(failed_actuator=actuator, fault_kind=kind)
+    assert isolated_wheel_caps(None, 400.0) is None
+    assert isolated_wheel_caps(status('', ''), 400.0) is None
+    assert isolated_wheel_caps(status('front_steer', 'steer_stuck'), 400.0) is None
+    assert isolated_wheel_caps(status('body', 'dynamic_input'), 400.0) is None
+    caps = isolated_wheel_caps(status('rear_left', 'motor_loss'), 400.0)
+    assert caps[WHEELS.index('rear_left')] == 0.0 and sorted(caps)[1:] == [400.0] * 3
+    alloc = TorqueAllocator(vehicle_params('chen2019'))
+    limit = alloc.params.torque_limit
+    args = (800.0, 0.02, 0.3, 2.0, 18.0, 20.0, 0.01, 0.1)
+    free = alloc.step(*args)
+    alloc.reset()
+    capped = alloc.step(*args, wheel_torque_limit=isolated_wheel_caps(status('front_left', 'motor_dead'), limit))
+    assert capped.torque[WHEELS.index('front_left')] == 0.0 and free.torque[0] != 0.0
+    # the moment is still met: the kf trade-off of eq 23 achieves a little more or less of
+    # it with three wheels (here +4 %; 10 % bounds it) and the other three take the load
+    assert capped.valid
+    assert capped.yaw_moment_achieved == pytest.approx(free.yaw_moment_achieved, rel=0.1)
+    others = [i for i in range(4) if i != WHEELS.index('front_left')]
+    assert np.abs(capped.torque[others]).sum() > np.abs(free.torque[others]).sum()

@@ -200,6 +200,8 @@ READS: dict[str, dict[str, tuple[str, ...] | Callable[[Mapping[str, Any]], tuple
         "path": ("longitudinal_speed", "reference_speed"),
         "imu": ("linear_acceleration.x", "linear_acceleration.y"),
         "actuators": ("front_steer_angle", "rear_steer_angle"),
+        # the isolation's names only: an unknown name caps no wheel (isolated_wheel_caps)
+        "monitor": (),
     },
     "baseline_controller": {
         "path": (*_PATH_SEED000, "reference_speed"), "imu": _YAW_RATE,

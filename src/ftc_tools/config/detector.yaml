@@ -3,8 +3,10 @@
 # As campaign.yaml (its comments explain every key), with every fault-free shipped drive as a
 # base scenario (the ISO 3888-1 and -2 tracks and the 80 km/h limit drive included: the
 # detector must stay quiet on hard but healthy drives) and the sensor realism drawn per run
-# (sensor_draws): every noise std of `sensors` times 1 to 3, and a yaw-rate gyro bias of up to
-# 0.5 deg/s either way, the range the false-alarm sweep tests (tests/test_learned_ftc.py).
+# (sensor_draws): every noise std of `sensors` times 1 to 3.5, and a yaw-rate gyro bias of up
+# to 0.5 deg/s either way: the false-alarm sweep (tests/test_learned_ftc.py) tests 3x noise and
+# that bias, so the training noise reaches beyond it (at exactly 3x, the corner of the range,
+# a 0.2 s steer-residual mean 2.8 sigma off zero made one of 70 sweep runs alarm).
 configuration: passive_ftc      # learned_ftc is this loop until its alarm
 fault_free_fraction: 0.3        # more healthy drives: false alarms are what the threshold buys
 train_fraction: 0.5
@@ -19,7 +21,7 @@ scenarios:
   - iso3888_1_double_lane_change_80kmh_nofault  # the standard's 80 km/h: at the grip limit
   - iso3888_2_obstacle_avoidance_nofault
 sensor_draws:
-  noise_scale: [1.0, 3.0]       # x every *_noise_std below, uniform per run
+  noise_scale: [1.0, 3.5]       # x every *_noise_std below, uniform per run
   yaw_rate_bias: [-0.0087, 0.0087]  # [rad/s] +-0.5 deg/s, uniform per run
 sensors:                        # vehicle_sim.sensors.SensorConfig: white noise on every run
   yaw_rate_noise_std: 0.002     # [rad/s] automotive MEMS gyro, 100 Hz
@@ -37,10 +39,10 @@ faults:                         # kind: weight, targets, magnitude range (vehicl
     weight: 1.0
     targets: [front_steer]
     magnitude: [1.3, 2.0]
-  front_steer_efficiency:       # servo tracks magnitude * command (seed 001: 0.5)
-    weight: 1.0
-    targets: [front_steer]
-    magnitude: [0.3, 0.7]
+  front_steer_efficiency:       # servo tracks magnitude * command (seed 001: 0.5); 0.7 hid
+    weight: 1.0                 # below 3 noise sigma on gentle drives (30 % of these faults
+    targets: [front_steer]      # never observable): 0.2-0.6 keeps the faulty runs that never
+    magnitude: [0.2, 0.6]       # become observable under 10 %
   steer_stuck:                  # front wheels held at their angle at onset
     weight: 1.0
     targets: [front_steer]
@@ -73,8 +75,9 @@ detectors:
     threshold: 3.0              # or 'calibrate': the training runs' healthy maximum x (1 + margin)
     debounce: 3
   tree:                         # fault_monitor.tree_detector.TreeParams
-    max_depth: 6
-    min_samples_leaf: 40
+    max_depth: 8                  # 6 -> 8 with the residual means, gains and z features
+    min_samples_leaf: 100         # of issue 14: 82 % of the observable faults at 0 false
+                                  # alarms (depth 6 / leaf 40: 80 %; 8 / 40: 85 % at 0.5 %)
     probability_threshold: calibrate  # P(faulty): the lowest value at which no healthy
                                       # training frame sequence alarms (unweighted leaves mix
                                       # classes; 0.5 alarms on most healthy runs)

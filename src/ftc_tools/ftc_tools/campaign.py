@@ -65,12 +65,19 @@ import numpy as np
 import yaml
 
 from fault_monitor import detection
-from fault_monitor.features import FEATURES, frame_features, frame_labels, frame_stride
+from fault_monitor.features import (DETECTION_FEATURES, FEATURES, frame_features, frame_labels,
+                                    frame_stride)
+from fault_monitor.isolation import Isolation, IsolationTree, class_label, isolate_run
 from fault_monitor.tree_detector import TreeDetector, TreeParams
+from ftc_common.wheels import WHEELS
 from ftc_tools.progress import ProgressLine
 from vehicle_sim.faults import FAULT_KINDS, FaultSpec
 
 DETECTORS = ('residual', 'g_hat', 'tree')
+#: the configuration's own monitor acting in the loop (its alarm as the run's stage raised it:
+#: the shipped learned detector in learned_ftc, the threshold monitor in active/combined_ftc);
+#: scored beside the others on the runs whose configuration has one
+ONLINE = 'online'
 #: Lines of the summary table: (DetectorSummary field, header, format).
 SUMMARY_COLUMNS = (
     ('fd_rate_pct', 'FD rate %', '{:.2f}'), ('loss_rate_pct', 'loss rate %', '{:.2f}'),
@@ -78,7 +85,10 @@ SUMMARY_COLUMNS = (
     ('frame_false_positive_pct', 'frame FP %', '{:.2f}'),
     ('detection_rate_pct', 'detected runs %', '{:.1f}'),
     ('false_alarm_rate_pct', 'false-alarm runs %', '{:.1f}'),
-    ('median_delay_s', 'median delay s', '{:.3f}'), ('p95_delay_s', 'p95 delay s', '{:.3f}'))
+    ('median_delay_s', 'median delay s', '{:.3f}'), ('p95_delay_s', 'p95 delay s', '{:.3f}'),
+    ('observable_detection_rate_pct', 'detected observable %', '{:.1f}'),
+    ('observable_median_delay_s', 'median after obs. s', '{:.3f}'),
+    ('observable_p95_delay_s', 'p95 after obs. s', '{:.3f}'))
 
 
 class CampaignError(ValueError):
@@ -589,8 +599,9 @@ def run_spec(spec: RunSpec, config: CampaignConfig) -> dict[str, Any]:
         'curvature': run.sensed_curvature, 'output_error': output_error,
         'position': run.sensed_position, 'front_steer_measured': run.sensed_front_steer,
         'front_steer_command': run.front_steer_cmd, 'wheel_torque_applied': run.reported_torque,
-        'wheel_torque_command': run.wheel_torque_cmd}, period, stride,
-        vehicle.front_steer_tau, vehicle.motor_tau, vehicle.front_steer_rate_max)
+        'wheel_torque_command': run.wheel_torque_cmd}, period, stride, vehicle,
+        params[LEARNED_MONITOR_NODE]['actuator_model_dt'] if LEARNED_MONITOR_NODE in params
+        else scenario.plant_dt_s)
     width = float(vehicle.width)
     left_time, _ = lane_departure(run.t, run.lateral_offset,
                                   lane_margin(scenario.lane_width_m, width), run.x, run.y,
@@ -599,7 +610,52 @@ def run_spec(spec: RunSpec, config: CampaignConfig) -> dict[str, Any]:
     return {'index': spec.index, 'abs_residual': np.abs(run.sensed_lateral_offset),
             'g_hat_norm': g_norm, 'features': feats, 'frame_t': run.t[::stride],
             'max_abs_e_m': max_e, 'left_lane': left_time is not None,
-            'left_lane_time_s': left_time, 'period': period, 'wall_s': wall}
+            'left_lane_time_s': left_time, 'period': period, 'wall_s': wall,
+            'observable_s': observable_time(spec, run, scenario, stride),
+            # NaN: the configuration has no monitor; inf: its monitor did not alarm
+            'monitor_alarm_s': (math.nan if np.isnan(run.alarm).all() else
+                                math.inf if run.alarm_time_s is None else float(run.alarm_time_s))}
+
+
+#: the learned detector's node (its actuator model step is the features')
+LEARNED_MONITOR_NODE = 'learned_monitor'
+#: fault target -> the sensor noise std (SensorConfig key) its actuator output is judged by
+_MATCHING_SENSOR = {'front_steer': 'steer_angle_noise_std', 'body': 'yaw_rate_noise_std',
+                    **{w: 'motor_torque_noise_std' for w in WHEELS}}
+
+
+def observable_time(spec: RunSpec, run: Any, scenario: Any, stride: int) -> Optional[float]:
+    """
+    When run ``spec``'s fault became observable (docs/equations.md 3.7;
+    :func:`fault_monitor.detection.observable_since` on the frames), NaN for a rear-steer
+    fault (not assessed: scored from its onset) and for a fault-free run, None if never.
+
+    The deviation judged: the true front road-wheel angle, or the faulty motor's delivered
+    torque, minus the healthy twin's (:class:`ftc_common.actuator_model.ActuatorModel` of the plant's vehicle,
+    fed with the run's commands), against the steering-angle or motor-torque sensor's noise;
+    for a dynamic_input disturbance, its yaw moment against the yaw moment that changes the
+    yaw rate by one gyro noise std in one control period (sigma_r Iz / T, the plant's Iz).
+    """
+    from ftc_common.vehicle import vehicle_params
+    from ftc_common.actuator_model import ActuatorModel
+
+    fault = spec.fault
+    if fault is None or fault.target not in _MATCHING_SENSOR:
+        return math.nan
+    sigma = float(getattr(scenario.sensors, _MATCHING_SENSOR[fault.target]))  # the run's own
+    plant = vehicle_params(scenario.vehicle, scenario.plant_vehicle_overrides)
+    if fault.target == 'body':
+        deviation = run.fault_yaw_moment
+        sigma *= plant.Iz / scenario.control_period_s
+    else:
+        twin = ActuatorModel(plant, scenario.plant_dt_s, scenario.substeps)
+        front, torque = twin.response(run.front_steer_cmd[:-1], run.wheel_torque_cmd[:-1])
+        if fault.target == 'front_steer':
+            deviation = run.front_steer_angle - front
+        else:
+            i = WHEELS.index(fault.target)
+            deviation = run.applied_torque[:, i] - torque[:, i]
+    return detection.observable_since(run.t[::stride], deviation[::stride], sigma)
 
 
 class StageException(RuntimeError):
@@ -688,6 +744,10 @@ class CampaignData:
             arrays[key], arrays[key + '_offsets'] = cat(key)
         arrays['index'] = np.array([r['index'] for r in results], dtype=np.int64)
         arrays['period'] = np.array([r['period'] for r in results])
+        # observable time [s]; NaN: not assessed (fault-free, rear steer); inf: never observable
+        arrays['observable_s'] = np.array([math.inf if r.get('observable_s', math.nan) is None
+                                           else r.get('observable_s', math.nan) for r in results])
+        arrays['monitor_alarm_s'] = np.array([r.get('monitor_alarm_s', math.nan) for r in results])
         arrays['feature_names'] = np.array(FEATURES)
         np.savez_compressed(path, **arrays)
 
@@ -697,9 +757,17 @@ def load_series(path: Path) -> dict[int, dict[str, np.ndarray]]:
     keys = ('abs_residual', 'g_hat_norm', 'features', 'frame_t')
     with np.load(path) as z:     # each z[...] decompresses the whole array: read each once
         arrays = {k: z[k] for k in keys + tuple(k + '_offsets' for k in keys) + ('index', 'period')}
+        # a campaign written before observability was assessed: every fault from its onset
+        observable = z['observable_s'] if 'observable_s' in z.files else None
+        monitor = z['monitor_alarm_s'] if 'monitor_alarm_s' in z.files else None
     out = {}
     for j, index in enumerate(arrays['index']):
         run: dict[str, Any] = {'period': float(arrays['period'][j])}
+        if observable is not None:
+            value = float(observable[j])
+            run['observable_s'] = None if math.isinf(value) else value
+        if monitor is not None:
+            run['monitor_alarm_s'] = float(monitor[j])
         for key in keys:
             a, b = arrays[key + '_offsets'][j], arrays[key + '_offsets'][j + 1]
             run[key] = arrays[key][a:b]
@@ -722,6 +790,13 @@ class Scored:
     tree: Optional[TreeDetector]
     thresholds: dict[str, float]
     notes: list[str]
+    #: per run: when its fault became observable [s] (:func:`observable_time`; None: never;
+    #: a fault that was not assessed counts from its onset; fault-free runs: None)
+    observable: list[Optional[float]] = dataclasses.field(default_factory=list)
+    #: the isolation tree (trained with the detector tree) and, per run the tree detected,
+    #: what it isolated (run index -> Isolation; None: the run ended before it decided)
+    isolation_tree: Optional[IsolationTree] = None
+    isolation: dict[int, Optional[Isolation]] = dataclasses.field(default_factory=dict)
 
     def only(self, specs: Sequence[RunSpec], split: str) -> 'Scored':
         """The same scores restricted to the runs of one split (same tree and thresholds)."""
@@ -730,7 +805,9 @@ class Scored:
         return Scored([self.runs[j] for j in pos],
                       {n: [o[j] for j in pos] for n, o in self.outcomes.items()},
                       {n: [c[j] for j in pos] for n, c in self.counts.items()},
-                      self.tree, self.thresholds, self.notes)
+                      self.tree, self.thresholds, self.notes,
+                      [self.observable[j] for j in pos] if self.observable else [],
+                      self.isolation_tree, {i: v for i, v in self.isolation.items() if i in keep})
 
 
 def _armed(values: np.ndarray, times: np.ndarray, arm_s: float) -> np.ndarray:
@@ -757,21 +834,82 @@ def _train_runs(specs: Sequence[RunSpec], series: Mapping[int, Any]) -> list[Run
     return [s for s in specs if s.split == 'train' and s.index in series]
 
 
+def _training_frames(spec: RunSpec, run: Mapping[str, Any], arm_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(frames kept, their labels) of one training run: the armed frames before its fault
+    (healthy), and those from the time its fault became observable on (faulty); the frames
+    between the onset and observability, and every faulty frame of a fault that never became
+    observable, are left out: they look healthy because nothing of the fault shows yet, and
+    labelled faulty they would teach the tree to flag healthy-looking frames."""
+    t = run['frame_t']
+    armed = t >= arm_s - 1e-9
+    if spec.fault is None:
+        return armed, np.zeros(t.shape, bool)
+    since = _observable(spec, run)
+    healthy = t < spec.onset_s - 1e-9
+    faulty = np.zeros(t.shape, bool) if since is None else t >= since - 1e-9
+    return armed & (healthy | faulty), faulty
+
+
 def train_tree(specs: Sequence[RunSpec], series: Mapping[int, Mapping[str, np.ndarray]],
                params: TreeParams, seed: int, arm_s: float = 0.0) -> TreeDetector:
-    """The tree trained on the armed frames of the 'train' runs (CampaignError if it cannot be)."""
+    """The tree trained on the armed frames of the 'train' runs, healthy before the onset and
+    faulty from observability (:func:`_training_frames`; CampaignError if it cannot be)."""
     train = _train_runs(specs, series)
     if not train:
         raise CampaignError('no run in the training split; use more runs or a larger train_fraction')
-    keep = [series[s.index]['frame_t'] >= arm_s - 1e-9 for s in train]
-    X = np.concatenate([series[s.index]['features'][k] for s, k in zip(train, keep)])
-    y = np.concatenate([frame_labels(series[s.index]['frame_t'], s.onset_s)[k]
-                        for s, k in zip(train, keep)])
+    kept = [_training_frames(s, series[s.index], arm_s) for s in train]
+    X = np.concatenate([series[s.index]['features'][k] for s, (k, _) in zip(train, kept)])
+    y = np.concatenate([labels[k] for k, labels in kept])
     if y.all() or not y.any():
         raise CampaignError('the training split has frames of one class only (all faulty or all '
                             'healthy); use more runs')
     return TreeDetector(dataclasses.replace(params, random_state=int(seed) % 2 ** 32),
-                        FEATURES).fit(X, y)
+                        FEATURES, use=DETECTION_FEATURES).fit(X, y)
+
+
+def train_isolation(specs: Sequence[RunSpec], series: Mapping[int, Mapping[str, np.ndarray]],
+                    seed: int, arm_s: float = 0.0) -> IsolationTree:
+    """The isolation tree (:class:`fault_monitor.isolation.IsolationTree`) on the faulty,
+    armed frames of the faulty 'train' runs from the time their fault became observable
+    (from the onset where not assessed; an unobservable run adds none), each labelled
+    ``<target>/<kind>``; CampaignError if there are none."""
+    X, y = [], []
+    for s in _train_runs(specs, series):
+        run = series[s.index]
+        since = _observable(s, run)
+        if since is None:
+            continue
+        keep = (run['frame_t'] >= since - 1e-9) & (run['frame_t'] >= arm_s - 1e-9)
+        if keep.any():
+            X.append(run['features'][keep])
+            y += [class_label(s.fault.target, s.fault.kind)] * int(keep.sum())
+    if not y:
+        raise CampaignError('no observable faulty frame in the training split to isolate from')
+    return IsolationTree.fit(np.concatenate(X), y, FEATURES, random_state=int(seed) % 2 ** 32)
+
+
+def isolation_summary(specs: Sequence[RunSpec], scored: Scored) -> dict[str, Any]:
+    """How the isolation did on the runs the tree detected: decided runs, the failed actuator
+    and the fault kind right [%], and the confusion counts true actuator -> isolated actuator
+    ('undecided': the run ended before the vote)."""
+    spec_of = {s.index: s for s in specs}
+    confusion: dict[str, dict[str, int]] = {}
+    right_actuator = right_kind = decided = 0
+    for index, iso in sorted(scored.isolation.items()):
+        fault = spec_of[index].fault
+        row = confusion.setdefault(fault.target, {})
+        name = 'undecided' if iso is None else iso.actuator
+        row[name] = row.get(name, 0) + 1
+        if iso is not None:
+            decided += 1
+            right_actuator += iso.actuator == fault.target
+            right_kind += iso.actuator == fault.target and iso.kind == fault.kind
+    n = len(scored.isolation)
+    return {'detected_runs': n, 'decided_runs': decided,
+            'actuator_accuracy_pct': 100.0 * right_actuator / n if n else None,
+            'kind_accuracy_pct': 100.0 * right_kind / n if n else None,
+            'frames': None if scored.isolation_tree is None else scored.isolation_tree.frames,
+            'confusion': {k: dict(sorted(v.items())) for k, v in sorted(confusion.items())}}
 
 
 def _tree_flags(tree: TreeDetector, run: Mapping[str, Any], threshold: float, arm_s: float) -> np.ndarray:
@@ -845,7 +983,15 @@ def score(specs: Sequence[RunSpec], series: Mapping[int, Mapping[str, np.ndarray
             notes.append(f'tree not trained: {err}')
     thresholds, more = resolve_thresholds(specs, series, config, tree, residual, g_hat, tree_threshold)
     notes += more
+    isolation_tree = None
+    if tree is not None:
+        try:
+            isolation_tree = train_isolation(specs, series, seed, config.arm_s)
+        except CampaignError as err:
+            notes.append(f'isolation tree not trained: {err}')
+    isolated: dict[int, Optional[Isolation]] = {}
     chosen = [s for s in specs if s.split in splits and s.index in series]
+    observable = [_observable(s, series[s.index]) for s in chosen]
     outcomes: dict[str, list] = {d: [] for d in DETECTORS}
     counts: dict[str, list] = {d: [] for d in DETECTORS}
     for s in chosen:
@@ -867,14 +1013,38 @@ def score(specs: Sequence[RunSpec], series: Mapping[int, Mapping[str, np.ndarray
             cost = time.perf_counter() - start
             alarm = None if j is None else float(run['frame_t'][j])
             outcomes['tree'].append(detection.RunOutcome(alarm, s.onset_s))
+            if isolation_tree is not None and outcomes['tree'][-1].detected:
+                isolated[s.index] = isolate_run(isolation_tree, run['features'], j)
             counts['tree'].append(detection.frame_counts(labels, _frame_decisions(run['frame_t'], alarm), cost))
+        online = run.get('monitor_alarm_s', math.nan)
+        if not math.isnan(online):
+            alarm = None if math.isinf(online) else online
+            outcomes.setdefault(ONLINE, []).append(detection.RunOutcome(alarm, s.onset_s))
+            counts.setdefault(ONLINE, []).append(
+                detection.frame_counts(labels, _frame_decisions(run['frame_t'], alarm)))
     if tree is None:
         del outcomes['tree'], counts['tree']
-    return Scored([s.index for s in chosen], outcomes, counts, tree, thresholds, notes)
+    if ONLINE in outcomes and len(outcomes[ONLINE]) != len(chosen):
+        # a campaign mixing loops with and without a monitor: the online figures would cover
+        # only some runs, so they are left out
+        del outcomes[ONLINE], counts[ONLINE]
+        notes.append('online: not every scored run has a monitor in its loop; not scored')
+    return Scored([s.index for s in chosen], outcomes, counts, tree, thresholds, notes, observable,
+                  isolation_tree, isolated)
+
+
+def _observable(spec: RunSpec, run: Mapping[str, Any]) -> Optional[float]:
+    """When the run's fault became observable (None: never or fault-free); a fault that was
+    not assessed (NaN: rear steer, or a campaign written before this existed) from its onset."""
+    if spec.fault is None:
+        return None
+    value = run.get('observable_s', math.nan)
+    return spec.onset_s if value is not None and math.isnan(value) else value
 
 
 def summaries(scored: Scored) -> dict[str, detection.DetectorSummary]:
-    return {name: detection.summarise(scored.counts[name], scored.outcomes[name])
+    observable = scored.observable if len(scored.observable) == len(scored.runs) else None
+    return {name: detection.summarise(scored.counts[name], scored.outcomes[name], observable)
             for name in scored.outcomes}
 
 
@@ -889,6 +1059,21 @@ def by_kind(specs: Sequence[RunSpec], scored: Scored) -> dict[str, dict[str, flo
                 per.setdefault(kind_of[index], []).append(o.detected)
         out[name] = {k: 100.0 * sum(v) / len(v) for k, v in sorted(per.items())}
     return out
+
+
+def observability_summary(specs: Sequence[RunSpec], scored: Scored) -> dict[str, Any]:
+    """Faulty runs (both splits) whose fault never became observable (:func:`observable_time`):
+    their number and share overall [%], and the unobservable share per fault kind [%]."""
+    spec_of = {s.index: s for s in specs}
+    faulty = [(spec_of[i].fault.kind, t) for i, t in zip(scored.runs, scored.observable)
+              if spec_of[i].fault is not None]
+    per: dict[str, list[bool]] = {}
+    for kind, t in faulty:
+        per.setdefault(kind, []).append(t is None)
+    never = sum(t is None for _, t in faulty)
+    return {'faulty_runs': len(faulty), 'unobservable_runs': never,
+            'unobservable_pct': 100.0 * never / len(faulty) if faulty else None,
+            'unobservable_by_kind_pct': {k: 100.0 * sum(v) / len(v) for k, v in sorted(per.items())}}
 
 
 # --- running ---------------------------------------------------------------------------------
@@ -995,7 +1180,7 @@ def _fmt(value: Any) -> str:
 RUN_COLUMNS = ('run', 'split', 'scenario', 'duration_s', 'fault_kind', 'fault_target',
                'magnitude', 'frequency_hz', 'onset_s', 'noise_seed', 'configuration',
                'speed_mps', 'mu', 'mass_scale', 'yaw_inertia_scale', 'peak_lat_acc_mps2',
-               'demand_mu_g', 'feasible', 'max_abs_e_m', 'left_lane', 'crashed')
+               'demand_mu_g', 'feasible', 'max_abs_e_m', 'left_lane', 'crashed', 'observable_s')
 #: Directory of a campaign directory with the traceback of each crashed run.
 CRASH_DIR = 'crashes'
 
@@ -1016,16 +1201,24 @@ def run_rows(data: CampaignData, scored: Scored, config: CampaignConfig) -> list
             continue
         r = result_of[s.index]
         f = s.fault
+        j_obs = position.get(s.index) if scored.observable else None
         row = {'run': s.index, 'split': s.split, 'scenario': s.scenario, 'duration_s': s.duration_s,
                'fault_kind': f.kind if f else 'none', 'fault_target': f.target if f else '',
                'magnitude': f.magnitude if f else None, 'frequency_hz': f.frequency_hz if f else None,
                'onset_s': s.onset_s, 'noise_seed': s.seed, 'configuration': s.configuration,
                **physical_demand(s, config), 'mass_scale': s.mass_scale,
                'yaw_inertia_scale': s.yaw_inertia_scale, 'max_abs_e_m': r.get('max_abs_e_m'),
-               'left_lane': r.get('left_lane'), 'crashed': is_crashed(r)}
+               'left_lane': r.get('left_lane'), 'crashed': is_crashed(r),
+               # when the fault became observable [s]; 'never'; empty: fault-free or not scored
+               'observable_s': (None if f is None or j_obs is None else
+                                'never' if scored.observable[j_obs] is None else scored.observable[j_obs])}
         if config.sensor_draws.drawn:     # columns of their own only where drawn
             row.update({'noise_scale': s.noise_scale, **dict(s.sensor_biases)})
-        for name in DETECTORS:
+        if scored.isolation_tree is not None:   # what the tree's isolation named, if it ran
+            iso = scored.isolation.get(s.index)
+            row.update({'isolated_actuator': '' if iso is None else iso.actuator,
+                        'isolated_kind': '' if iso is None else iso.kind})
+        for name in DETECTORS + ((ONLINE,) if ONLINE in scored.outcomes else ()):
             j = position.get(s.index)
             if name not in scored.outcomes or j is None:
                 row.update({f'{name}_{k}': None for k in ('alarm_s', 'delay_s', 'false_alarm',
@@ -1100,6 +1293,22 @@ def envelope_text(config: CampaignConfig) -> str:
             f"lateral acceleration v^2 max|rho| <= {env.feasible_demand:g} mu g.")
 
 
+def observability_text(observability: Mapping[str, Any], isolation: Mapping[str, Any]) -> str:
+    """Two sentences: the unobservable share of the faulty runs, and the isolation's hits."""
+    def pct(v: Any) -> str:
+        return '-' if v is None else f'{v:.1f} %'
+    text = (f"Observability: {observability['unobservable_runs']} of the "
+            f"{observability['faulty_runs']} faulty runs never observable "
+            f"({pct(observability['unobservable_pct'])}; a fault is observable once its "
+            "actuator's output differs from the healthy one by > 3 noise sigma on 3 frames).")
+    if isolation['frames'] is not None:
+        text += (f" Isolation (the {isolation['detected_runs']} held-out runs the tree detected, "
+                 f"decided {isolation['frames']} frames after the alarm): failed actuator right "
+                 f"{pct(isolation['actuator_accuracy_pct'])}, actuator and kind right "
+                 f"{pct(isolation['kind_accuracy_pct'])}.")
+    return text
+
+
 def threshold_text(config, thresholds: dict[str, float]) -> str:
     """One paragraph: the loop, the thresholds used (calibrated or given), the metrics."""
     def th(name: str, det, unit: str = '') -> str:
@@ -1166,6 +1375,8 @@ def write_campaign(out: Path, data: CampaignData, config: CampaignConfig, wall_s
         'simulated_s_per_wall_s': simulated / wall_s if wall_s > 0 else None,
         'detectors': {name: dataclasses.asdict(s) for name, s in sums.items()},
         'detection_rate_by_kind_pct': by_kind(data.specs, held_out),
+        'observability': observability_summary(data.specs, scored_all),
+        'isolation': isolation_summary(data.specs, held_out),
         'thresholds': held_out.thresholds,
         'calibrated': [name for name, det in (('residual', config.residual), ('g_hat', config.g_hat),
                                               ('tree', config.tree_threshold)) if det.threshold is None],
@@ -1187,6 +1398,7 @@ def write_campaign(out: Path, data: CampaignData, config: CampaignConfig, wall_s
              f'crashed{": not scored" if crashed else ""}), detectors scored on '
              f'{summary["held_out_runs"]} held-out runs ({summary["held_out_faulty_runs"]} faulty)')
     table = summary_table(sums, title) + '\n\n' + threshold_text(config, held_out.thresholds)
+    table += '\n\n' + observability_text(summary['observability'], summary['isolation'])
     if envelope:
         table += '\n\n' + envelope_table(summary['envelope'], 'Path following over the envelope '
                                           '(all finished runs, both splits)') \
@@ -1201,9 +1413,10 @@ def write_campaign(out: Path, data: CampaignData, config: CampaignConfig, wall_s
 
 
 def _write_runs_csv(out: Path, rows: list[dict[str, str]]) -> None:
-    detector_columns = [f'{d}_{k}' for d in DETECTORS for k in (
+    detector_columns = [f'{d}_{k}' for d in DETECTORS + (ONLINE,) for k in (
         'alarm_s', 'delay_s', 'false_alarm', 'faulty_frames', 'detected_frames')]
     extra = [k for k in (rows[0] if rows else {}) if k not in RUN_COLUMNS and k not in detector_columns]
+    detector_columns = [c for c in detector_columns if not rows or c in rows[0]]
     columns = list(RUN_COLUMNS) + extra + detector_columns
     with open(out / 'runs.csv', 'w', newline='') as fh:
         writer = csv.DictWriter(fh, fieldnames=columns)
@@ -1262,7 +1475,7 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-__all__ = ['CRASH_DIR', 'CampaignConfig', 'CampaignData', 'CampaignError', 'DETECTORS', 'RunSpec',
+__all__ = ['CRASH_DIR', 'CampaignConfig', 'CampaignData', 'CampaignError', 'DETECTORS', 'ONLINE', 'RunSpec',
            'by_kind', 'crash_file', 'crash_record', 'default_campaign_file', 'draw_run',
            'draw_runs', 'execute', 'is_crashed', 'load_campaign', 'load_series', 'run_campaign',
            'run_or_crash', 'run_spec', 'score', 'summaries', 'train_tree', 'write_campaign']

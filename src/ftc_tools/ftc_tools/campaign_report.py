@@ -15,6 +15,8 @@ are skipped, and the report counts them) and writes to OUT:
 * ``threshold_sweep.png``: detection rate and false-alarm rate of each detector as its
   threshold varies (||g_hat|| and |r| thresholds, the tree's probability threshold), with
   the campaign's operating points marked;
+* ``isolation_confusion.png``: the fault isolation's confusion matrix (failed -> isolated
+  actuator) over the held-out runs the tree detected;
 * ``envelope.png`` (a campaign that draws its configuration or operating point, e.g.
   ``--campaign envelope``): max |e| against speed and friction per configuration, feasible
   and infeasible draws and crashed runs marked; report.md then has the envelope table (per
@@ -35,7 +37,8 @@ from matplotlib.figure import Figure
 
 from ftc_tools.campaign import (DETECTORS, CampaignConfig, CampaignError, RunSpec, ThresholdDetector,
                                 by_kind, crash_file, envelope_summary, envelope_table,
-                                envelope_text, load_campaign, load_series, score, summaries,
+                                envelope_text, isolation_summary, load_campaign, load_series,
+                                observability_summary, observability_text, score, summaries,
                                 summary_table, threshold_text)
 from vehicle_sim.faults import FaultSpec
 
@@ -183,6 +186,32 @@ def plot_by_kind(rates: dict[str, dict[str, float]], path: Path) -> Path:
     return _save(fig, path)
 
 
+def plot_confusion(isolation: dict[str, Any], path: Path) -> Path:
+    """The isolation's confusion matrix: true failed actuator (rows) -> isolated actuator
+    (columns), counts and row shares, over the held-out runs the tree detected."""
+    confusion = isolation['confusion']
+    truth = sorted(confusion)
+    predicted = sorted({p for row in confusion.values() for p in row} | set(truth))
+    counts = np.array([[confusion[t].get(p, 0) for p in predicted] for t in truth], dtype=float)
+    share = counts / np.maximum(counts.sum(axis=1, keepdims=True), 1.0)
+    fig = Figure(figsize=(1.3 * len(predicted) + 2.5, 0.7 * len(truth) + 2.0), layout='constrained')
+    ax = fig.add_subplot()
+    ax.imshow(share, cmap='Blues', vmin=0.0, vmax=1.0)
+    for i in range(len(truth)):
+        for j in range(len(predicted)):
+            if counts[i, j]:
+                ax.text(j, i, f'{int(counts[i, j])}\n{100 * share[i, j]:.0f} %', ha='center',
+                        va='center', fontsize=8, color='white' if share[i, j] > 0.6 else 'black')
+    ax.set_xticks(range(len(predicted)), predicted, rotation=30, ha='right')
+    ax.set_yticks(range(len(truth)), truth)
+    ax.set_xlabel('isolated actuator')
+    ax.set_ylabel('failed actuator')
+    ax.set_title(f"Fault isolation ({isolation['detected_runs']} detected held-out runs): "
+                 f"actuator {_cell(isolation['actuator_accuracy_pct'], '{:.1f}')} %, "
+                 f"+ kind {_cell(isolation['kind_accuracy_pct'], '{:.1f}')} %", fontsize=9)
+    return _save(fig, path)
+
+
 def plot_sweep(sweeps: dict[str, list[dict]], operating: dict[str, float], path: Path) -> Path:
     fig = Figure(figsize=(11, 3.8), layout='constrained')
     axes = fig.subplots(1, len(DETECTORS))
@@ -266,6 +295,7 @@ def write_report(campaign_dir: Path, out: Path) -> list[Path]:
                                  f'{len(specs)} runs, {len(crashed)} crashed (not scored), '
                                  f'{len(held_out.runs)} held out ({faulty} faulty)'),
              '', threshold_text(config, held_out.thresholds),
+             '', observability_text(observability_summary(specs, scored), isolation_summary(specs, held_out)),
              '', '## Run detection rate by fault kind [%]', '',
              '| fault kind | runs | ' + ' | '.join(rates) + ' |', '|---|---|' + '---|' * len(rates)]
     kinds = sorted({k for r in rates.values() for k in r})
@@ -307,8 +337,12 @@ def write_report(campaign_dir: Path, out: Path) -> list[Path]:
                plot_sweep(sweeps, held_out.thresholds, out / 'threshold_sweep.png')]
     if envelope:
         written.append(plot_envelope(rows, out / 'envelope.png'))
+    isolation = isolation_summary(specs, held_out)
+    if isolation['frames'] is not None and isolation['detected_runs']:
+        written.append(plot_confusion(isolation, out / 'isolation_confusion.png'))
+        report.write_text(report.read_text() + '\n![fault isolation](isolation_confusion.png)\n')
     return written
 
 
-__all__ = ['SWEEPS', 'load_campaign_dir', 'plot_envelope', 'read_crashed', 'read_rows', 'read_specs',
+__all__ = ['SWEEPS', 'load_campaign_dir', 'plot_confusion', 'plot_envelope', 'read_crashed', 'read_rows', 'read_specs',
            'sweep', 'write_report']

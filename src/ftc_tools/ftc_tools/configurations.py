@@ -19,7 +19,7 @@ class NodeSpec:
     cls: str                  # ... and the Node subclass (in-process)
     params: dict = field(default_factory=dict)   # run-time parameter overrides
     #: parameters filled in from the scenario: any of vehicle, period, mu_road, lane_width_m,
-    #: reference_speed (ftc_tools.launcher.write_params)
+    #: reference_speed, actuator_model_dt (the plant step; ftc_tools.launcher.write_params)
     scenario_params: tuple[str, ...] = ()
 
 
@@ -49,10 +49,13 @@ PATH_TRACKER = NodeSpec("path_tracker", "ftc_controller", "path_tracker.yaml",
                         scenario_params=("reference_speed",))
 
 
-def _seed000_chain(without_ftc: bool) -> tuple[NodeSpec, ...]:
-    """Observer -> fault estimator -> SMC -> allocator (docs/equations.md 1.9), optionally "without FTC"."""
+def _seed000_chain(without_ftc: bool, isolation: bool = False) -> tuple[NodeSpec, ...]:
+    """Observer -> fault estimator -> SMC -> allocator (docs/equations.md 1.9), optionally
+    "without FTC", or with the allocator reading the monitor's fault isolation."""
     smc = {"use_fault_estimate": False} if without_ftc else {}
     allocator = {"kf_mode": "fixed"} if without_ftc else {}
+    if isolation:
+        allocator["use_isolation"] = True
     return (
         PATH_TRACKER,
         NodeSpec("observer", "ftc_observer", "observer.yaml", "ftc_observer.observer_node",
@@ -99,7 +102,7 @@ COMBINED_REAR_GAINS = {"K0": 0.25, "K1": 0.7}
 #: the learned detector (fault_monitor.learned_monitor_node) in place of the threshold monitor
 LEARNED_MONITOR = NodeSpec("learned_monitor", "fault_monitor", "learned_monitor.yaml",
                            "fault_monitor.learned_monitor_node", "LearnedMonitorNode",
-                           scenario_params=("vehicle", "period"))
+                           scenario_params=("vehicle", "period", "actuator_model_dt"))
 
 CONFIGURATIONS: dict[str, Configuration] = {
     "nominal": Configuration(
@@ -130,8 +133,10 @@ CONFIGURATIONS: dict[str, Configuration] = {
         ("front_steer", "wheel_torques", "rear_steer")),
     "learned_ftc": Configuration(
         "learned_ftc", "passive seed-000 chain + learned detector (decision tree on online frame "
-        "features) + rear steering",
-        (*_seed000_chain(without_ftc=False), LEARNED_MONITOR, _rear_steer(COMBINED_REAR_GAINS)),
+        "features, isolating the failed actuator; the allocator drops an isolated failed motor) "
+        "+ rear steering",
+        (*_seed000_chain(without_ftc=False, isolation=True), LEARNED_MONITOR,
+         _rear_steer(COMBINED_REAR_GAINS)),
         ("front_steer", "wheel_torques", "rear_steer")),
 }
 

@@ -96,7 +96,8 @@ def write_params(out_dir: Path, scenario, config: Configuration,
         vehicle = str(params_dir / "vehicle.yaml")
         Path(vehicle).write_text(yaml.safe_dump(merged, sort_keys=False))
     from_scenario = {"vehicle": vehicle, "period": scenario.control_period_s, "mu_road": scenario.mu,
-                     "lane_width_m": scenario.lane_width_m, "reference_speed": float(scenario.speed)}
+                     "lane_width_m": scenario.lane_width_m, "reference_speed": float(scenario.speed),
+                     "actuator_model_dt": float(scenario.plant_dt_s)}
     from ftc_common import topics
     from ftc_tools.configurations import stage_specs
     specs = stage_specs()

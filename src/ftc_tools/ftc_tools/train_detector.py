@@ -6,8 +6,9 @@ The tree is the one ``scripts/ftc report`` scores: :func:`ftc_tools.campaign.tra
 the armed frames of the campaign's 'train' runs (scikit-learn, its random_state from the
 campaign seed or ``--seed``), its probability threshold calibrated on their healthy frames
 (:func:`ftc_tools.campaign.resolve_thresholds`) unless the campaign file fixes it, and the
-campaign's debounce and arming time. The same directory and seed give the same file byte for
-byte. The file is plain JSON (:mod:`fault_monitor.tree_model`): the node reads it without
+campaign's debounce and arming time, and with it the isolation tree
+(:func:`ftc_tools.campaign.train_isolation`: which actuator failed and how, docs/equations.md
+3.7). The same directory and seed give the same file byte for byte. The file is plain JSON (:mod:`fault_monitor.tree_model`): the node reads it without
 scikit-learn.
 """
 from __future__ import annotations
@@ -17,9 +18,8 @@ from pathlib import Path
 from typing import Any, Optional
 
 from fault_monitor.detection import FRAME_PERIOD_S
-from fault_monitor.features import FEATURES
 from fault_monitor.tree_model import TreeModel
-from ftc_tools.campaign import CampaignError, resolve_thresholds, train_tree
+from ftc_tools.campaign import CampaignError, resolve_thresholds, train_isolation, train_tree
 
 
 def _commit() -> str:
@@ -45,6 +45,7 @@ def train_model(campaign_dir: Path, seed: Optional[int] = None) -> TreeModel:
     tree_notes = [n for n in notes if n.startswith('tree')]
     if tree_notes:
         raise CampaignError('; '.join(tree_notes))
+    isolation = train_isolation(specs, series, seed, config.arm_s)
     train = [s for s in specs if s.split == 'train' and s.index in series]
     frames = sum(int((series[s.index]['frame_t'] >= config.arm_s - 1e-9).sum()) for s in train)
     configurations = sorted({s.configuration for s in train})
@@ -55,11 +56,11 @@ def train_model(campaign_dir: Path, seed: Optional[int] = None) -> TreeModel:
         'train_frames': frames, 'configurations': configurations,
         'max_depth': config.tree.max_depth, 'min_samples_leaf': config.tree.min_samples_leaf,
         'commit': _commit()}
-    return TreeModel.from_sklearn(tree.tree, FEATURES,
+    return TreeModel.from_sklearn(tree.tree, tree.used_features,
                                   probability_threshold=float(thresholds['tree']),
                                   debounce_frames=int(config.tree_threshold.debounce),
                                   arm_s=float(config.arm_s), frame_period_s=FRAME_PERIOD_S,
-                                  training=training)
+                                  training=training, isolation=isolation)
 
 
 def main(campaign_dir: Path, out: Path, seed: Optional[int] = None) -> TreeModel:
