@@ -41,7 +41,8 @@ def test_a_dead_motor_is_isolated_and_gets_no_more_torque():
     assert status.failed_actuator == 'rear_right'
     assert status.fault_kind in ('motor_dead', 'motor_loss')
     assert 0.0 < status.isolation_confidence <= 1.0
-    # decided 5 frames (0.25 s, the model's isolation frames) after the alarm, then latched
+    # decided on the 5th frame counting the alarm's (the model's isolation frames): 0.2 s
+    # after the alarm, then latched
     assert t_iso == pytest.approx(run.alarm_time_s + 0.2, abs=1e-9)
     assert all(s.failed_actuator == 'rear_right' for t, s in named)
     i = WHEELS.index('rear_right')
@@ -51,6 +52,31 @@ def test_a_dead_motor_is_isolated_and_gets_no_more_torque():
     others = [j for j in range(4) if j != i]
     assert np.any(np.abs(run.wheel_torque_cmd[after][:, others]) > 1.0)
     assert not run.metrics['left_lane']
+
+
+def test_the_node_decides_what_the_campaigns_score():
+    """The node's alarm and isolation equal the offline ones on the run's frames
+    (ftc_tools.campaign.run_frame_features, the model's rule, isolate_run): the campaigns
+    score what the node does."""
+    from fault_monitor.detection import first_alarm_index
+    from fault_monitor.features import FEATURES
+    from fault_monitor.isolation import isolate_run
+    from fault_monitor.stages import shipped_model_path
+    from fault_monitor.tree_model import TreeModel
+    from ftc_tools.campaign import run_frame_features
+
+    run = _run(FaultSpec('motor_loss', 'front_left', 0.2, 4.0))
+    model = TreeModel.load(shipped_model_path())
+    frames = run_frame_features(run, run.params)
+    frame_t = run.t[::5]
+    p = model.probabilities(frames[:, [FEATURES.index(f) for f in model.features]])
+    flags = (p > model.probability_threshold) & (frame_t >= model.arm_s - 1e-9)
+    j = first_alarm_index(flags.astype(float), 0.5, model.debounce_frames)
+    assert j is not None and run.alarm_time_s == pytest.approx(frame_t[j], abs=1e-12)
+    offline = isolate_run(model.isolation, frames, j)
+    t_iso, status = next((t, s) for t, s in _statuses(run) if s.failed_actuator)
+    assert (status.failed_actuator, status.fault_kind) == (offline.actuator, offline.kind)
+    assert status.isolation_confidence == pytest.approx(offline.confidence, abs=1e-12)
 
 
 def test_a_steering_fault_is_isolated_to_the_steering_and_caps_no_wheel():

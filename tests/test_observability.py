@@ -35,10 +35,11 @@ def test_a_dead_motor_is_observable_within_three_frames_of_its_onset():
 
 
 def test_a_small_gain_on_a_straight_is_not_observable_until_the_car_steers():
-    # chen2019 case 1 drives straight up to its lane change at about 5 s: a steer gain x1.3
-    # from 1.5 s changes nothing while the command is ~0 and shows once the car steers
+    # chen2019 case 1 drives straight up to its lane change: a steer gain x1.3 from 1.5 s
+    # changes nothing while the command is ~0 and shows once the car steers (the command first
+    # exceeds 5 mrad at 4.71 s: 0.3 x 5 mrad = 3 sigma of the 0.5 mrad angle noise)
     t = _observable(FaultSpec('front_steer_gain', 'front_steer', 1.3, 1.5))
-    assert t is not None and t > 2.0
+    assert t is not None and 4.6 < t < 5.2
     # and a gain that only acts for the straight part never is
     never = _observable(FaultSpec('front_steer_gain', 'front_steer', 1.3, 1.5), duration=3.0)
     assert never is None

@@ -28,7 +28,8 @@ def test_the_model_file_is_deterministic_and_decides_as_the_campaigns_tree(campa
 
     a, b = tmp_path / 'a.json', tmp_path / 'sub' / 'b.json'
     assert cli(['train-detector', str(campaign_dir), '--out', str(a)]) == 0
-    assert 'training runs' in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert 'training runs' in out and 'isolation: tree of' in out
     assert cli(['train-detector', str(campaign_dir), '--out', str(b)]) == 0
     assert a.read_bytes() == b.read_bytes()
     model = TreeModel.load(a)

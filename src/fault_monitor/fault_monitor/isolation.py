@@ -27,7 +27,8 @@ from fault_monitor.tree_nodes import leaf, node_problem, sklearn_nodes
 
 #: the actuator name of an external disturbance (a dynamic_input fault on the body)
 EXTERNAL = 'body'
-#: frames summed after the alarm before the isolation is decided (0.25 s at 20 Hz)
+#: frames summed from the alarm frame on before the isolation is decided (at 20 Hz: 0.2 s
+#: after the alarm)
 DEFAULT_FRAMES = 5
 
 

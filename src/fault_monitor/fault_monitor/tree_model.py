@@ -12,7 +12,8 @@ back gives the trained thresholds bit for bit):
 =====================  ==========================================================
 key                    value
 =====================  ==========================================================
-format                 ``ftc_tree_detector/2`` (``/1``: the same without ``isolation``)
+format                 ``ftc_tree_detector/2`` (``/1`` files, trained on the features
+                       of first-order actuator models, are refused: retrain)
 features               the feature names, in the column order of the thresholds
                        (:data:`fault_monitor.features.FEATURES`)
 left, right            child node of each node (-1: the node is a leaf)
@@ -51,8 +52,9 @@ from fault_monitor.isolation import IsolationTree
 from fault_monitor.tree_nodes import leaf, node_problem, sklearn_nodes
 
 FORMAT = 'ftc_tree_detector/2'
-#: formats this evaluator reads (/1 files have no isolation tree)
-FORMATS = ('ftc_tree_detector/1', FORMAT)
+#: the earlier format: its residual features were measured against first-order actuator
+#: models, so its thresholds mean something else now (refused: retrain)
+OLD_FORMATS = ('ftc_tree_detector/1',)
 _KEYS = ('format', 'features', 'left', 'right', 'feature', 'threshold', 'p_faulty',
          'probability_threshold', 'debounce_frames', 'arm_s', 'frame_period_s', 'training')
 _OPTIONAL_KEYS = ('isolation',)
@@ -136,9 +138,12 @@ class TreeModel:
         """The model of a :meth:`to_dict` mapping; ModelFileError naming ``where`` and the key."""
         if not isinstance(data, Mapping):
             raise ModelFileError(f'{where}: expected a JSON object, got {type(data).__name__}')
-        if data.get('format') not in FORMATS:
-            raise ModelFileError(f"{where}: format {data.get('format')!r} is not one of "
-                                 f"{', '.join(FORMATS)}")
+        if data.get('format') in OLD_FORMATS:
+            raise ModelFileError(f"{where}: format {data.get('format')!r} was trained on features "
+                                 'that this version computes differently; retrain it with '
+                                 'scripts/ftc train-detector')
+        if data.get('format') != FORMAT:
+            raise ModelFileError(f"{where}: format {data.get('format')!r} is not {FORMAT!r}")
         missing = [k for k in _KEYS if k not in data]
         unknown = sorted(set(data) - set(_KEYS) - set(_OPTIONAL_KEYS))
         if missing or unknown:

@@ -8,7 +8,7 @@ from __future__ import annotations
 from fault_monitor.features import FEATURES
 from fault_monitor.isolation import IsolationTree, IsolationVote, decide, isolate_run, split_label
 from fault_monitor.tree_detector import TreeDetector, TreeParams
-from fault_monitor.tree_model import TreeModel
+from fault_monitor.tree_model import ModelFileError, TreeModel
 import numpy as np
 import pytest
 
@@ -38,7 +38,7 @@ def test_decide_sums_per_actuator_then_picks_the_kind():
     assert split_label('rear_right/motor_dead') == ('rear_right', 'motor_dead')
 
 
-def test_plain_tree_is_sklearns_and_isolates_the_synthetic_faults():
+def test_plain_tree_isolates_the_synthetic_faults():
     X, y = _frames()
     tree = IsolationTree.fit(X, y, FEATURES, max_depth=6, min_samples_leaf=5, frames=3)
     assert set(tree.classes) == set(CLASSES)
@@ -72,8 +72,11 @@ def test_model_file_carries_the_isolation_tree(tmp_path):
     model.save(tmp_path / 'm.json')
     back = TreeModel.load(tmp_path / 'm.json')
     assert back == model and back.isolation == isolation
-    # a model file of format 1 (no isolation key) still loads, without isolation
+    # a model without an isolation tree is a detector only
     data = model.to_dict()
-    data['format'] = 'ftc_tree_detector/1'
-    del data['isolation']
+    data['isolation'] = None
     assert TreeModel.from_dict(data).isolation is None
+    # a model file of format 1 (first-order actuator models) is refused: retrain
+    data['format'] = 'ftc_tree_detector/1'
+    with pytest.raises(ModelFileError, match='retrain'):
+        TreeModel.from_dict(data)

@@ -26,10 +26,11 @@ def isolated_wheel_caps(monitor, torque_limit: float) -> Optional[tuple[float, .
     3.7): 0 on a wheel whose motor it isolated as failed (any motor fault kind: the
     allocator stops asking that wheel for torque and re-allocates the demand to the others),
     the allocator's own ``torque_limit`` on the rest; None without an isolated motor fault."""
-    if monitor is None or monitor.fault_kind not in MOTOR_FAULT_KINDS \
-            or monitor.failed_actuator not in WHEELS:
+    # the threshold monitor isolates nothing: its status has no (or empty) isolation fields
+    kind, actuator = getattr(monitor, "fault_kind", ""), getattr(monitor, "failed_actuator", "")
+    if kind not in MOTOR_FAULT_KINDS or actuator not in WHEELS:
         return None
-    return tuple(0.0 if w == monitor.failed_actuator else float(torque_limit) for w in WHEELS)
+    return tuple(0.0 if w == actuator else float(torque_limit) for w in WHEELS)
 
 
 def allocator_step(allocator, cmd, state, fault, path, imu, actuators, monitor=None) -> dict:
@@ -99,6 +100,8 @@ ALLOCATOR = StageSpec(
     build=lambda p: allocator_from_params(p), step=_allocator_stage_step,
     initial=_allocator_initial,
     summary="orientated tyre-force allocation to four in-wheel motors (seed 000 eqs 23-32)",
+    # use_isolation decides the subscriptions, made when the node starts
+    read_only=frozenset({"vehicle", "period", "scenario", "use_isolation"}),
     aliases=("allocator",))
 
 STAGES = (ALLOCATOR,)

@@ -16,6 +16,9 @@ held over a control period of ``substeps`` classical RK4 steps of ``dt`` (the pl
 from the plant's initial state (centred, at rest, 0 N m). These states are decoupled from the
 rest of the plant's, so on a fault-free run the model equals the plant's actuators bit for bit
 (tested): the RK4 arithmetic below is the plant's, component by component.
+
+numba's disk cache checks only a kernel's own file: after editing :func:`servo_accel`, clear
+the cache (``find src -name '*.nb[ic]' -delete``) or the plant keeps the old one compiled in.
 """
 from __future__ import annotations
 

@@ -593,15 +593,7 @@ def run_spec(spec: RunSpec, config: CampaignConfig) -> dict[str, Any]:
                            for a in (run.g_hat, run.output_error))
     g_norm = np.linalg.norm(g_hat, axis=1)
     vehicle = vehicle_params(scenario.vehicle, scenario.vehicle_overrides)
-    feats = frame_features({
-        'lateral_offset': run.sensed_lateral_offset, 'heading_error': run.sensed_heading_error,
-        'g_hat': g_hat, 'yaw_rate': run.sensed_yaw_rate, 'speed': run.sensed_speed,
-        'curvature': run.sensed_curvature, 'output_error': output_error,
-        'position': run.sensed_position, 'front_steer_measured': run.sensed_front_steer,
-        'front_steer_command': run.front_steer_cmd, 'wheel_torque_applied': run.reported_torque,
-        'wheel_torque_command': run.wheel_torque_cmd}, period, stride, vehicle,
-        params[LEARNED_MONITOR_NODE]['actuator_model_dt'] if LEARNED_MONITOR_NODE in params
-        else scenario.plant_dt_s)
+    feats = run_frame_features(run, params)
     width = float(vehicle.width)
     left_time, _ = lane_departure(run.t, run.lateral_offset,
                                   lane_margin(scenario.lane_width_m, width), run.x, run.y,
@@ -656,6 +648,30 @@ def observable_time(spec: RunSpec, run: Any, scenario: Any, stride: int) -> Opti
             i = WHEELS.index(fault.target)
             deviation = run.applied_torque[:, i] - torque[:, i]
     return detection.observable_since(run.t[::stride], deviation[::stride], sigma)
+
+
+def run_frame_features(run: Any, params: Mapping[str, Mapping[str, Any]]) -> np.ndarray:
+    """The frame features (:data:`fault_monitor.features.FEATURES`) of a headless run as the
+    learned detector's node computes them online: the series the stages saw, the vehicle of the
+    controllers, the node's actuator-model step (the scenario's plant step without the node)."""
+    from ftc_common.vehicle import vehicle_params
+
+    scenario = run.scenario
+    period = scenario.control_period_s
+    # a configuration without the observer or the fault estimator (nominal) estimates
+    # nothing: the features read 0 there, not NaN
+    g_hat, output_error = (np.zeros_like(a) if np.isnan(a).all() else a
+                           for a in (run.g_hat, run.output_error))
+    return frame_features({
+        'lateral_offset': run.sensed_lateral_offset, 'heading_error': run.sensed_heading_error,
+        'g_hat': g_hat, 'yaw_rate': run.sensed_yaw_rate, 'speed': run.sensed_speed,
+        'curvature': run.sensed_curvature, 'output_error': output_error,
+        'position': run.sensed_position, 'front_steer_measured': run.sensed_front_steer,
+        'front_steer_command': run.front_steer_cmd, 'wheel_torque_applied': run.reported_torque,
+        'wheel_torque_command': run.wheel_torque_cmd}, period, frame_stride(period),
+        vehicle_params(scenario.vehicle, scenario.vehicle_overrides),
+        params[LEARNED_MONITOR_NODE]['actuator_model_dt'] if LEARNED_MONITOR_NODE in params
+        else scenario.plant_dt_s)
 
 
 class StageException(RuntimeError):
@@ -756,8 +772,12 @@ def load_series(path: Path) -> dict[int, dict[str, np.ndarray]]:
     """Run index -> its series from a ``series.npz`` (inverse of :meth:`CampaignData.save`)."""
     keys = ('abs_residual', 'g_hat_norm', 'features', 'frame_t')
     with np.load(path) as z:     # each z[...] decompresses the whole array: read each once
+        names = tuple(str(f) for f in z['feature_names']) if 'feature_names' in z.files else ()
+        if names != FEATURES:
+            raise CampaignError(f'{path}: its frame features ({len(names)}) are not this '
+                                f"version's ({len(FEATURES)}, fault_monitor.features.FEATURES); "
+                                're-run the campaign')
         arrays = {k: z[k] for k in keys + tuple(k + '_offsets' for k in keys) + ('index', 'period')}
-        # a campaign written before observability was assessed: every fault from its onset
         observable = z['observable_s'] if 'observable_s' in z.files else None
         monitor = z['monitor_alarm_s'] if 'monitor_alarm_s' in z.files else None
     out = {}
@@ -964,13 +984,14 @@ def score(specs: Sequence[RunSpec], series: Mapping[int, Mapping[str, np.ndarray
           config: CampaignConfig, seed: int, *,
           residual: Optional[ThresholdDetector] = None, g_hat: Optional[ThresholdDetector] = None,
           tree: Optional[TreeDetector] = None, tree_threshold: Optional[ThresholdDetector] = None,
-          splits: Sequence[str] = ('train', 'test')) -> Scored:
+          splits: Sequence[str] = ('train', 'test'), isolate: bool = True) -> Scored:
     """
     Every detector on the runs of ``splits`` (default: all; the summary uses 'test' only).
 
     ``residual``/``g_hat``/``tree_threshold`` default to the campaign's (calibrated ones are
     calibrated on the 'train' runs); ``tree`` is trained here unless given (None if it cannot
-    be, with the reason in ``notes``). Samples before ``config.arm_s`` are not judged.
+    be, with the reason in ``notes``), and with it the isolation tree unless ``isolate`` is
+    False (threshold sweeps). Samples before ``config.arm_s`` are not judged.
     """
     residual = residual or config.residual
     g_hat = g_hat or config.g_hat
@@ -984,7 +1005,7 @@ def score(specs: Sequence[RunSpec], series: Mapping[int, Mapping[str, np.ndarray
     thresholds, more = resolve_thresholds(specs, series, config, tree, residual, g_hat, tree_threshold)
     notes += more
     isolation_tree = None
-    if tree is not None:
+    if tree is not None and isolate:
         try:
             isolation_tree = train_isolation(specs, series, seed, config.arm_s)
         except CampaignError as err:
@@ -1061,9 +1082,15 @@ def by_kind(specs: Sequence[RunSpec], scored: Scored) -> dict[str, dict[str, flo
     return out
 
 
+def _not_assessed(run: Mapping[str, Any]) -> bool:
+    value = run.get('observable_s', math.nan)
+    return value is not None and math.isnan(value)
+
+
 def observability_summary(specs: Sequence[RunSpec], scored: Scored) -> dict[str, Any]:
     """Faulty runs (both splits) whose fault never became observable (:func:`observable_time`):
-    their number and share overall [%], and the unobservable share per fault kind [%]."""
+    their number and share overall [%], the unobservable share per fault kind [%], and the
+    faulty runs not assessed (scored from their onset)."""
     spec_of = {s.index: s for s in specs}
     faulty = [(spec_of[i].fault.kind, t) for i, t in zip(scored.runs, scored.observable)
               if spec_of[i].fault is not None]
@@ -1071,7 +1098,10 @@ def observability_summary(specs: Sequence[RunSpec], scored: Scored) -> dict[str,
     for kind, t in faulty:
         per.setdefault(kind, []).append(t is None)
     never = sum(t is None for _, t in faulty)
-    return {'faulty_runs': len(faulty), 'unobservable_runs': never,
+    # faults on an actuator without a matching sensor (rear steer) are scored from the onset
+    unassessed = sum(1 for i in scored.runs if spec_of[i].fault is not None
+                     and spec_of[i].fault.target not in _MATCHING_SENSOR)
+    return {'faulty_runs': len(faulty), 'unobservable_runs': never, 'not_assessed_runs': unassessed,
             'unobservable_pct': 100.0 * never / len(faulty) if faulty else None,
             'unobservable_by_kind_pct': {k: 100.0 * sum(v) / len(v) for k, v in sorted(per.items())}}
 
@@ -1209,8 +1239,10 @@ def run_rows(data: CampaignData, scored: Scored, config: CampaignConfig) -> list
                **physical_demand(s, config), 'mass_scale': s.mass_scale,
                'yaw_inertia_scale': s.yaw_inertia_scale, 'max_abs_e_m': r.get('max_abs_e_m'),
                'left_lane': r.get('left_lane'), 'crashed': is_crashed(r),
-               # when the fault became observable [s]; 'never'; empty: fault-free or not scored
+               # when the fault became observable [s]; 'never'; 'n/a': not assessed (rear steer,
+               # scored from its onset); empty: fault-free or not scored
                'observable_s': (None if f is None or j_obs is None else
+                                'n/a' if _not_assessed(r) else
                                 'never' if scored.observable[j_obs] is None else scored.observable[j_obs])}
         if config.sensor_draws.drawn:     # columns of their own only where drawn
             row.update({'noise_scale': s.noise_scale, **dict(s.sensor_biases)})
@@ -1303,7 +1335,7 @@ def observability_text(observability: Mapping[str, Any], isolation: Mapping[str,
             "actuator's output differs from the healthy one by > 3 noise sigma on 3 frames).")
     if isolation['frames'] is not None:
         text += (f" Isolation (the {isolation['detected_runs']} held-out runs the tree detected, "
-                 f"decided {isolation['frames']} frames after the alarm): failed actuator right "
+                 f"decided on {isolation['frames']} frames from the alarm's): failed actuator right "
                  f"{pct(isolation['actuator_accuracy_pct'])}, actuator and kind right "
                  f"{pct(isolation['kind_accuracy_pct'])}.")
     return text

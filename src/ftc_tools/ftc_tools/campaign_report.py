@@ -137,7 +137,7 @@ def sweep(config, specs: Sequence[RunSpec], series, seed: int, tree) -> dict[str
                 kw['g_hat'] = ThresholdDetector(th, config.g_hat.debounce)
             else:
                 kw['tree_threshold'] = ThresholdDetector(th, config.tree_threshold.debounce)
-            scored = score(specs, series, config, seed, splits=('test',), **kw)
+            scored = score(specs, series, config, seed, splits=('test',), isolate=False, **kw)
             s = summaries(scored)[name]
             out[name].append({'threshold': th, **dataclasses.asdict(s)})
     return out

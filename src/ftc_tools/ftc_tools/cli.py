@@ -189,8 +189,9 @@ def build_parser() -> argparse.ArgumentParser:
         "train-detector", help="the learned detector's model file from a campaign directory",
         description="Train the decision tree that scripts/ftc report scores (the campaign's 'train' "
                     "runs, its tree parameters, the probability threshold calibrated on their healthy "
-                    "frames, its debounce and arming time) and write it as plain JSON, the model file "
-                    "of the learned_monitor node (configuration learned_ftc; its model_file "
+                    "frames, its debounce and arming time), with it the isolation tree that names "
+                    "the failed actuator and the fault kind, and write both as plain JSON, the model "
+                    "file of the learned_monitor node (configuration learned_ftc; its model_file "
                     "parameter). Deterministic: the same directory and seed give the same file.")
     train.add_argument("campaign_dir", type=Path, metavar="CAMPAIGN_DIR",
                        help="a directory written by scripts/ftc campaign")
@@ -701,9 +702,13 @@ def cmd_train_detector(args) -> int:
     t = model.training
     print(f"{args.out}: tree of {len(model.left)} nodes (depth {model.depth}) from "
           f"{t['train_runs']} training runs ({t['train_faulty_runs']} faulty, {t['train_frames']} "
-          f"armed frames) of {t['campaign']}, seed {t['seed']}; P(faulty) > "
+          f"training frames) of {t['campaign']}, seed {t['seed']}; P(faulty) > "
           f"{model.probability_threshold:.4g} on {model.debounce_frames} frames in a row, armed "
           f"from {model.arm_s:g} s")
+    if model.isolation is not None:
+        iso = model.isolation
+        print(f"  isolation: tree of {len(iso.left)} nodes over {len(iso.classes)} classes "
+              f"(actuator/kind), decided on {iso.frames} frames from the alarm")
     return 0
 
 

@@ -19,7 +19,8 @@ from typing import Any, Optional
 
 from fault_monitor.detection import FRAME_PERIOD_S
 from fault_monitor.tree_model import TreeModel
-from ftc_tools.campaign import CampaignError, resolve_thresholds, train_isolation, train_tree
+from ftc_tools.campaign import (CampaignError, _training_frames, resolve_thresholds, train_isolation,
+                               train_tree)
 
 
 def _commit() -> str:
@@ -47,7 +48,8 @@ def train_model(campaign_dir: Path, seed: Optional[int] = None) -> TreeModel:
         raise CampaignError('; '.join(tree_notes))
     isolation = train_isolation(specs, series, seed, config.arm_s)
     train = [s for s in specs if s.split == 'train' and s.index in series]
-    frames = sum(int((series[s.index]['frame_t'] >= config.arm_s - 1e-9).sum()) for s in train)
+    # the frames the tree learned from (healthy before the onset, faulty from observability)
+    frames = sum(int(_training_frames(s, series[s.index], config.arm_s)[0].sum()) for s in train)
     configurations = sorted({s.configuration for s in train})
     training: dict[str, Any] = {
         'campaign': Path(campaign_dir).resolve().name, 'campaign_file': config.source,
