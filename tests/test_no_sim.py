@@ -180,13 +180,19 @@ def test_a_timed_controller_graph_is_reproduced_by_reprocess(closed_loop, tmp_pa
     from ftc_tools.bag_io import read_bag
     nodes = {m.node for _, _, m in read_bag(out / "bag", {topics.STAGE_INPUTS})}
     assert nodes >= {"path_tracker", "observer", "fault_estimator", "smc_controller", "torque_allocator"}
-    # the stages ticked through the drive (3 s at 10 ms: ~300 ticks each, less the start-up
-    # and the end the replay does not reach), outputs stamped with the ticks
+    # the stages ticked through the drive (3 s at 10 ms: up to 301 ticks each), outputs
+    # stamped with the ticks. How many depends on the machine: the start-up and the end the
+    # replay does not reach, and one tick where a stall makes the replayed clock jump several
+    # periods (a fresh clone on a loaded 2-core machine gave 244, an idle one ~290), so what
+    # is asserted is that they ticked over the drive: from its first half second to its last,
+    # at least half the periods of it
     commands = by_stamp(out / "bag", topics.FRONT_STEER_CMD)
-    assert len(commands) > 250, len(commands)
+    stamps = sorted(commands)
+    assert len(stamps) > 150 and stamps[0] < 0.5e9 and stamps[-1] > 2.5e9, \
+        (len(stamps), stamps[:1], stamps[-1:])
     for stage in ("tracker", "observer", "fault_estimator", "controller", "allocator"):
         result = reprocess(out / "bag", stage)
-        assert result.periods > 250, (stage, result.periods)
+        assert result.periods > 150, (stage, result.periods)
         assert result.max_diff == 0.0, (stage, result.max_abs_diff)
 
 
