@@ -68,6 +68,7 @@ speed bin. Pure numpy/scipy/numba, no ROS.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 import copy
 import math
@@ -217,6 +218,25 @@ def output_injection_gain(c: Coefficients, poles: tuple[float, ...]) -> FloatArr
     return scipy.signal.place_poles(A(c).T, C.T, np.asarray(poles)).gain_matrix.T
 
 
+#: (coefficients, poles) -> H: the pole placement (about 40 ms) is the same for every
+#: observer of one design and speed bin, and a campaign builds one observer per run
+_GAINS: dict[tuple, FloatArray] = {}
+
+
+def _placed_gain(c: Coefficients, poles: tuple[float, ...]) -> FloatArray:
+    """output_injection_gain(c, poles) as a C-contiguous read-only (4, 3) float64 array,
+    computed once per process for each (c, poles)."""
+    key = (dataclasses.astuple(c), poles)
+    h = _GAINS.get(key)
+    if h is None:
+        h = np.ascontiguousarray(output_injection_gain(c, poles), dtype=float)
+        h.flags.writeable = False
+        if len(_GAINS) >= 4096:
+            _GAINS.clear()
+        _GAINS[key] = h
+    return h
+
+
 def injection_map(c: Coefficients, mode: str) -> FloatArray:
     """
     Gamma (4x3) of lambda = Gamma*lambda_y (docs/equations.md 1.5 Issue A).
@@ -311,7 +331,7 @@ class SlidingModeObserver:
         h = self._gains.get(index)
         if h is None:
             c = coefficients(self.design, max(index * p.speed_bin, p.v_min), p.v_min)
-            h = np.ascontiguousarray(output_injection_gain(c, p.poles), dtype=float)
+            h = _placed_gain(c, tuple(p.poles))
             self._gains[index] = h
         return h
 

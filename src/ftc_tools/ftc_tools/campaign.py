@@ -565,7 +565,8 @@ def run_spec(spec: RunSpec, config: CampaignConfig) -> dict[str, Any]:
     ``features`` (frames x FEATURES) and ``frame_t``, and its outcome: ``max_abs_e_m``
     (true lateral offset), ``left_lane`` and ``left_lane_time_s`` (the run metrics' rule,
     :func:`ftc_tools.metrics.lane_departure`: |e| beyond (lane - vehicle width)/2, or the
-    body outside a cone lane on a track that has them), ``period``, ``wall_s``.
+    body outside a cone lane on a track that has them), ``period``, ``wall_s`` (the headless
+    run with its set-up) and ``loop_s`` (its period loop alone).
     """
     from ftc_common.paths import cone_lanes
     from ftc_common.vehicle import vehicle_params
@@ -603,6 +604,7 @@ def run_spec(spec: RunSpec, config: CampaignConfig) -> dict[str, Any]:
             'g_hat_norm': g_norm, 'features': feats, 'frame_t': run.t[::stride],
             'max_abs_e_m': max_e, 'left_lane': left_time is not None,
             'left_lane_time_s': left_time, 'period': period, 'wall_s': wall,
+            'loop_s': run.wall_time_s,
             'observable_s': observable_time(spec, run, scenario, stride),
             # NaN: the configuration has no monitor; inf: its monitor did not alarm
             'monitor_alarm_s': (math.nan if np.isnan(run.alarm).all() else

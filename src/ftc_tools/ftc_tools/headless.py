@@ -71,6 +71,7 @@ from ftc_common.vehicle import load_vehicle_params
 from ftc_common.wheels import wheel_tuple
 from fault_monitor.stages import LearnedMonitorStage, MonitorStage
 from ftc_tools import configurations as graph_configurations
+from ftc_tools import fused_loop
 from ftc_tools.configurations import stage_spec
 from ftc_tools.run_metrics import RecordedRun
 from vehicle_sim import sim_io
@@ -514,7 +515,8 @@ class HeadlessRun:
 def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
                  overrides: Optional[Mapping[str, Mapping[str, Any]]] = None,
                  duration_s: Optional[float] = None, record: bool = True,
-                 params: Optional[Mapping[str, Mapping[str, Any]]] = None) -> HeadlessRun:
+                 params: Optional[Mapping[str, Mapping[str, Any]]] = None,
+                 fused: bool = True) -> HeadlessRun:
     """
     Run one scenario with one configuration headlessly (module docstring for the loop).
 
@@ -531,6 +533,10 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
     :param params: node name -> parameters, as :func:`node_params` returns them for this
         scenario's vehicle, road and configuration (campaigns reuse one set for many fault
         variants of a scenario); default: computed here. ``overrides`` must then be None
+    :param fused: without a recording, run passive_ftc and no_ftc in the compiled period
+        loop (:mod:`ftc_tools.fused_loop`: the same kernels, series equal to the generic
+        loop's; a run that is not a normal one falls back to the generic loop); False: always
+        the generic loop
     """
     scenario = scenario_name_or_path if isinstance(scenario_name_or_path, Scenario) \
         else load_scenario(scenario_name_or_path)
@@ -538,6 +544,7 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
         raise ValueError(f'configuration {configuration!r} is not allowed; allowed: '
                          f'{", ".join(CONFIGURATIONS)}')
     config = graph_configurations.configuration(configuration)
+    params_given = params is not None
     if params is not None:
         if overrides:
             raise ValueError('run_headless: give overrides or params, not both')
@@ -551,6 +558,20 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
     sim = Simulation(scenario, project_sensed=False)     # the path tracker projects
     period = scenario.control_period_s
     n = sim.n_steps if duration_s is None else min(sim.n_steps, int(round(duration_s / period)))
+    if not record and fused and fused_loop.supported(configuration, stages, SERIES_COLUMNS):
+        start = time.perf_counter()
+        table = fused_loop.run(sim, stages, n, reference_path_message(sim.path, 0.0))
+        if table is not None:
+            series = _table_series(table[0])
+            return HeadlessRun(
+                scenario=scenario, configuration=configuration, params=params,
+                reference_yaw_rate=series['vx'] * series['curvature'], recorded=None,
+                metrics={}, wall_time_s=time.perf_counter() - start, notes=[], **series)
+        # not a normal run (a stage would hold, a kernel refused a value): the generic loop
+        # runs it from the start, with fresh stages and plant
+        return run_headless(scenario, configuration, duration_s=duration_s, record=False,
+                            params=params, overrides=None if params_given else overrides,
+                            fused=False)
 
     rows: dict[str, dict[float, Any]] = defaultdict(dict)
     events = [_fault_event(spec, False, sim.t) for spec in scenario.faults]
@@ -682,7 +703,11 @@ def _series(samples: list, n_samples: int) -> dict[str, FloatArray]:
     """HeadlessRun's series (name -> (n,) or (n, columns) array) of the flat samples."""
     if len(samples) != n_samples * _SAMPLE_WIDTH:
         raise RuntimeError(f'{len(samples)} sample values, expected {n_samples} x {_SAMPLE_WIDTH}')
-    table = np.array(samples, dtype=float).reshape(n_samples, _SAMPLE_WIDTH)
+    return _table_series(np.array(samples, dtype=float).reshape(n_samples, _SAMPLE_WIDTH))
+
+
+def _table_series(table: FloatArray) -> dict[str, FloatArray]:
+    """HeadlessRun's series of a (n, _SAMPLE_WIDTH) table in SERIES_COLUMNS order."""
     series = {}
     col = 0
     for name, width in SERIES_COLUMNS:

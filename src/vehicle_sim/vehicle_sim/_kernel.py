@@ -481,6 +481,63 @@ def py_atan2(y: float, x: float) -> float:
 
 
 @njit(cache=True)
+def _two_product(x: float, y: float) -> tuple[float, float]:
+    """(x*y rounded, its exact error): Dekker's product with Veltkamp's split, the value
+    CPython's dl_mul gets from fma(x, y, -x*y) (the error is unique)."""
+    z = x * y
+    t = 134217729.0 * x     # 2**27 + 1
+    xh = t - (t - x)
+    xl = x - xh
+    t = 134217729.0 * y
+    yh = t - (t - y)
+    yl = y - yh
+    return z, ((xh * yh - z) + xh * yl + xl * yh) + xl * yl
+
+
+@njit(cache=True)
+def py_hypot(x: float, y: float) -> float:
+    """``math.hypot(x, y)`` as CPython evaluates it (Modules/mathmodule.c vector_norm, 3.11
+    and 3.12: lossless scaling by a power of two, exact squares, compensated sums and a
+    differential correction of the root), not the C library's hypot that numba calls, which
+    differs from it in the last bit now and then."""
+    ax = abs(x)
+    ay = abs(y)
+    if math.isnan(x) or math.isnan(y):
+        return math.inf if (math.isinf(x) or math.isinf(y)) else math.nan
+    top = ax if ax > ay else ay
+    if math.isinf(top) or top == 0.0:
+        return top
+    post = 1.0
+    _, max_e = math.frexp(top)
+    if max_e < -1023:       # subnormal: scaled to normal first
+        dbl_min = 2.2250738585072014e-308
+        ax /= dbl_min
+        ay /= dbl_min
+        top /= dbl_min
+        post = dbl_min
+        _, max_e = math.frexp(top)
+    scale = math.ldexp(1.0, -max_e)
+    csum = 1.0
+    frac1 = 0.0
+    frac2 = 0.0
+    for v in (ax, ay):
+        xs = v * scale
+        hi, lo = _two_product(xs, xs)
+        total = csum + hi
+        frac2 += (csum - total) + hi
+        csum = total
+        frac1 += lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi, lo = _two_product(-h, h)
+    total = csum + hi
+    frac2 += (csum - total) + hi
+    csum = total
+    frac1 += lo
+    h += (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
+    return post * (h / scale)
+
+
+@njit(cache=True)
 def truth_outputs(x: np.ndarray, k: int, dt: float, p: np.ndarray, u: np.ndarray,
                   faults: np.ndarray, buf: np.ndarray
                   ) -> tuple[float, float, float, float, float, float, float, float, float,
