@@ -71,7 +71,11 @@ def observer_step(observer, path, imu, cmd, actuators=None) -> dict:
 
 def fault_estimate_fields(g_hat: np.ndarray) -> dict:
     g = np.asarray(g_hat, dtype=float)
-    return {"g_hat": _float_list(g), "g_hat_norm": _norm(g), "g1_hat_norm": _norm(g[:2])}
+    values = _float_list(g)
+    # ||g1_hat|| written out (not a BLAS dot, whose kernel may fuse the multiply-add): the
+    # compiled headless loop computes it the same way (ftc_tools.fused_loop)
+    g0, g1 = values[0], values[1]
+    return {"g_hat": values, "g_hat_norm": _norm(g), "g1_hat_norm": math.sqrt(g0 * g0 + g1 * g1)}
 
 
 def fault_estimator_step(estimator, state, path, cmd, actuators=None) -> dict:

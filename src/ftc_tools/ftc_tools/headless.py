@@ -487,6 +487,9 @@ class HeadlessRun:
     alarm_source: str = ''
     wall_time_s: float = 0.0
     notes: list[str] = field(default_factory=list)
+    #: which loop computed the run: 'generic' (HeadlessStage per stage) or 'fused'
+    #: (ftc_tools.fused_loop)
+    loop: str = 'generic'
     #: node -> HeadlessStage.exception_record() of every stage whose step raised (held its
     #: output on an exception): such a run counts as crashed (campaigns record it so). Set
     #: on the instance by run_headless; a class-level empty default, not a dataclass field
@@ -566,12 +569,13 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
             return HeadlessRun(
                 scenario=scenario, configuration=configuration, params=params,
                 reference_yaw_rate=series['vx'] * series['curvature'], recorded=None,
-                metrics={}, wall_time_s=time.perf_counter() - start, notes=[], **series)
+                metrics={}, wall_time_s=time.perf_counter() - start, notes=[], loop='fused',
+                **series)
         # not a normal run (a stage would hold, a kernel refused a value): the generic loop
         # runs it from the start, with fresh stages and plant
         return run_headless(scenario, configuration, duration_s=duration_s, record=False,
-                            params=params, overrides=None if params_given else overrides,
-                            fused=False)
+                            params=params if params_given else None,
+                            overrides=None if params_given else overrides, fused=False)
 
     rows: dict[str, dict[float, Any]] = defaultdict(dict)
     events = [_fault_event(spec, False, sim.t) for spec in scenario.faults]

@@ -37,6 +37,7 @@ def test_the_loop_writes_the_headless_series_columns():
 def test_shipped_drives_equal_the_generic_loop(scenario, configuration):
     generic = run_headless(scenario, configuration, record=False, fused=False, duration_s=8.0)
     fused = run_headless(scenario, configuration, record=False, duration_s=8.0)
+    assert (generic.loop, fused.loop) == ('generic', 'fused')
     assert_same_series(generic, fused)
 
 
@@ -46,7 +47,7 @@ def test_campaign_draws_equal_the_generic_loop():
     config = load_campaign('envelope')
     config = dataclasses.replace(config, configurations=('passive_ftc', 'no_ftc'))
     specs = draw_runs(config, 12, seed=3, duration_s=6.0)
-    targets = set()
+    targets, loops = set(), []
     for spec in specs:
         scenario = run_scenario(spec, config)
         params = node_params(scenario, spec.configuration)
@@ -55,7 +56,11 @@ def test_campaign_draws_equal_the_generic_loop():
         fused = run_headless(scenario, spec.configuration, record=False, params=params)
         assert_same_series(generic, fused)
         targets.add(spec.fault.target if spec.fault is not None else None)
+        loops.append(fused.loop)
     assert len(targets) >= 3, targets       # the draws reach several fault targets
+    # most draws are normal runs; one of these spins at mu 0.33 (speed -12 m/s, outside the
+    # path measurement's range: the stages hold) and is left to the generic loop
+    assert loops.count('fused') >= 9, loops
 
 
 def test_a_run_a_stage_would_hold_is_left_to_the_generic_loop():
@@ -80,7 +85,13 @@ def test_a_run_a_stage_would_hold_is_left_to_the_generic_loop():
     generic = run_headless(scenario, 'passive_ftc', record=False, params=params, fused=False,
                            duration_s=1.0)
     fused = run_headless(scenario, 'passive_ftc', record=False, params=params, duration_s=1.0)
+    assert fused.loop == 'generic'
     assert_same_series(generic, fused)
+    # the same through overrides instead of params (the fallback rebuilds them)
+    again = run_headless(scenario, 'passive_ftc', record=False, duration_s=1.0,
+                         overrides={'smc': {'epsilon': 0.3}})
+    assert again.loop == 'generic'
+    assert_same_series(generic, again)
 
 
 @pytest.mark.parametrize('configuration', ['nominal', 'active_ftc', 'combined_ftc', 'learned_ftc'])
@@ -92,3 +103,17 @@ def test_other_configurations_are_not_taken(configuration):
     params = node_params(scenario, configuration)
     stages = _stages(configurations.configuration(configuration), params)
     assert not fused_loop.supported(configuration, stages, SERIES_COLUMNS)
+
+
+def test_cpythons_hypot_in_numba():
+    """py_hypot is math.hypot on normal floats (the speeds the loop takes): random pairs over
+    twelve decades, signs and the special values; equal, not close (one algorithm)."""
+    import math
+    from vehicle_sim._kernel import py_hypot
+
+    rng = np.random.default_rng(7)
+    pairs = rng.normal(size=(20000, 2)) * 10.0 ** rng.integers(-6, 6, size=(20000, 1))
+    for x, y in [*pairs.tolist(), (0.0, 0.0), (-0.0, 3.0), (3.0, 4.0), (1e308, 1e308),
+                 (math.inf, math.nan), (math.nan, -math.inf), (math.nan, 1.0)]:
+        want, got = math.hypot(x, y), py_hypot(x, y)
+        assert got == want or (math.isnan(got) and math.isnan(want)), (x, y, got, want)

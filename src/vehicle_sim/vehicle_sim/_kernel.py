@@ -496,10 +496,13 @@ def _two_product(x: float, y: float) -> tuple[float, float]:
 
 @njit(cache=True)
 def py_hypot(x: float, y: float) -> float:
-    """``math.hypot(x, y)`` as CPython evaluates it (Modules/mathmodule.c vector_norm, 3.11
-    and 3.12: lossless scaling by a power of two, exact squares, compensated sums and a
-    differential correction of the root), not the C library's hypot that numba calls, which
-    differs from it in the last bit now and then."""
+    """``math.hypot(x, y)`` as CPython evaluates it (Modules/mathmodule.c vector_norm:
+    lossless scaling by a power of two, exact squares, compensated sums and a differential
+    correction of the root), not the C library's hypot that numba calls, which differs from
+    it in the last bit now and then. The exact squares are Dekker's (3.11's dl_mul; 3.12's
+    fma gives the same error term). Equal to math.hypot whenever the larger magnitude is a
+    normal float (tested); when both are subnormal (below 2.2e-308) this takes 3.12's
+    rescaling, from which 3.11's differs in the last bit for some pairs."""
     ax = abs(x)
     ay = abs(y)
     if math.isnan(x) or math.isnan(y):
