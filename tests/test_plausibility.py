@@ -89,8 +89,10 @@ def test_the_fields_each_step_reads_are_the_declared_ones(configuration, monkeyp
     def init(self, spec, p):
         original(self, traced(spec), p)
     monkeypatch.setattr(headless.HeadlessStage, "__init__", init)
+    # the generic loop: its stages run the traced steps (the compiled loop of passive_ftc and
+    # no_ftc runs the same kernels without them)
     run = headless.run_headless("chen2019_case1_lane_change", configuration, duration_s=3.0,
-                                record=False)
+                                record=False, fused=False)
     for (stage, key), paths in seen.items():
         read = {p for p in paths if not p.startswith("header.")}
         declared = set(plausibility.reads(stage, key, run.params[stage]))

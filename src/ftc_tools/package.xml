@@ -24,6 +24,7 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- rosbags: no Debian package; python3-rosbags-pip makes rosdep install it with pip
        (set PIP_BREAK_SYSTEM_PACKAGES=1 on Ubuntu 24.04); the tested version is pinned in
