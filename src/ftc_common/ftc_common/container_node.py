@@ -2,7 +2,9 @@
 ROS glue (rclpy), no algorithm.
 
 Each node stays a separate rclpy node with its own name, parameters and topics; only the
-process is shared, so messages between them skip a cross-process hop. ``scripts/ftc run``
+process is shared, and a stage output another node of the process reads is handed to it
+directly (:mod:`ftc_common.local_delivery`), besides going to the middleware for the other
+processes. ``scripts/ftc run``
 groups the controller stages this way by default (``--processes grouped``)::
 
     python -m ftc_common.container_node --name controllers \\
@@ -37,6 +39,7 @@ def main(args: list[str] | None = None) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.utilities import remove_ros_args
 
+    from ftc_common import local_delivery
     from ftc_common.parent_watch import follow_parent, watch_parent
     from ftc_common.ros_io import make_executor, settle_heap
 
@@ -65,6 +68,8 @@ def main(args: list[str] | None = None) -> int:
                 print(f"{opts.name}: {cls.__name__}: {err}", file=sys.stderr)
                 return 2
             executor.add_node(nodes[-1])
+        if local_delivery.enabled():
+            local_delivery.link(nodes)      # stage -> stage messages stay in the process
         settle_heap()
         # bounded spins (see ros_io.make_executor): signals and the parent watch get through
         while rclpy.ok():

@@ -49,6 +49,7 @@ when it happened and ``scripts/ftc reprocess`` reproduces the run.
 """
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Iterable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -265,7 +266,10 @@ class StageNode(Node):
                 msg.header.frame_id = out.frame_id
                 self._last[out.key] = msg
         for out in self.spec.outputs:
-            msg = self._last[out.key]
+            # a copy with its own header: a published message is never changed afterwards
+            # (local subscribers hold the object itself, ftc_common.local_delivery)
+            msg = copy.copy(self._last[out.key])
+            msg.header = copy.copy(msg.header)
             msg.header.stamp = stamp
             self.publish(out.topic, msg)
 

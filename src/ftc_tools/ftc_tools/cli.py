@@ -243,7 +243,7 @@ def cmd_run(args) -> int:
     from vehicle_sim.scenario import ScenarioError, load_scenario
 
     from ftc_tools.configurations import PLANNED, check_node_params, configuration
-    from ftc_tools.launcher import run_in_process, run_multiprocess, write_params
+    from ftc_tools.launcher import local_delivery_for, run_in_process, run_multiprocess, write_params
     from ftc_tools.run_metrics import metrics_from_bag
 
     if args.rate is not None and not 0.01 <= args.rate <= 100.0:
@@ -305,11 +305,14 @@ def cmd_run(args) -> int:
         return _run_no_sim(config, params, out, label, args)
     print(f"running {label}: {scenario.duration_s:g} s of sim time -> {out}", file=sys.stderr)
     try:
+        local = local_delivery_for(scenario)
         if args.in_process:
-            result = run_in_process(config, params, scenario.duration_s, label)
+            result = run_in_process(config, params, scenario.duration_s, label,
+                                    local_delivery=local)
         else:
             result = run_multiprocess(config, params, out, scenario.duration_s, label,
-                                      run_id=f"{out.name}-{os.getpid()}", grouping=args.processes)
+                                      run_id=f"{out.name}-{os.getpid()}", grouping=args.processes,
+                                      local_delivery=local)
     finally:
         if domain_lock is not None:
             domain_lock.release()      # the graph's participants are gone
@@ -351,7 +354,7 @@ def _run_no_sim(config, params, out: Path, label: str, args) -> int:
           "Ctrl-C stops it", file=sys.stderr)
     result = run_multiprocess(config, params, out, math.inf, f"{label} (no simulator)",
                               run_id=f"{out.name}-{os.getpid()}", grouping=args.processes,
-                              simulator=False)
+                              simulator=False, local_delivery=False)
     if result.status == "failed":
         print(f"scripts/ftc run: the controller graph failed: {result.message}", file=sys.stderr)
         return 1

@@ -287,7 +287,8 @@ class _CtrlC:
 
 def run_multiprocess(config: Configuration, params: dict[str, Path], out_dir: Path,
                      duration_s: float, label: str, run_id: str | None = None,
-                     grouping: str = "grouped", simulator: bool = True) -> RunResult:
+                     grouping: str = "grouped", simulator: bool = True,
+                     local_delivery: bool = True) -> RunResult:
     """The graph in separate python processes (:func:`processes`: the controllers in one by
     default, ``grouping="per-node"`` one per node); a log per process in ``out_dir/logs/``,
     ``out_dir/logs/pids.txt`` lists ``node pid`` per node; ``run_id`` (default: from the pid
@@ -296,7 +297,9 @@ def run_multiprocess(config: Configuration, params: dict[str, Path], out_dir: Pa
     ``simulator=False`` (``scripts/ftc run --no-sim``) starts the controller graph and the
     recorder only, for a vehicle (or another simulator, or a replayed bag) on the domain: the
     run ends when the vehicle announces its end (``/vehicle_sim/done``) and the recorder has
-    every topic up to it, or on Ctrl-C."""
+    every topic up to it, or on Ctrl-C. ``local_delivery``: a container hands stage outputs
+    to its own nodes directly (:mod:`ftc_common.local_delivery`; lockstep runs on the
+    simulator: see :func:`local_delivery_for`)."""
     import rclpy
     from rclpy.context import Context
     from diagnostic_msgs.msg import DiagnosticArray
@@ -324,6 +327,8 @@ def run_multiprocess(config: Configuration, params: dict[str, Path], out_dir: Pa
     status, message = "complete", ""
     run_id = run_id or f"{os.getpid()}-{time.time_ns()}"
     env = node_environment(run_id)
+    if not local_delivery:
+        env.setdefault("FTC_LOCAL_DELIVERY", "0")
     preexec = _die_with_parent(os.getpid())
 
     groups = {proc.name: proc for proc in processes(config, grouping, simulator)}
@@ -410,9 +415,20 @@ def run_graph(scenario, config: Configuration, out_dir: Path, label: str, in_pro
     """One run of ``scenario`` with ``config`` into ``out_dir`` (parameter files, bag
     ``out_dir/bag``, logs): in this process or in separate ones (``grouping``)."""
     params = write_params(out_dir, scenario, config, out_dir / "bag")
+    local = local_delivery_for(scenario)
     if in_process:
-        return run_in_process(config, params, scenario.duration_s, label)
-    return run_multiprocess(config, params, out_dir, scenario.duration_s, label, grouping=grouping)
+        return run_in_process(config, params, scenario.duration_s, label, local_delivery=local)
+    return run_multiprocess(config, params, out_dir, scenario.duration_s, label, grouping=grouping,
+                            local_delivery=local)
+
+
+def local_delivery_for(scenario) -> bool:
+    """Whether a run of ``scenario`` on the simulator hands stage outputs over inside a
+    process: in lockstep (the stepping's latency per period: +50 % stepping measured); not on
+    the wall clock, where it was measured to make commands later on an overloaded machine
+    (bench_realtime on 2026-12-25, the simulator at 0.6x real time: median latency 30 ms
+    against 2.8 ms through the middleware; not understood yet), nor without a simulator."""
+    return scenario.mode == "lockstep"
 
 
 def _stop(procs: dict[str, subprocess.Popen], recorder_wait_s: float) -> None:
@@ -454,13 +470,15 @@ def _tail(path: Path, n: int = 5) -> str:
 
 
 def run_in_process(config: Configuration, params: dict[str, Path], duration_s: float,
-                   label: str, executor_kind: str = "events") -> RunResult:
+                   label: str, executor_kind: str = "events",
+                   local_delivery: bool = True) -> RunResult:
     """Every node in this process on one executor (deterministic, easy to debug and test)."""
     import rclpy
     from rclpy.context import Context
 
     from ftc_common.ros_io import make_executor, overrides_from_yaml
 
+    deliver_locally = local_delivery
     wall0 = time.monotonic()
     context = Context()
     rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -474,6 +492,9 @@ def run_in_process(config: Configuration, params: dict[str, Path], duration_s: f
             nodes[spec.name] = cls(context=context,
                                    parameter_overrides=overrides_from_yaml(params[spec.name], spec.name))
             executor.add_node(nodes[spec.name])
+        from ftc_common import local_delivery as handover
+        if deliver_locally and handover.enabled():   # stage -> stage inside the process
+            handover.link(list(nodes.values()))
         sim, recorder = nodes[SIMULATOR.name], nodes[RECORDER.name]
         from rclpy.task import Future
         _never = Future()
