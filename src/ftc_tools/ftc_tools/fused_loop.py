@@ -37,6 +37,7 @@ from ftc_observer import fault_estimator_kernel as TK
 from ftc_observer.fault_estimator_kernel import tde_step
 from ftc_observer import smo_kernel as OK_
 from ftc_observer.smo_kernel import smo_step
+from ftc_tools.series_columns import SERIES_COLUMNS, WIDTH
 from vehicle_sim import _kernel as PK
 from vehicle_sim import sensors_kernel as SK
 from vehicle_sim._kernel import advance_held, py_atan2, py_hypot, truth_outputs
@@ -46,18 +47,8 @@ from vehicle_sim.sensors_kernel import measure_kernel
 CHAIN = ('path_tracker', 'observer', 'fault_estimator', 'smc_controller', 'torque_allocator')
 CONFIGURATIONS = ('passive_ftc', 'no_ftc')
 
-#: the series columns the loop writes, in order (must be headless.SERIES_COLUMNS)
-SERIES_ORDER: tuple[tuple[str, int], ...] = (
-    ('t', 1), ('lateral_offset', 1), ('heading_error', 1), ('sideslip', 1), ('yaw_rate', 1),
-    ('vx', 1), ('curvature', 1), ('front_steer_angle', 1), ('rear_steer_angle', 1),
-    ('x', 1), ('y', 1), ('applied_torque', 4), ('fault_yaw_moment', 1), ('fault_steer_error', 1),
-    ('sensed_lateral_offset', 1), ('sensed_heading_error', 1), ('sensed_speed', 1),
-    ('sensed_curvature', 1), ('sensed_yaw_rate', 1), ('sensed_position', 2),
-    ('sensed_front_steer', 1), ('reported_torque', 4), ('x_hat', 4), ('output_error', 3),
-    ('g_hat', 4), ('yaw_moment_cmd', 1), ('front_steer_cmd', 1), ('wheel_torque_cmd', 4),
-    ('kf', 1), ('yaw_moment_achieved', 1), ('rear_steer_active', 1), ('rear_steer_ref', 1),
-    ('rear_steer_torque', 1), ('alarm', 1))
-WIDTH = sum(w for _, w in SERIES_ORDER)
+#: the series the loop writes per sample, in this order
+SERIES_ORDER = SERIES_COLUMNS
 
 #: the message fields the stages' plausibility checks may read, (topic, field path), in the
 #: order the loop records them per period (the upper command's: those of period k, which the

@@ -72,6 +72,7 @@ from ftc_common.wheels import wheel_tuple
 from fault_monitor.stages import LearnedMonitorStage, MonitorStage
 from ftc_tools import configurations as graph_configurations
 from ftc_tools import fused_loop
+from ftc_tools.series_columns import SERIES_COLUMNS, WIDTH
 from ftc_tools.configurations import stage_spec
 from ftc_tools.run_metrics import RecordedRun
 from vehicle_sim import sim_io
@@ -633,17 +634,7 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
 
 
 #: The per-sample series of HeadlessRun (name, columns), in the order _sample() fills them.
-SERIES_COLUMNS: tuple[tuple[str, int], ...] = (
-    ('t', 1), ('lateral_offset', 1), ('heading_error', 1), ('sideslip', 1), ('yaw_rate', 1),
-    ('vx', 1), ('curvature', 1), ('front_steer_angle', 1), ('rear_steer_angle', 1),
-    ('x', 1), ('y', 1), ('applied_torque', 4), ('fault_yaw_moment', 1), ('fault_steer_error', 1),
-    ('sensed_lateral_offset', 1), ('sensed_heading_error', 1), ('sensed_speed', 1),
-    ('sensed_curvature', 1), ('sensed_yaw_rate', 1), ('sensed_position', 2),
-    ('sensed_front_steer', 1), ('reported_torque', 4), ('x_hat', 4), ('output_error', 3),
-    ('g_hat', 4), ('yaw_moment_cmd', 1), ('front_steer_cmd', 1), ('wheel_torque_cmd', 4),
-    ('kf', 1), ('yaw_moment_achieved', 1), ('rear_steer_active', 1), ('rear_steer_ref', 1),
-    ('rear_steer_torque', 1), ('alarm', 1))
-_SAMPLE_WIDTH = sum(width for _, width in SERIES_COLUMNS)
+_SAMPLE_WIDTH = WIDTH
 _NAN = math.nan
 _NAN3 = (_NAN,) * 3
 _NAN4 = (_NAN,) * 4

@@ -24,10 +24,6 @@ def assert_same_series(a, b) -> None:
         np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-9, equal_nan=True, err_msg=name)
 
 
-def test_the_loop_writes_the_headless_series_columns():
-    assert fused_loop.SERIES_ORDER == SERIES_COLUMNS
-
-
 @pytest.mark.parametrize('scenario,configuration', [
     ('chen2019_case1_lane_change', 'passive_ftc'),
     ('chen2019_case2_circle', 'passive_ftc'),
