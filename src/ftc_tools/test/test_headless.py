@@ -466,10 +466,11 @@ def test_series_columns_cover_every_array_field_and_record_false_matches():
 
     arrays = {f.name for f in dataclasses.fields(HeadlessRun)} - {
         'scenario', 'configuration', 'params', 'recorded', 'metrics', 'alarm_time_s',
-        'alarm_source', 'wall_time_s', 'notes', 'reference_yaw_rate'}
+        'alarm_source', 'wall_time_s', 'notes', 'reference_yaw_rate', 'loop'}
     assert {name for name, _ in SERIES_COLUMNS} == arrays
     full = run_headless(CASE1, 'passive_ftc', duration_s=0.5)
     fast = run_headless(CASE1, 'passive_ftc', duration_s=0.5, record=False)
+    assert (full.loop, fast.loop) == ('generic', 'fused')    # the compiled loop, bit for bit too
     for name, width in SERIES_COLUMNS:
         a, b = getattr(full, name), getattr(fast, name)
         assert a.shape == ((51,) if width == 1 else (51, width)) and a.flags.c_contiguous
