@@ -18,10 +18,17 @@ message is not changed once published (``StageNode`` republishes a copy when it 
 handing the same object to the local subscribers equals a delivery. The start-up handshake
 is unchanged: the rerouted subscriptions no longer exist, so neither the node's match report
 nor the ROS graph shows them. ``FTC_LOCAL_DELIVERY=0`` in the environment turns it off.
+
+Deliveries are made in publication order, breadth first, as the middleware would make them: a
+message published by a callback of an earlier delivery waits until every reader of the earlier
+one has it. (Calling the readers depth first would let a stage that the first reader's chain
+reaches next see the period after before the period itself, which it then drops as old: with
+the simulator ahead of the stages, on the wall clock, that lost periods.)
 """
 from __future__ import annotations
 
 import os
+from collections import deque
 from collections.abc import Callable, Iterable
 
 ENV = "FTC_LOCAL_DELIVERY"
@@ -63,9 +70,26 @@ def link(nodes: list) -> dict[str, int]:
     return {topic: len(local) for topic, local in callbacks.items()}
 
 
+#: deliveries not yet made, in publication order (one process, one executor thread)
+_pending: deque = deque()
+_draining = False
+
+
 def _delivering(publish: Callable, local: tuple[Callable, ...]) -> Callable:
     def deliver(msg) -> None:
+        global _draining
         publish(msg)
-        for callback in local:
-            callback(msg)
+        _pending.extend((callback, msg) for callback in local)
+        if _draining:
+            return          # a callback of an earlier delivery published: queued behind it
+        _draining = True
+        try:
+            while _pending:
+                callback, m = _pending.popleft()
+                callback(m)
+        except BaseException:
+            _pending.clear()
+            raise
+        finally:
+            _draining = False
     return deliver

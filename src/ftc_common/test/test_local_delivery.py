@@ -66,3 +66,23 @@ def test_it_can_be_turned_off(monkeypatch):
     assert not local_delivery.enabled()
     monkeypatch.delenv(local_delivery.ENV)
     assert local_delivery.enabled()
+
+
+def test_deliveries_keep_the_publication_order_across_readers():
+    """A reader that publishes while being delivered to (the observer computing the next
+    period as soon as the SMC's command arrives) does not overtake the other readers of the
+    first message: the allocator gets command k before anything published after it."""
+    log = []
+    smc = FakeNode(log, outputs=('/ftc/cmd',))
+    observer = FakeNode(log, outputs=('/ftc/state',), inputs=('/ftc/cmd',))
+    allocator = FakeNode(log, inputs=('/ftc/cmd', '/ftc/state'), stage=False)
+    # the observer's reaction to command k: its state of period k+1
+    observer.subscriptions[0].callback = lambda msg: (
+        log.append(('observer', msg)), observer._pubs['/ftc/state'].publish(f'state {msg}'))
+    allocator.subscriptions[0].callback = lambda msg: log.append(('allocator', msg))
+    allocator.subscriptions[1].callback = lambda msg: log.append(('allocator', msg))
+    local_delivery.link([smc, observer, allocator])
+    smc._pubs['/ftc/cmd'].publish('cmd k')
+    readers = [entry for entry in log if not entry[0].startswith('middleware')]
+    assert readers == [('observer', 'cmd k'), ('allocator', 'cmd k'),
+                       ('allocator', 'state cmd k')]

@@ -424,10 +424,10 @@ def run_graph(scenario, config: Configuration, out_dir: Path, label: str, in_pro
 
 def local_delivery_for(scenario) -> bool:
     """Whether a run of ``scenario`` on the simulator hands stage outputs over inside a
-    process: in lockstep (the stepping's latency per period: +50 % stepping measured); not on
-    the wall clock, where it was measured to make commands later on an overloaded machine
-    (bench_realtime on 2026-12-25, the simulator at 0.6x real time: median latency 30 ms
-    against 2.8 ms through the middleware; not understood yet), nor without a simulator."""
+    process: in lockstep (the stepping's latency per period: +30-65 % stepping measured); not
+    on the wall clock, where it was measured worse (bench_realtime on 2026-12-25: 286 missed
+    periods in 20 s and a 5.4 ms median latency against 83 and 2.2 ms through the middleware;
+    not understood yet), nor without a simulator."""
     return scenario.mode == "lockstep"
 
 
