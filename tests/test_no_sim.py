@@ -71,10 +71,15 @@ def wait_for_matches(domain: int, timeout_s: float = 120.0) -> None:
     executor.add_node(node)
 
     def ready() -> bool:
-        # every replayed input matched, and every output matched by the graph's recorder
+        # every replayed input matched, every input one node of the graph publishes matched
+        # with it (a stage that has not matched its neighbour yet loses the neighbour's first
+        # outputs: the open loop then computed one period of 301, twice in six fresh clones),
+        # and every output matched by the graph's recorder
+        published = {topic for report in reports.values() for topic in report["publishers"]}
         return set(reports) >= NODES and all(
             count >= 1 for report in reports.values()
-            for topic, count in report["subscriptions"].items() if topic in VEHICLE_TOPICS) and all(
+            for topic, count in report["subscriptions"].items()
+            if topic in VEHICLE_TOPICS or topic in published) and all(
             count >= 1 for report in reports.values() for count in report["publishers"].values())
     try:
         deadline = time.monotonic() + timeout_s
