@@ -21,8 +21,16 @@ if [ -x "$_ftc_root/.venv/bin/python" ]; then
 fi
 source "$_ftc_root/ros2_ws/install/setup.bash"
 [ "$_ftc_u" = 1 ] && set -u
-export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
-# UDP only: killed processes otherwise leave /dev/shm/fastrtps_* segments (measured no slower).
+# This graph stays on this machine, over UDP on 127.0.0.1 and without shared memory: the range
+# SYSTEM_DEFAULT with the stack's Fast DDS profile, not LOCALHOST, under which rmw_fastrtps adds
+# a shared-memory transport whose segments a killed process leaves behind (a SIGSEGV of another
+# participant seen); ftc_common/discovery.py applies the same rule in Python. An exported range
+# other than LOCALHOST (SUBNET: a vehicle on another host) or a profile of your own stays as is.
+if [ "${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}" = LOCALHOST ] && [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ]; then
+  export ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT
+  export FASTRTPS_DEFAULT_PROFILES_FILE="$_ftc_root/src/ftc_common/config/fastdds_loopback.xml"
+fi
+# builtin transports, where they apply (range SUBNET): UDP only, for the same reason
 export FASTDDS_BUILTIN_TRANSPORTS="${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}"
 # One BLAS thread per process: the stack's matrices are 2x2 to 8x8, where OpenBLAS's thread
 # wake-ups cost ~90x the work (scipy expm of an 8x8: 3.1 ms with the default threads, 0.034 ms

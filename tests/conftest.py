@@ -11,7 +11,11 @@ def pytest_configure(config) -> None:
     """Under pytest-xdist (scripts/test runs one worker per core) each worker process holds a
     ROS domain of its own for its whole life (ftc_common.domains: no participant on it, its
     lock file held), so two workers' graphs never see each other; tests that choose their own
-    domain (the harness, scripts/ftc run) still do. Set before any rclpy.init of the worker."""
+    domain (the harness, scripts/ftc run) still do. Set before any rclpy.init of the worker,
+    as is discovery on this machine without shared memory (ftc_common.discovery)."""
+    from ftc_common import discovery
+
+    discovery.force_local()
     if os.environ.get("PYTEST_XDIST_WORKER"):
         from ftc_common.domains import hold_free_domain
 

@@ -35,9 +35,8 @@ and the latched inputs (the reference path) that the configuration's stage specs
 default parameters for conditional inputs), plus ``/sensors/odom``, the command gate's tick
 (``ftc_controller/command_gate_node.py``), which every configuration runs.
 
-Discovery: ``scripts/env.sh`` keeps ROS on this machine (``ROS_AUTOMATIC_DISCOVERY_RANGE=
-LOCALHOST``); to check a vehicle on another host, export ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET``
-first.
+Discovery: ``scripts/env.sh`` keeps ROS on this machine (:mod:`ftc_common.discovery`); to check
+a vehicle on another host, export ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` first.
 """
 from __future__ import annotations
 
@@ -52,7 +51,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ftc_common import topics
+from ftc_common import discovery, topics
 
 #: wall rate below this fraction of 1/period: ``rate``
 RATE_LOW = 0.8
@@ -464,10 +463,10 @@ def run(duration_s: float = 5.0, configuration: str = "passive_ftc", period_s: f
         return 130
     print(format_results(results))
     bad = [r for r in results if not r.ok]
-    if results and os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "").upper() == "LOCALHOST" and \
+    if results and discovery.is_local() and \
             all(r.status == "missing" and r.detail == "no publisher" for r in results):
-        print(f"{prog}: discovery is limited to this machine (ROS_AUTOMATIC_DISCOVERY_RANGE="
-              "LOCALHOST); for a vehicle on another host export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET",
+        print(f"{prog}: discovery is limited to this machine (scripts/env.sh's default); for a "
+              "vehicle on another host export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET before sourcing it",
               file=sys.stderr)
     return 1 if bad else 0
 

@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import importlib
 import math
-import os
 import time
 from collections import deque
 from collections.abc import Callable, Iterator, Mapping
@@ -50,6 +49,7 @@ from typing import Any
 __all__ = ["Graph", "Truth", "free_domain_id", "start_graph"]
 
 # domain choice (shared with scripts/ftc run): ftc_common.domains
+from ftc_common import discovery  # noqa: E402
 from ftc_common.domains import DOMAIN_IDS, _bound_udp_ports, _claimed, free_domain_id  # noqa: E402,F401
 
 
@@ -129,16 +129,11 @@ class Graph:
         self.domain_id = free_domain_id()
         _claimed.add(self.domain_id)
         self._context = Context()
-        saved = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"   # read by rcl_init only
-        try:
-            rclpy.init(context=self._context, domain_id=self.domain_id,
-                       signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        finally:
-            if saved is None:
-                del os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]
-            else:
-                os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = saved
+        # on this machine only, without shared memory (read by rcl_init and, once per process,
+        # by Fast DDS when it makes its first participant: so it stays set)
+        discovery.force_local()
+        rclpy.init(context=self._context, domain_id=self.domain_id,
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         self._executor = make_executor(self._context)
         self._listener = self._make_listener()
         for spec in graph_nodes(self.configuration):
