@@ -723,7 +723,10 @@ def _terminate_as_interrupt(signum, frame) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import faulthandler
     import signal
+    # a crash in the middleware's C++ (a SIGSEGV) then names the Python line it came from
+    faulthandler.enable()
     signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     parser = build_parser()
     args = parser.parse_args(argv)

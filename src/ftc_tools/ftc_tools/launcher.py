@@ -231,6 +231,9 @@ def node_environment(run_id: str) -> dict[str, str]:
     """The environment of a node process of run ``run_id`` (this process's, plus the markers)."""
     env = os.environ.copy()
     env[RUN_ID_ENV] = run_id
+    # a node process that crashes in C (SIGSEGV, SIGABRT) writes its Python stack to its log,
+    # whose tail the run's failure message quotes
+    env.setdefault("PYTHONFAULTHANDLER", "1")
     env[PARENT_PID_ENV] = str(os.getpid())
     return env
 
