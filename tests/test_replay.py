@@ -1,4 +1,5 @@
-"""``scripts/ftc replay``: recorded timing, rate, start offset, loop, topic selection."""
+"""``scripts/ftc replay``: recorded timing, rate, start offset, loop, topic selection, pacing by
+the graph's answers (``--wait-for``)."""
 from __future__ import annotations
 
 import subprocess
@@ -37,17 +38,26 @@ def bag(tmp_path_factory):
     return path
 
 
-def replay(ros_context, bag, *args, topic="/sensors/path_measurement", expect=N, timeout=20.0):
-    """Run ``scripts/ftc replay`` in a subprocess; return (arc_length values, arrival times)."""
+def replay(ros_context, bag, *args, topic="/sensors/path_measurement", expect=N, timeout=20.0,
+           answers: int = 0, stderr: list | None = None):
+    """Run ``scripts/ftc replay`` in a subprocess; return (arc_length values, arrival times).
+    ``answers``: the first so many messages are answered at once on /answer (as a graph's
+    command answers a period); ``stderr`` gets the replay's."""
     from ftc_msgs.msg import PathMeasurement
     from rclpy.node import Node
+    from std_msgs.msg import Header
 
     from ftc_common.ros_io import make_executor, qos_for
 
     node = Node("replay_listener", context=ros_context)
     got = []
-    sub = node.create_subscription(PathMeasurement, topic,
-                                   lambda m: got.append((m.arc_length, time.monotonic())), qos_for(topic))
+    answer = node.create_publisher(Header, "/answer", qos_for("/answer"))
+
+    def on_message(m) -> None:
+        got.append((m.arc_length, time.monotonic()))
+        if len(got) <= answers:
+            answer.publish(Header(frame_id=str(len(got))))
+    sub = node.create_subscription(PathMeasurement, topic, on_message, qos_for(topic))
     executor = make_executor(ros_context)
     executor.add_node(node)
     # paused until this listener has matched the replay's publisher (the replay itself waits
@@ -76,13 +86,15 @@ def replay(ros_context, bag, *args, topic="/sensors/path_measurement", expect=N,
         deadline = time.monotonic() + timeout
         while len(got) < expect and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.005)
-        end = time.monotonic() + 0.3            # nothing more should come
-        while time.monotonic() < end and proc.poll() is None:
+        end = time.monotonic() + (20.0 if stderr is not None else 0.3)   # nothing more should come
+        while time.monotonic() < end and proc.poll() is None:       # (or: let it end, to read it)
             executor.spin_once(timeout_sec=0.005)
     finally:
         if proc.poll() is None:
             proc.terminate()
-        proc.communicate(timeout=20)
+        _, err = proc.communicate(timeout=20)
+        if stderr is not None:
+            stderr.append(err)
         executor.shutdown()
         node.destroy_node()
     return [v for v, _ in got], np.array([t for _, t in got])
@@ -127,6 +139,40 @@ def test_topic_selection(ros_context, bag):
     assert values == []
     values, _ = replay(ros_context, bag, "--topics", "/sensors/path_measurement")
     assert len(values) == N, values
+
+
+def test_wait_for_paces_the_replay_by_the_answers(ros_context, bag):
+    # at --rate 0.01 the clock would space the messages 5 s apart; answered at once, the
+    # replay goes on as each answer comes (20 messages well within the 20 s allowed)
+    err = []
+    values, arrivals = replay(ros_context, bag, "--rate", "0.01", "--wait-for", "/answer",
+                              answers=N, stderr=err)
+    assert values == [float(i) for i in range(N)]
+    assert arrivals[-1] - arrivals[0] < 10.0
+    # every instant but the last (nothing waits after it) waited for its answer and got it
+    assert f"{N - 1} answers on /answer, 0 instants unanswered" in err[0]
+
+
+def test_wait_for_goes_on_after_the_timeout_and_says_so(ros_context, bag):
+    # the first 5 answered; each later instant waits --wait-timeout, then goes on
+    err = []
+    values, arrivals = replay(ros_context, bag, "--wait-for", "/answer", "--wait-timeout", "0.4",
+                              answers=5, stderr=err)
+    assert values == [float(i) for i in range(N)]
+    # 0.4 s of waiting before each unanswered one (the spacing it would have had: 50 ms)
+    assert np.min(np.diff(arrivals[5:])) > 0.3
+    assert "no answer on /answer within 0.4 s" in err[0] and "going on (said once)" in err[0]
+    # instants 5..N-2 unanswered: the last one has no next instant to wait before
+    assert f"5 answers on /answer, {N - 6} instants unanswered" in err[0]
+
+
+def test_wait_for_refuses_a_topic_that_is_not_one(bag):
+    for extra, words in ((["--wait-for", "answer"], "--wait-for takes a topic name"),
+                         (["--wait-for", "/answer", "--wait-timeout", "0"], "--wait-timeout must be > 0")):
+        result = subprocess.run([sys.executable, "-m", "ftc_tools.cli", "replay", str(bag), *extra],
+                                capture_output=True, text=True, timeout=30)
+        assert result.returncode == 2 and words in result.stderr, result.stderr
+        assert "Traceback" not in result.stderr
 
 
 def test_not_a_bag_is_refused(tmp_path):

@@ -111,6 +111,11 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--clock", action="store_true",
                         help="publish /clock from the bag's time (100 Hz; the recorded /clock is not replayed)")
     replay.add_argument("--start-paused", action="store_true", help="wait for Enter before playing")
+    replay.add_argument("--wait-for", metavar="TOPIC", default=None,
+                        help="lockstep with the graph: after each recorded instant wait for a message "
+                             "on TOPIC (e.g. /vehicle/cmd/wheel_torques) instead of pacing by --rate")
+    replay.add_argument("--wait-timeout", type=float, default=10.0, metavar="S",
+                        help="with --wait-for: wall seconds an instant waits before going on (default 10)")
 
     from ftc_tools.reprocess import STAGES as REPROCESS_STAGES
     reprocess = sub.add_parser(
@@ -443,14 +448,23 @@ def cmd_compare(args) -> int:
 def cmd_replay(args) -> int:
     from ftc_tools.replay import ReplayOptions, main as replay_main
 
-    if args.rate <= 0.0 or args.start_offset < 0.0:
-        print("scripts/ftc replay: --rate must be > 0 and --start-offset >= 0", file=sys.stderr)
+    bad = [f"{name} must be {rule}, got {value:g}" for name, value, rule, ok in (
+        ("--rate", args.rate, "> 0", args.rate > 0.0),
+        ("--start-offset", args.start_offset, ">= 0", args.start_offset >= 0.0),
+        ("--wait-timeout", args.wait_timeout, "> 0", args.wait_timeout > 0.0)) if not ok]
+    if bad:
+        print(f"scripts/ftc replay: {'; '.join(bad)}", file=sys.stderr)
+        return 2
+    if args.wait_for is not None and not args.wait_for.startswith("/"):
+        print(f"scripts/ftc replay: --wait-for takes a topic name (/...), got {args.wait_for!r}",
+              file=sys.stderr)
         return 2
     if _reindex_if_needed(Path(args.bag), "replay") == 2:
         return 2
     return replay_main(args.bag, ReplayOptions(
         rate=args.rate, loop=args.loop, topics=args.topics, exclude=args.exclude,
-        start_offset=args.start_offset, clock=args.clock, start_paused=args.start_paused))
+        start_offset=args.start_offset, clock=args.clock, start_paused=args.start_paused,
+        wait_for=args.wait_for, wait_timeout_s=args.wait_timeout))
 
 
 def _reindex_if_needed(bag: Path, command: str) -> int | None:

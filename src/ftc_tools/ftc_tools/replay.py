@@ -10,6 +10,11 @@ MCAP file (truncated by a crash, or with a corrupt chunk) is first scanned
 (:mod:`ftc_tools.bag_salvage`): its readable chunks are replayed, after one sentence saying
 what was lost; a bag that is empty or not readable at all is refused in one sentence.
 
+With ``wait_for`` (``--wait-for TOPIC``) the replay is paced by the graph instead of the
+clock: after each recorded instant (the messages of one recording time) it waits until a
+message arrives on TOPIC (the gate's command, say), as the simulator waits for the commands
+in lockstep; a controller graph fed this way loses no period however slow the machine.
+
 The pacing loop runs in the replay's own main thread, not in a ROS callback.
 """
 from __future__ import annotations
@@ -34,6 +39,10 @@ class ReplayOptions:
     clock: bool = False
     clock_hz: float = 100.0
     start_paused: bool = False
+    #: lockstep with the graph: after each recorded instant, wait for a message on this topic
+    #: (e.g. the gate's /vehicle/cmd/wheel_torques) instead of pacing by ``rate``
+    wait_for: str | None = None
+    wait_timeout_s: float = 10.0            # [s] wall, per instant, then go on (said once)
 
 
 def qos_from_bag(profiles) -> QoSProfile:
@@ -101,8 +110,49 @@ class BagPlayer:
             from ftc_common.ros_io import qos_for
             self.clock_pub = node.create_publisher(Clock, topics.CLOCK, qos_for(topics.CLOCK))
         self.published = 0
+        self.answers = 0                    # messages received on options.wait_for
+        self.unanswered = 0                 # instants given up on after wait_timeout_s
+        self._executor = None
+        if options.wait_for:
+            from ftc_common.ros_io import make_executor, message_class, qos_for
+            msgtype = next((c.msgtype for c in self.reader.connections if c.topic == options.wait_for),
+                           None) or self._graph_type(options.wait_for)
+            self.answer_sub = node.create_subscription(message_class(msgtype), options.wait_for,
+                                                       self._on_answer, qos_for(options.wait_for))
+            self._executor = make_executor(node.context, "single")
+            self._executor.add_node(node)
+
+    def _graph_type(self, topic: str) -> str:
+        """The type of ``topic`` as the ROS graph shows it (a topic the bag did not record)."""
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline:
+            for name, types in self.node.get_topic_names_and_types():
+                if name == topic and types:
+                    return types[0]
+            time.sleep(0.1)
+        self.reader.close()
+        raise ValueError(f"--wait-for {topic}: the bag did not record it and no node publishes it")
+
+    def _on_answer(self, _msg) -> None:
+        self.answers += 1
+
+    def _wait_for_answer(self, before: int, t_ns: int, should_stop) -> None:
+        """Until a message on ``wait_for`` came after those of the instant ``t_ns`` went out."""
+        deadline = time.monotonic() + self.options.wait_timeout_s
+        while self.answers <= before and not should_stop():
+            if time.monotonic() >= deadline:
+                if not self.unanswered:
+                    print(f"replay: no answer on {self.options.wait_for} within "
+                          f"{self.options.wait_timeout_s:g} s after t = "
+                          f"{(t_ns - self.reader.start_time) * 1e-9:.3f} s; going on (said once)",
+                          file=sys.stderr)
+                self.unanswered += 1
+                return
+            self._executor.spin_once(timeout_sec=0.01)
 
     def close(self) -> None:
+        if self._executor is not None:
+            self._executor.shutdown()
         self.reader.close()
 
     def flush(self, timeout_s: float = 2.0) -> None:
@@ -124,7 +174,18 @@ class BagPlayer:
         while True:
             wall0 = time.monotonic()
             next_clock = 0.0
+            instant, before, streamed = None, self.answers, False
             for conn, t_ns, raw in self.reader.messages(connections=self.connections, start=start_ns):
+                if opts.wait_for:
+                    # lockstep: the previous instant's messages are out; wait for the graph's
+                    # answer to them (an instant of latched messages only asks for none)
+                    if instant is not None and t_ns > instant:
+                        if streamed:
+                            self._wait_for_answer(before, instant, should_stop)
+                        before, streamed = self.answers, False
+                    instant = t_ns
+                    streamed |= conn.topic not in topics.LATCHED
+                    wall0 = time.monotonic() - (t_ns - start_ns) * 1e-9 / opts.rate
                 target = wall0 + (t_ns - start_ns) * 1e-9 / opts.rate
                 while True:
                     now = time.monotonic()
@@ -168,6 +229,14 @@ def main(bag: str, options: ReplayOptions) -> int:
         while time.monotonic() < deadline and not any(
                 p.get_subscription_count() for p in player.publishers.values()):
             time.sleep(0.02)
+        if options.wait_for:
+            # the graph's answers must reach us from the first instant on
+            deadline = time.monotonic() + 30.0
+            while time.monotonic() < deadline and player.answer_sub.get_publisher_count() == 0:
+                time.sleep(0.05)
+            if player.answer_sub.get_publisher_count() == 0:
+                print(f"replay: no publisher of {options.wait_for} yet; each instant waits up to "
+                      f"{options.wait_timeout_s:g} s for it", file=sys.stderr)
         if options.start_paused:
             print("replay: paused; press Enter to start", file=sys.stderr)
             sys.stdin.readline()
@@ -183,7 +252,9 @@ def main(bag: str, options: ReplayOptions) -> int:
         player.flush()
         if sys.stderr.isatty():
             sys.stderr.write("\n")
-        print(f"replay: {player.published} messages published", file=sys.stderr)
+        answered = (f"; {player.answers} answers on {options.wait_for}, {player.unanswered} instants "
+                    "unanswered" if options.wait_for else "")
+        print(f"replay: {player.published} messages published{answered}", file=sys.stderr)
         return 0
     except ValueError as err:
         print(f"scripts/ftc replay: {err}", file=sys.stderr)
