@@ -50,9 +50,10 @@ class Feeder:
             self.executor.spin_once(timeout_sec=0.02)
         assert done(), "timed out"
 
-    def period(self, k: int, e: float = 0.1, yaw_rate: float = 0.01, stamp_k: int | None = None) -> None:
+    def period(self, k: int, e: float = 0.1, yaw_rate: float = 0.01, stamp_k: int | None = None,
+               command: bool = True) -> None:
         """Publish path measurement + IMU of period k (stamped ``stamp_k`` if given) and the
-        command of period k-1."""
+        command of period k-1 (unless ``command`` is False: the controllers' answer lost)."""
         from ftc_common.ros_io import time_from_seconds
 
         path_cls, imu_cls, cmd_cls, act_cls = self.classes
@@ -63,15 +64,21 @@ class Feeder:
         imu = imu_cls()
         imu.header.stamp = stamp
         imu.angular_velocity.z = yaw_rate
-        if k > 0 and stamp_k is None:
-            cmd = cmd_cls(front_steer=0.0, yaw_moment=0.0)
-            cmd.header.stamp = time_from_seconds((k - 1) * PERIOD)
-            self.pubs[topics.UPPER_COMMAND].publish(cmd)
+        if k > 0 and stamp_k is None and command:
+            self.command(k - 1)
         act = act_cls()
         act.header.stamp = stamp
         self.pubs[topics.ACTUATOR_STATE].publish(act)
         self.pubs[topics.PATH_MEASUREMENT].publish(path)
         self.pubs[topics.IMU].publish(imu)
+
+    def command(self, k: int) -> None:
+        """The controllers' answer to period k."""
+        from ftc_common.ros_io import time_from_seconds
+
+        cmd = self.classes[2](front_steer=0.0, yaw_moment=0.0)
+        cmd.header.stamp = time_from_seconds(k * PERIOD)
+        self.pubs[topics.UPPER_COMMAND].publish(cmd)
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -130,6 +137,46 @@ def test_stale_input_is_not_used(ros_context):
         feed.executor.spin_once(timeout_sec=0.05)
         assert len(feed.outputs) == n        # nothing was computed from it
         assert feed.node.counters["stale"] >= 1
+    finally:
+        feed.close()
+
+
+def test_a_chain_that_lost_an_answer_resyncs_instead_of_waiting_for_ever(ros_context):
+    """The observer needs the command of t_k-1. When that never comes (downstream dropped the
+    period as stale: the no-sim stall of 2026-12-25), the observer waits only until the command
+    would itself be stale, then computes the newest complete period with the newest earlier
+    command, and is in lockstep again from the next answered period on."""
+    from ftc_msgs.msg import StateEstimate
+
+    from ftc_common.stage_node import STALE_PERIODS
+    from ftc_observer.observer_node import ObserverNode
+
+    feed = Feeder(ros_context, ObserverNode(context=ros_context), topics.STATE_ESTIMATE, StateEstimate)
+    try:
+        for k in range(4):
+            feed.period(k)
+            feed.spin_until(lambda k=k: len(feed.outputs) == k + 1)
+        # the commands of t_3 onwards are lost: t_4 waits for the one of t_3 until it would
+        # be stale: the first input of period 3 + STALE_PERIODS + 1 makes it so, and the newest
+        # complete period then (3 + STALE_PERIODS: the later one has one input so far) is
+        # computed with the newest earlier command
+        resync = 3 + STALE_PERIODS
+        for k in range(4, resync + 1):
+            feed.period(k, command=False)
+        time.sleep(0.2)
+        feed.executor.spin_once(timeout_sec=0.05)
+        assert len(feed.outputs) == 4                       # still waiting, in lockstep
+        feed.period(resync + 1, command=False)
+        feed.spin_until(lambda: len(feed.outputs) == 5)
+        assert round(stamp_s(feed.outputs[4]) / PERIOD) == resync
+        assert feed.node.counters["previous_missed"] == 1
+        feed.command(resync)                                # the chain answers it: lockstep again
+        feed.spin_until(lambda: len(feed.outputs) == 6)
+        feed.period(resync + 2)
+        feed.spin_until(lambda: len(feed.outputs) == 7)
+        assert [round(stamp_s(m) / PERIOD) for m in feed.outputs] == [0, 1, 2, 3, resync, resync + 1,
+                                                                     resync + 2]
+        assert feed.node.counters["previous_missed"] == 1 and not feed.node._slots
     finally:
         feed.close()
 

@@ -12,7 +12,9 @@ The base class does what every such node must do the same way:
 * collect the inputs of one stamp, in any arrival order and across processes, and keep the
   newest message of each latched input (published once, e.g. the reference path: no period
   is computed before it has arrived; ERROR on /diagnostics while a complete period waits);
-* refuse a stale input (older than ``STALE_PERIODS`` periods behind the newest stamp seen)
+* refuse a stale input (older than ``STALE_PERIODS`` periods behind the newest stamp seen),
+  and stop waiting for a previous period's output once it would be stale (resync: the newest
+  complete period is computed with the newest earlier one, counted as ``previous_missed``),
   and an input with a NaN/inf where a number is read: the stage then holds its last valid
   output, republished with the new stamp so the loop keeps stepping, and reports ERROR on
   /diagnostics until valid input returns (then OK again);
@@ -135,7 +137,8 @@ class StageNode(Node):
         self._ok_since_ns = 0
         self.problem = ""
         self._period_problem = False
-        self.counters = {"steps": 0, "held": 0, "stale": 0, "invalid": 0, "exceptions": 0}
+        self.counters = {"steps": 0, "held": 0, "stale": 0, "invalid": 0, "exceptions": 0,
+                         "previous_missed": 0}
         #: distinct exception message -> times seen (the first one is reported, the rest counted)
         self.exceptions: dict[str, int] = {}
         self._checks = plausibility.compile_checks(spec, self.p)
@@ -310,6 +313,30 @@ class StageNode(Node):
         else:
             self._slots.setdefault(stamp_ns, {})[key] = msg
             self._try_compute(stamp_ns)
+            if self._previous and self._slots:
+                self._resync_if_overdue()
+
+    def _overdue(self, stamp_ns: int) -> bool:
+        """Whether the period ``stamp_ns`` waits in vain for the previous period's output: that
+        output would now be refused as stale (more than STALE_PERIODS behind the newest)."""
+        return self._period_ns is not None and \
+            stamp_ns - self._period_ns < self._newest_ns - STALE_PERIODS * self._period_ns
+
+    def _resync_if_overdue(self) -> None:
+        """When the oldest waiting period is overdue (:meth:`_overdue`: its previous output
+        cannot come any more, e.g. downstream dropped that period as stale after a late
+        reference path or a stall), compute the newest complete period now, with the newest
+        earlier previous output, and drop the ones before it. Its output is fresh, so the
+        chain answers it and the next period is in lockstep again. Waiting instead (as before
+        2026-12-25) stalled the chain for good, collecting periods."""
+        oldest = min(self._slots)
+        if not self._overdue(oldest):
+            return
+        complete = [s for s, slot in self._slots.items() if len(slot) >= len(self._current)]
+        if complete:
+            self._try_compute(max(complete), wait=False)
+        for old in [s for s in self._slots if self._overdue(s)]:
+            del self._slots[old]
 
     def _on_latched(self, key: str, msg) -> None:
         """A once-published input (the newest one is used from the next period on); periods
@@ -388,7 +415,7 @@ class StageNode(Node):
             self._report_error(f"waiting for {', '.join(missing)} (published once, transient "
                                "local): nothing is computed before it arrives", stamp)
 
-    def _try_compute(self, stamp_ns: int) -> None:
+    def _try_compute(self, stamp_ns: int, wait: bool = True) -> None:
         """Compute the period ``stamp_ns`` if it is complete (every current input, and the
         previous period's outputs it needs); periods older than it that are still incomplete
         are dropped then (lockstep: they will not be completed). Only the period an input
@@ -401,7 +428,7 @@ class StageNode(Node):
             return
         if len(slot) < len(self._current):
             return
-        previous = self._previous_for(stamp_ns)
+        previous = self._previous_for(stamp_ns, wait)
         if previous is None:
             return   # the previous period's output is still on its way
         if len(self._latched_msgs) < len(self._latched_topics):
@@ -415,7 +442,9 @@ class StageNode(Node):
         self._done_ns = stamp_ns
         self._run(slot, previous)
 
-    def _previous_for(self, stamp_ns: int) -> dict | None:
+    def _previous_for(self, stamp_ns: int, wait: bool = True) -> dict | None:
+        """The previous outputs period ``stamp_ns`` uses, or None while one is on its way
+        (``wait=False``: never None, the newest earlier one is used)."""
         if not self._previous:
             return {}
         if self._done_ns < 0 and stamp_ns == 0:
@@ -424,17 +453,20 @@ class StageNode(Node):
         for key, msgs in self._prev_msgs.items():
             if self._period_ns is not None and stamp_ns - self._period_ns in msgs:
                 out[key] = msgs[stamp_ns - self._period_ns]
-            elif self._period_ns is not None and self._done_ns >= stamp_ns - self._period_ns:
+            elif wait and self._period_ns is not None and self._done_ns >= stamp_ns - self._period_ns:
                 return None   # this node answered t_k-1, so the output of t_k-1 is on its way
-            elif self._period_ns is not None and len(
+            elif wait and self._period_ns is not None and len(
                     self._slots.get(stamp_ns - self._period_ns, ())) >= len(self._current):
                 # t_k-1 has all its inputs and waits for its own previous input (a backlog:
                 # fed faster than it answers): it is computed first, then this one
                 return None
             else:
                 # This node did not answer t_k-1 (it joined late, or an input of that period
-                # was missed), so no output of t_k-1 will come: use the newest earlier one
-                # (none: as at the first period) rather than wait for ever.
+                # was missed), or its output of t_k-1 can no longer come (a resync), so none
+                # will: use the newest earlier one (none: as at the first period) rather than
+                # wait for ever.
+                if self._done_ns >= 0:
+                    self.counters["previous_missed"] += 1
                 earlier = [s for s in msgs if s < stamp_ns]
                 out[key] = msgs[max(earlier)] if earlier else None
         return out
