@@ -37,7 +37,7 @@ from ftc_observer import fault_estimator_kernel as TK
 from ftc_observer.fault_estimator_kernel import tde_step
 from ftc_observer import smo_kernel as OK_
 from ftc_observer.smo_kernel import smo_step
-from ftc_tools.series_columns import SERIES_COLUMNS, WIDTH
+from ftc_tools.series_columns import WIDTH
 from vehicle_sim import _kernel as PK
 from vehicle_sim import sensors_kernel as SK
 from vehicle_sim._kernel import advance_held, py_atan2, py_hypot, truth_outputs
@@ -46,9 +46,6 @@ from vehicle_sim.sensors_kernel import measure_kernel
 #: configurations whose stages this loop runs, in their order
 CHAIN = ('path_tracker', 'observer', 'fault_estimator', 'smc_controller', 'torque_allocator')
 CONFIGURATIONS = ('passive_ftc', 'no_ftc')
-
-#: the series the loop writes per sample, in this order
-SERIES_ORDER = SERIES_COLUMNS
 
 #: the message fields the stages' plausibility checks may read, (topic, field path), in the
 #: order the loop records them per period (the upper command's: those of period k, which the
@@ -224,12 +221,10 @@ def _periods(ctx, n, period, substeps, dt, reference_speed, use_fault_estimate,
     return DONE
 
 
-def supported(configuration: str, stages: list, series_columns: tuple) -> bool:
+def supported(configuration: str, stages: list) -> bool:
     """True if this loop runs ``configuration`` with these stages (HeadlessStage list, in
     order) exactly as the generic loop would."""
     if configuration not in CONFIGURATIONS or tuple(s.name for s in stages) != CHAIN:
-        return False
-    if tuple(series_columns) != SERIES_ORDER:
         return False
     observer = stages[1]
     if observer.p.get('estimator') != 'smo' or not hasattr(observer.algorithm, '_gain'):

@@ -562,7 +562,7 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
     sim = Simulation(scenario, project_sensed=False)     # the path tracker projects
     period = scenario.control_period_s
     n = sim.n_steps if duration_s is None else min(sim.n_steps, int(round(duration_s / period)))
-    if not record and fused and fused_loop.supported(configuration, stages, SERIES_COLUMNS):
+    if not record and fused and fused_loop.supported(configuration, stages):
         start = time.perf_counter()
         table = fused_loop.run(sim, stages, n, reference_path_message(sim.path, 0.0))
         if table is not None:
@@ -633,8 +633,6 @@ def run_headless(scenario_name_or_path: str | Scenario, configuration: str,
     return result
 
 
-#: The per-sample series of HeadlessRun (name, columns), in the order _sample() fills them.
-_SAMPLE_WIDTH = WIDTH
 _NAN = math.nan
 _NAN3 = (_NAN,) * 3
 _NAN4 = (_NAN,) * 4
@@ -696,13 +694,13 @@ def _sample(samples: list, k: int, out: StepOutputs, bus: dict, last_steer: floa
 
 def _series(samples: list, n_samples: int) -> dict[str, FloatArray]:
     """HeadlessRun's series (name -> (n,) or (n, columns) array) of the flat samples."""
-    if len(samples) != n_samples * _SAMPLE_WIDTH:
-        raise RuntimeError(f'{len(samples)} sample values, expected {n_samples} x {_SAMPLE_WIDTH}')
-    return _table_series(np.array(samples, dtype=float).reshape(n_samples, _SAMPLE_WIDTH))
+    if len(samples) != n_samples * WIDTH:
+        raise RuntimeError(f'{len(samples)} sample values, expected {n_samples} x {WIDTH}')
+    return _table_series(np.array(samples, dtype=float).reshape(n_samples, WIDTH))
 
 
 def _table_series(table: FloatArray) -> dict[str, FloatArray]:
-    """HeadlessRun's series of a (n, _SAMPLE_WIDTH) table in SERIES_COLUMNS order."""
+    """HeadlessRun's series of a (n, WIDTH) table in SERIES_COLUMNS order."""
     series = {}
     col = 0
     for name, width in SERIES_COLUMNS:

@@ -76,7 +76,7 @@ def test_a_run_a_stage_would_hold_is_left_to_the_generic_loop():
     params = node_params(scenario, 'passive_ftc')
     stages = _stages(configurations.configuration('passive_ftc'), params)
     sim = Simulation(scenario, project_sensed=False)
-    assert fused_loop.supported('passive_ftc', stages, SERIES_COLUMNS)
+    assert fused_loop.supported('passive_ftc', stages)
     assert fused_loop.run(sim, stages, 100, reference_path_message(sim.path)) is None
     generic = run_headless(scenario, 'passive_ftc', record=False, params=params, fused=False,
                            duration_s=1.0)
@@ -98,7 +98,7 @@ def test_other_configurations_are_not_taken(configuration):
     scenario = load_scenario('steady_state_circle')
     params = node_params(scenario, configuration)
     stages = _stages(configurations.configuration(configuration), params)
-    assert not fused_loop.supported(configuration, stages, SERIES_COLUMNS)
+    assert not fused_loop.supported(configuration, stages)
 
 
 def test_cpythons_hypot_in_numba():
