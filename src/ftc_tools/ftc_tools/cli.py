@@ -737,10 +737,7 @@ def _terminate_as_interrupt(signum, frame) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import faulthandler
     import signal
-    # a crash in the middleware's C++ (a SIGSEGV) then names the Python line it came from
-    faulthandler.enable()
     signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -768,4 +765,8 @@ def cmd_check_interface(args) -> int:
 
 
 if __name__ == "__main__":
+    import faulthandler
+    # the process's, not main()'s (called in-process by tests, whose stderr has no file): a
+    # crash in the middleware's C++ (a SIGSEGV) then names the Python line it came from
+    faulthandler.enable()
     sys.exit(main())
