@@ -24,12 +24,20 @@ source "$_ftc_root/ros2_ws/install/setup.bash"
 # This graph stays on this machine, over UDP on 127.0.0.1 and without shared memory: the range
 # SYSTEM_DEFAULT with the stack's Fast DDS profile, not LOCALHOST, under which rmw_fastrtps adds
 # a shared-memory transport whose segments a killed process leaves behind (a SIGSEGV of another
-# participant seen); ftc_common/discovery.py applies the same rule in Python. An exported range
-# other than LOCALHOST (SUBNET: a vehicle on another host) or a profile of your own stays as is.
-if [ "${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}" = LOCALHOST ] && [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ]; then
-  export ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT
-  export FASTRTPS_DEFAULT_PROFILES_FILE="$_ftc_root/src/ftc_common/config/fastdds_loopback.xml"
-fi
+# participant seen). The rule (ftc_common/discovery.py applies the same one in Python): unless
+# you set a profile of your own, LOCALHOST (the default) means this profile, and another range
+# (SUBNET: a vehicle on another host) drops it, also when this file is sourced again.
+_ftc_range="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+case "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" in
+  ""|*/fastdds_loopback.xml)
+    if [ "${_ftc_range^^}" = LOCALHOST ] || { [ "${_ftc_range^^}" = SYSTEM_DEFAULT ] && [ -n "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ]; }; then
+      export ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT
+      export FASTRTPS_DEFAULT_PROFILES_FILE="$_ftc_root/src/ftc_common/config/fastdds_loopback.xml"
+    else
+      unset FASTRTPS_DEFAULT_PROFILES_FILE
+    fi ;;
+esac
+unset _ftc_range
 # builtin transports, where they apply (range SUBNET): UDP only, for the same reason
 export FASTDDS_BUILTIN_TRANSPORTS="${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}"
 # One BLAS thread per process: the stack's matrices are 2x2 to 8x8, where OpenBLAS's thread

@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -55,3 +56,35 @@ def test_rmw_localhost_alone_would_map_shared_memory():
     env[discovery.RANGE_ENV] = "LOCALHOST"
     received, shm_maps = run_child(env)
     assert received > 0 and shm_maps > 0
+
+
+ENV_SH = Path(__file__).resolve().parents[1] / "scripts" / "env.sh"
+
+
+def sourced(**env: str) -> tuple[str, str]:
+    """(range, profile) after ``source scripts/env.sh`` in a bash that starts with ``env``."""
+    base = {k: v for k, v in os.environ.items() if k not in (discovery.RANGE_ENV, discovery.PROFILES_ENV)}
+    out = subprocess.run(["bash", "-c", f'source "{ENV_SH}" && echo "${{ROS_AUTOMATIC_DISCOVERY_RANGE:-}}"'
+                          ' && echo "${FASTRTPS_DEFAULT_PROFILES_FILE:-}"'],
+                         env={**base, **env}, capture_output=True, text=True, timeout=60, check=True)
+    discovery_range, profile = out.stdout.splitlines()[-2:]
+    return discovery_range, profile
+
+
+def test_env_sh_applies_the_same_rule_as_the_python():
+    ours = str(ENV_SH.parents[1] / "src" / "ftc_common" / "config" / discovery.PROFILE_FILE)
+    for start, expected in (({}, ("SYSTEM_DEFAULT", ours)),
+                            ({discovery.RANGE_ENV: "LOCALHOST"}, ("SYSTEM_DEFAULT", ours)),
+                            # sourced again (scripts/test from a sourced shell): the same
+                            ({discovery.RANGE_ENV: "SYSTEM_DEFAULT", discovery.PROFILES_ENV: ours},
+                             ("SYSTEM_DEFAULT", ours)),
+                            # a vehicle on another host after sourcing: the profile goes
+                            ({discovery.RANGE_ENV: "SUBNET", discovery.PROFILES_ENV: ours}, ("SUBNET", "")),
+                            ({discovery.RANGE_ENV: "SUBNET"}, ("SUBNET", "")),
+                            ({discovery.PROFILES_ENV: "/etc/mine.xml"}, ("", "/etc/mine.xml"))):
+        assert sourced(**start) == expected, start
+        python = dict(start)
+        discovery.keep_local(python)
+        # the Python rule gives the same range, and the same profile up to where it is found
+        assert (python.get(discovery.RANGE_ENV, ""), Path(python.get(discovery.PROFILES_ENV, "")).name) == \
+            (expected[0], Path(expected[1]).name), start

@@ -13,14 +13,14 @@ def test_the_stamp_is_read_from_the_serialized_header():
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
 
-    from ftc_tools.recorder import _cdr_stamp_ns
+    from ftc_tools.bag_io import cdr_stamp_ns
     m = PathMeasurement()
     m.header.stamp.sec, m.header.stamp.nanosec = 12, 340_000_000
     c = Clock()
     c.clock.sec, c.clock.nanosec = 3, 5
-    assert _cdr_stamp_ns(serialize_message(m)) == 12_340_000_000
-    assert _cdr_stamp_ns(serialize_message(c)) == 3_000_000_005
-    assert _cdr_stamp_ns(b'\x00\x00') is None
+    assert cdr_stamp_ns(serialize_message(m)) == 12_340_000_000
+    assert cdr_stamp_ns(serialize_message(c)) == 3_000_000_005
+    assert cdr_stamp_ns(b'\x00\x00') is None
 
 
 def test_a_lagging_topic_keeps_the_bag_open_until_it_arrives_or_stays_silent():

@@ -56,7 +56,7 @@ def replay(ros_context, bag, *args, topic="/sensors/path_measurement", expect=N,
     def on_message(m) -> None:
         got.append((m.arc_length, time.monotonic()))
         if len(got) <= answers:
-            answer.publish(Header(frame_id=str(len(got))))
+            answer.publish(Header(stamp=m.header.stamp, frame_id=str(len(got))))
     sub = node.create_subscription(PathMeasurement, topic, on_message, qos_for(topic))
     executor = make_executor(ros_context)
     executor.add_node(node)
@@ -69,7 +69,8 @@ def replay(ros_context, bag, *args, topic="/sensors/path_measurement", expect=N,
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline, seen = time.monotonic() + 30.0, None
-        while time.monotonic() < deadline and proc.poll() is None and sub.get_publisher_count() == 0:
+        while time.monotonic() < deadline and proc.poll() is None and (
+                sub.get_publisher_count() == 0 or (answers and answer.get_subscription_count() == 0)):
             executor.spin_once(timeout_sec=0.02)
             if seen is None and "ftc_replay" in node.get_node_names():
                 seen = time.monotonic()
@@ -147,30 +148,31 @@ def test_wait_for_paces_the_replay_by_the_answers(ros_context, bag):
     err = []
     values, arrivals = replay(ros_context, bag, "--rate", "0.01", "--wait-for", "/answer",
                               answers=N, stderr=err)
-    assert values == [float(i) for i in range(N)]
+    assert values == [float(i) for i in range(N)], err
     assert arrivals[-1] - arrivals[0] < 10.0
-    # every instant but the last (nothing waits after it) waited for its answer and got it
-    assert f"{N - 1} answers on /answer, 0 instants unanswered" in err[0]
+    # every stamp waited for its answer (the last one too) and got it
+    assert f"{N} answers on /answer, 0 stamps unanswered" in err[0]
 
 
 def test_wait_for_goes_on_after_the_timeout_and_says_so(ros_context, bag):
-    # the first 5 answered; each later instant waits --wait-timeout, then goes on
+    # all but the last 3 answered; each of those waits --wait-timeout, then the replay goes on
     err = []
-    values, arrivals = replay(ros_context, bag, "--wait-for", "/answer", "--wait-timeout", "0.4",
-                              answers=5, stderr=err)
+    values, arrivals = replay(ros_context, bag, "--wait-for", "/answer", "--wait-timeout", "1",
+                              answers=N - 3, stderr=err)
     assert values == [float(i) for i in range(N)]
-    # 0.4 s of waiting before each unanswered one (the spacing it would have had: 50 ms)
-    assert np.min(np.diff(arrivals[5:])) > 0.3
-    assert "no answer on /answer within 0.4 s" in err[0] and "going on (said once)" in err[0]
-    # instants 5..N-2 unanswered: the last one has no next instant to wait before
-    assert f"5 answers on /answer, {N - 6} instants unanswered" in err[0]
+    # a second of waiting before each message after an unanswered one (recorded spacing: 50 ms)
+    assert np.min(np.diff(arrivals[N - 3:])) > 0.8
+    assert "no answer on /answer within 1 s" in err[0] and "going on (said once)" in err[0]
+    assert f"{N - 3} answers on /answer, 3 stamps unanswered" in err[0]
 
 
-def test_wait_for_refuses_a_topic_that_is_not_one(bag):
+def test_wait_for_refuses_what_cannot_be_paced(bag):
     for extra, words in ((["--wait-for", "answer"], "--wait-for takes a topic name"),
-                         (["--wait-for", "/answer", "--wait-timeout", "0"], "--wait-timeout must be > 0")):
+                         (["--wait-for", "/answer", "--wait-timeout", "0"], "--wait-timeout must be > 0"),
+                         (["--wait-for", "/other"], "the replay would answer itself"),
+                         (["--wait-for", "/answer", "--loop"], "--wait-for cannot --loop")):
         result = subprocess.run([sys.executable, "-m", "ftc_tools.cli", "replay", str(bag), *extra],
-                                capture_output=True, text=True, timeout=30)
+                                capture_output=True, text=True, timeout=90)
         assert result.returncode == 2 and words in result.stderr, result.stderr
         assert "Traceback" not in result.stderr
 

@@ -163,8 +163,10 @@ def test_a_chain_that_lost_an_answer_resyncs_instead_of_waiting_for_ever(ros_con
         resync = 3 + STALE_PERIODS
         for k in range(4, resync + 1):
             feed.period(k, command=False)
-        time.sleep(0.2)
-        feed.executor.spin_once(timeout_sec=0.05)
+        # every one of them in: periods 4..resync complete, each waiting for its command
+        node = feed.node
+        feed.spin_until(lambda: node._newest_ns == round(resync * PERIOD * 1e9) and
+                        sum(len(slot) == len(node._current) for slot in node._slots.values()) == resync - 3)
         assert len(feed.outputs) == 4                       # still waiting, in lockstep
         feed.period(resync + 1, command=False)
         feed.spin_until(lambda: len(feed.outputs) == 5)

@@ -38,30 +38,47 @@ def loopback_profile() -> Path:
     return Path(__file__).resolve().parents[1] / "config" / PROFILE_FILE
 
 
+def _ours(profile: str | None) -> bool:
+    """Whether FASTRTPS_DEFAULT_PROFILES_FILE is unset or this stack's profile (any checkout's)."""
+    return not profile or Path(profile).name == PROFILE_FILE
+
+
 def keep_local(environ: MutableMapping[str, str] | None = None) -> None:
-    """Make ``environ`` (default: this process's) keep the graph on this machine without shared
-    memory, unless it asks for more: a range other than LOCALHOST (e.g. SUBNET, to reach a
-    vehicle on another host) or a Fast DDS profile of its own are left as they are."""
+    """Apply the stack's rule to ``environ`` (default: this process's): unless it names a Fast
+    DDS profile of its own, the range LOCALHOST (the default when unset) becomes SYSTEM_DEFAULT
+    with :func:`loopback_profile` (this graph on this machine, no shared memory), and any other
+    range (e.g. SUBNET, to reach a vehicle on another host) drops the stack's profile. Idempotent."""
     env = os.environ if environ is None else environ
-    if env.get(RANGE_ENV, "LOCALHOST").upper() != "LOCALHOST" or env.get(PROFILES_ENV):
+    profile = env.get(PROFILES_ENV)
+    if not _ours(profile):
         return
-    env[RANGE_ENV] = "SYSTEM_DEFAULT"
-    env[PROFILES_ENV] = str(loopback_profile())
+    discovery_range = env.get(RANGE_ENV, "LOCALHOST").upper() or "LOCALHOST"
+    if discovery_range == "LOCALHOST" or (discovery_range == "SYSTEM_DEFAULT" and profile):
+        env[RANGE_ENV] = "SYSTEM_DEFAULT"
+        env[PROFILES_ENV] = str(loopback_profile())
+    else:
+        env.pop(PROFILES_ENV, None)
 
 
 def is_local(environ: MutableMapping[str, str] | None = None) -> bool:
-    """Whether discovery in ``environ`` is limited to this machine (LOCALHOST, or this profile)."""
+    """Whether discovery in ``environ`` is limited to this machine: LOCALHOST (with shared
+    memory, unless a profile of one's own says otherwise), or SYSTEM_DEFAULT with the stack's
+    profile, present on disk."""
     env = os.environ if environ is None else environ
     discovery_range = env.get(RANGE_ENV, "").upper()
     if discovery_range == "LOCALHOST":
         return True
-    return discovery_range == "SYSTEM_DEFAULT" and Path(env.get(PROFILES_ENV, "")).name == PROFILE_FILE
+    profile = env.get(PROFILES_ENV, "")
+    return discovery_range == "SYSTEM_DEFAULT" and bool(profile) and _ours(profile) \
+        and Path(profile).is_file()
 
 
 def force_local(environ: MutableMapping[str, str] | None = None) -> None:
-    """Keep the graph on this machine whatever ``environ`` asked for (tests, the harness): as
-    :func:`keep_local`, where the range was not already local."""
+    """Keep the graph on this machine, without shared memory where the profile is ours, whatever
+    ``environ`` asked for (tests, the harness)."""
     env = os.environ if environ is None else environ
-    if not is_local(env):
+    if _ours(env.get(PROFILES_ENV)):
         env[RANGE_ENV] = "LOCALHOST"
         keep_local(env)
+    elif not is_local(env):
+        env[RANGE_ENV] = "LOCALHOST"

@@ -14,7 +14,8 @@ The base class does what every such node must do the same way:
   is computed before it has arrived; ERROR on /diagnostics while a complete period waits);
 * refuse a stale input (older than ``STALE_PERIODS`` periods behind the newest stamp seen),
   and stop waiting for a previous period's output once it would be stale (resync: the newest
-  complete period is computed with the newest earlier one, counted as ``previous_missed``),
+  complete period is computed with the newest earlier one; ``previous_missed`` counts every
+  period computed without its previous output: a resync, a late join, a missed input),
   and an input with a NaN/inf where a number is read: the stage then holds its last valid
   output, republished with the new stamp so the loop keeps stepping, and reports ERROR on
   /diagnostics until valid input returns (then OK again);

@@ -5,38 +5,61 @@ import xml.etree.ElementTree as ET
 
 from ftc_common import discovery
 
+RANGE, PROFILE = discovery.RANGE_ENV, discovery.PROFILES_ENV
+
+
+def ours() -> str:
+    return str(discovery.loopback_profile())
+
 
 def test_the_default_becomes_the_loopback_profile():
-    for env in ({}, {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"},
-                {"ROS_AUTOMATIC_DISCOVERY_RANGE": "localhost"}):
+    for env in ({}, {RANGE: "LOCALHOST"}, {RANGE: "localhost"}, {RANGE: ""}):
         discovery.keep_local(env)
-        assert env[discovery.RANGE_ENV] == "SYSTEM_DEFAULT"
-        assert env[discovery.PROFILES_ENV] == str(discovery.loopback_profile())
+        assert env == {RANGE: "SYSTEM_DEFAULT", PROFILE: ours()}
         assert discovery.is_local(env)
+        discovery.keep_local(env)                     # applied twice: the same
+        assert env == {RANGE: "SYSTEM_DEFAULT", PROFILE: ours()}
 
 
-def test_a_wider_range_or_a_profile_of_ones_own_is_left_alone():
-    subnet = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
-    discovery.keep_local(subnet)
-    assert subnet == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
-    assert not discovery.is_local(subnet)
-    own = {discovery.PROFILES_ENV: "/etc/my_fastdds.xml"}
-    discovery.keep_local(own)
-    assert own == {discovery.PROFILES_ENV: "/etc/my_fastdds.xml"}
+def test_another_checkouts_profile_is_ours_and_repointed():
+    for start in ("LOCALHOST", "SYSTEM_DEFAULT"):
+        env = {RANGE: start, PROFILE: "/tmp/gone/src/ftc_common/config/fastdds_loopback.xml"}
+        if start == "SYSTEM_DEFAULT":
+            assert not discovery.is_local(env)        # a profile not on disk keeps nothing local
+        discovery.keep_local(env)
+        assert env == {RANGE: "SYSTEM_DEFAULT", PROFILE: ours()}
+
+
+def test_a_wider_range_drops_the_stacks_profile():
+    # after sourcing env.sh, `export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET` must reach the network
+    env = {RANGE: "SUBNET", PROFILE: ours()}
+    discovery.keep_local(env)
+    assert env == {RANGE: "SUBNET"}
+    assert not discovery.is_local(env)
+    plain = {RANGE: "SYSTEM_DEFAULT"}                 # Fast DDS's own defaults, asked for
+    discovery.keep_local(plain)
+    assert plain == {RANGE: "SYSTEM_DEFAULT"} and not discovery.is_local(plain)
+
+
+def test_a_profile_of_ones_own_is_left_alone():
+    for start in ({PROFILE: "/etc/my_fastdds.xml"},
+                  {RANGE: "SUBNET", PROFILE: "/etc/my_fastdds.xml"}):
+        env = dict(start)
+        discovery.keep_local(env)
+        assert env == start
     # SYSTEM_DEFAULT with another profile says nothing about where discovery reaches
-    assert not discovery.is_local({"ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT", **own})
-    assert discovery.is_local({"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", **own})
+    assert not discovery.is_local({RANGE: "SYSTEM_DEFAULT", PROFILE: "/etc/my_fastdds.xml"})
+    assert discovery.is_local({RANGE: "LOCALHOST", PROFILE: "/etc/my_fastdds.xml"})
 
 
 def test_force_local_overrides_a_wider_range():
-    env = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
-    discovery.force_local(env)
-    assert discovery.is_local(env) and env[discovery.RANGE_ENV] == "SYSTEM_DEFAULT"
-    already = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT",
-               discovery.PROFILES_ENV: str(discovery.loopback_profile())}
-    before = dict(already)
-    discovery.force_local(already)
-    assert already == before
+    for start in ({RANGE: "SUBNET"}, {RANGE: "SUBNET", PROFILE: ours()}, {RANGE: "SYSTEM_DEFAULT"}):
+        env = dict(start)
+        discovery.force_local(env)
+        assert env == {RANGE: "SYSTEM_DEFAULT", PROFILE: ours()}, start
+    own = {RANGE: "SUBNET", PROFILE: "/etc/my_fastdds.xml"}
+    discovery.force_local(own)
+    assert own == {RANGE: "LOCALHOST", PROFILE: "/etc/my_fastdds.xml"} and discovery.is_local(own)
 
 
 def test_the_profile_is_udp_on_loopback_only():

@@ -36,6 +36,18 @@ _ZERO = QosTime(sec=0, nsec=0)
 _INFINITE = QosTime(sec=0x7FFFFFFF, nsec=0xFFFFFFFF)
 
 
+def cdr_stamp_ns(data: bytes) -> int | None:
+    """The stamp of a serialized message that starts with a std_msgs/Header or a
+    builtin_interfaces/Time (/clock): int32 sec, uint32 nanosec after the 4-byte CDR
+    encapsulation header (little-endian encodings only; None otherwise)."""
+    import struct
+    if len(data) < 12 or data[1] not in (1, 3):     # CDR_LE / PL_CDR_LE
+        return None
+    sec, nanosec = struct.unpack_from("<iI", data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+
 def ftc_msgs_dir() -> Path:
     """Directory holding ftc_msgs' .msg files: the installed share/ (ament index), else the source tree."""
     try:

@@ -466,8 +466,7 @@ def run(duration_s: float = 5.0, configuration: str = "passive_ftc", period_s: f
     if results and discovery.is_local() and \
             all(r.status == "missing" and r.detail == "no publisher" for r in results):
         print(f"{prog}: discovery is limited to this machine (scripts/env.sh's default); for a "
-              "vehicle on another host export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET before sourcing it",
-              file=sys.stderr)
+              "vehicle on another host export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET", file=sys.stderr)
     return 1 if bad else 0
 
 

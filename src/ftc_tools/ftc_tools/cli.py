@@ -112,10 +112,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="publish /clock from the bag's time (100 Hz; the recorded /clock is not replayed)")
     replay.add_argument("--start-paused", action="store_true", help="wait for Enter before playing")
     replay.add_argument("--wait-for", metavar="TOPIC", default=None,
-                        help="lockstep with the graph: after each recorded instant wait for a message "
-                             "on TOPIC (e.g. /vehicle/cmd/wheel_torques) instead of pacing by --rate")
+                        help="lockstep with the graph: before the messages of a later header stamp, "
+                             "wait until TOPIC (e.g. /vehicle/cmd/wheel_torques) carries one stamped "
+                             "with the earlier one, instead of pacing by --rate (not with --loop)")
     replay.add_argument("--wait-timeout", type=float, default=10.0, metavar="S",
-                        help="with --wait-for: wall seconds an instant waits before going on (default 10)")
+                        help="with --wait-for: wall seconds a stamp waits before going on (default 10)")
 
     from ftc_tools.reprocess import STAGES as REPROCESS_STAGES
     reprocess = sub.add_parser(
@@ -766,7 +767,12 @@ def cmd_check_interface(args) -> int:
 
 if __name__ == "__main__":
     import faulthandler
+
+    from ftc_common import discovery
     # the process's, not main()'s (called in-process by tests, whose stderr has no file): a
     # crash in the middleware's C++ (a SIGSEGV) then names the Python line it came from
     faulthandler.enable()
+    # scripts/env.sh's discovery rule, for this process and the node processes it starts (an
+    # exported SUBNET drops the loopback profile a shell sourced before)
+    discovery.keep_local()
     sys.exit(main())

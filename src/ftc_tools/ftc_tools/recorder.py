@@ -31,7 +31,7 @@ from rclpy.node import Node
 from ftc_common import topics
 from ftc_common.ros_io import (RECORDER_LATCHED_QOS, RECORDER_QOS, MatchReporter, ParamSpec,
                                declare_from_config, message_class, spin_until)
-from ftc_tools.bag_io import SCENARIO_FILE_KEY, SCENARIO_TOPIC, SCENARIO_TYPE, BagWriter
+from ftc_tools.bag_io import SCENARIO_FILE_KEY, SCENARIO_TOPIC, SCENARIO_TYPE, BagWriter, cdr_stamp_ns
 
 PARAMS = {
     "output": ParamSpec("bag directory to create (must not exist)"),
@@ -44,17 +44,6 @@ _NOT_PER_PERIOD = frozenset({topics.DIAGNOSTICS, topics.FAULT_EVENTS, topics.REF
                              topics.SIM_DONE, topics.STAGE_INPUTS, *topics.LATCHED})
 #: Longest wall silence to wait, after the end, for a topic still short of the last stamp.
 LAGGING_WAIT_S = 5.0
-
-
-def _cdr_stamp_ns(data: bytes) -> int | None:
-    """The stamp of a serialized message that starts with a std_msgs/Header or a
-    builtin_interfaces/Time (/clock): int32 sec, uint32 nanosec after the 4-byte CDR
-    encapsulation header (little-endian encodings only; None otherwise)."""
-    import struct
-    if len(data) < 12 or data[1] not in (1, 3):     # CDR_LE / PL_CDR_LE
-        return None
-    sec, nanosec = struct.unpack_from("<iI", data, 4)
-    return sec * 1_000_000_000 + nanosec
 
 
 class Recorder(Node):
@@ -115,12 +104,12 @@ class Recorder(Node):
                 if self._matches is not None:       # the run has started
                     self._matches.stop()
                     self._matches = None
-                stamp = _cdr_stamp_ns(bytes(data[:12]))
+                stamp = cdr_stamp_ns(bytes(data[:12]))
                 if stamp is not None and stamp > self.newest_ns.get(topic, -1):
                     self.newest_ns[topic] = stamp
             if topic == topics.SIM_DONE:
                 self.done_seen = True
-                self.done_ns = _cdr_stamp_ns(bytes(data[:12]))
+                self.done_ns = cdr_stamp_ns(bytes(data[:12]))
         return write
 
     def lagging(self) -> list[str]:

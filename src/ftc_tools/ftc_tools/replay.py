@@ -11,9 +11,11 @@ MCAP file (truncated by a crash, or with a corrupt chunk) is first scanned
 what was lost; a bag that is empty or not readable at all is refused in one sentence.
 
 With ``wait_for`` (``--wait-for TOPIC``) the replay is paced by the graph instead of the
-clock: after each recorded instant (the messages of one recording time) it waits until a
-message arrives on TOPIC (the gate's command, say), as the simulator waits for the commands
-in lockstep; a controller graph fed this way loses no period however slow the machine.
+clock: before the first message of a later header stamp it waits until TOPIC (the gate's
+command, say) carries a message stamped with the earlier one or later, as the simulator waits
+for the commands in lockstep; a controller graph fed this way loses no period however slow the
+machine. The stamps are read from the serialized messages (streams that start with a header;
+/clock and latched topics do not pace).
 
 The pacing loop runs in the replay's own main thread, not in a ROS callback.
 """
@@ -58,6 +60,13 @@ def qos_from_bag(profiles) -> QoSProfile:
                      else ReliabilityPolicy.RELIABLE),
         durability=(DurabilityPolicy.TRANSIENT_LOCAL if name(q.durability) == "TRANSIENT_LOCAL"
                     else DurabilityPolicy.VOLATILE))
+
+
+def _starts_with_stamp(cls) -> bool:
+    """Whether messages of ``cls`` start with a stamp (a std_msgs/Header, or are one), which
+    :func:`ftc_tools.bag_io.cdr_stamp_ns` reads from their serialized bytes."""
+    first = next(iter(cls.get_fields_and_field_types().values()), None)
+    return first in ("std_msgs/Header", "builtin_interfaces/Time")
 
 
 class BagPlayer:
@@ -111,20 +120,48 @@ class BagPlayer:
             self.clock_pub = node.create_publisher(Clock, topics.CLOCK, qos_for(topics.CLOCK))
         self.published = 0
         self.answers = 0                    # messages received on options.wait_for
-        self.unanswered = 0                 # instants given up on after wait_timeout_s
+        self.unanswered = 0                 # stamps given up on after wait_timeout_s
+        self._answered_ns = -1              # newest stamp answered on options.wait_for
+        self._paced: set[str] = set()       # topics whose stamps wait for an answer
         self._executor = None
         if options.wait_for:
-            from ftc_common.ros_io import make_executor, message_class, qos_for
-            msgtype = next((c.msgtype for c in self.reader.connections if c.topic == options.wait_for),
-                           None) or self._graph_type(options.wait_for)
-            self.answer_sub = node.create_subscription(message_class(msgtype), options.wait_for,
-                                                       self._on_answer, qos_for(options.wait_for))
-            self._executor = make_executor(node.context, "single")
-            self._executor.add_node(node)
+            self._set_up_waiting(node, options)
+
+    def _set_up_waiting(self, node, options: ReplayOptions) -> None:
+        """The answer subscription (raw: only its header stamp is read) and the paced topics:
+        the replayed streams whose messages start with a header, /clock left out."""
+        from ftc_common.ros_io import make_executor, message_class, qos_for
+
+        if options.loop:
+            self.reader.close()
+            raise ValueError("--wait-for cannot --loop (the stamps start again from the bag's start)")
+        if options.wait_for in self.publishers:
+            self.reader.close()
+            raise ValueError(f"--wait-for {options.wait_for} is replayed too, so the replay would "
+                             f"answer itself: leave it out (--exclude {options.wait_for})")
+        for conn in self.connections:
+            if conn.topic not in topics.LATCHED and conn.topic != topics.CLOCK and \
+                    _starts_with_stamp(message_class(conn.msgtype)):
+                self._paced.add(conn.topic)
+        msgtype = next((c.msgtype for c in self.reader.connections if c.topic == options.wait_for),
+                       None) or self._graph_type(options.wait_for)
+        try:
+            cls = message_class(msgtype)
+        except (ImportError, AttributeError, ValueError):
+            self.reader.close()
+            raise ValueError(f"--wait-for {options.wait_for}: its type {msgtype} is not known here") from None
+        if not _starts_with_stamp(cls):
+            self.reader.close()
+            raise ValueError(f"--wait-for {options.wait_for}: its type {msgtype} has no header stamp "
+                             "to answer a period with")
+        self.answer_sub = node.create_subscription(cls, options.wait_for, self._on_answer,
+                                                   qos_for(options.wait_for), raw=True)
+        self._executor = make_executor(node.context, "single")
+        self._executor.add_node(node)
 
     def _graph_type(self, topic: str) -> str:
         """The type of ``topic`` as the ROS graph shows it (a topic the bag did not record)."""
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + 30.0
         while time.monotonic() < deadline:
             for name, types in self.node.get_topic_names_and_types():
                 if name == topic and types:
@@ -133,19 +170,24 @@ class BagPlayer:
         self.reader.close()
         raise ValueError(f"--wait-for {topic}: the bag did not record it and no node publishes it")
 
-    def _on_answer(self, _msg) -> None:
-        self.answers += 1
+    def _on_answer(self, data: bytes) -> None:
+        from ftc_tools.bag_io import cdr_stamp_ns
 
-    def _wait_for_answer(self, before: int, t_ns: int, should_stop) -> None:
-        """Until a message on ``wait_for`` came after those of the instant ``t_ns`` went out."""
+        self.answers += 1
+        stamp = cdr_stamp_ns(bytes(data[:12]))
+        if stamp is not None:
+            self._answered_ns = max(self._answered_ns, stamp)
+
+    def _wait_for_answer(self, stamp_ns: int, should_stop) -> None:
+        """Until ``wait_for`` carries a message stamped ``stamp_ns`` or later (the graph's
+        answer to the messages of that stamp), at most ``wait_timeout_s``."""
         deadline = time.monotonic() + self.options.wait_timeout_s
-        while self.answers <= before and not should_stop():
+        while self._answered_ns < stamp_ns and not should_stop():
             if time.monotonic() >= deadline:
                 if not self.unanswered:
                     print(f"replay: no answer on {self.options.wait_for} within "
-                          f"{self.options.wait_timeout_s:g} s after t = "
-                          f"{(t_ns - self.reader.start_time) * 1e-9:.3f} s; going on (said once)",
-                          file=sys.stderr)
+                          f"{self.options.wait_timeout_s:g} s for the messages stamped "
+                          f"{stamp_ns * 1e-9:.3f} s; going on (said once)", file=sys.stderr)
                 self.unanswered += 1
                 return
             self._executor.spin_once(timeout_sec=0.01)
@@ -174,17 +216,19 @@ class BagPlayer:
         while True:
             wall0 = time.monotonic()
             next_clock = 0.0
-            instant, before, streamed = None, self.answers, False
+            pending = None          # newest stamp of the paced messages out, not answered yet
             for conn, t_ns, raw in self.reader.messages(connections=self.connections, start=start_ns):
                 if opts.wait_for:
-                    # lockstep: the previous instant's messages are out; wait for the graph's
-                    # answer to them (an instant of latched messages only asks for none)
-                    if instant is not None and t_ns > instant:
-                        if streamed:
-                            self._wait_for_answer(before, instant, should_stop)
-                        before, streamed = self.answers, False
-                    instant = t_ns
-                    streamed |= conn.topic not in topics.LATCHED
+                    # lockstep: before the first message of a later stamp, the graph's answer
+                    # to the earlier one (the clock does not pace)
+                    if conn.topic in self._paced:
+                        from ftc_tools.bag_io import cdr_stamp_ns
+                        stamp = cdr_stamp_ns(bytes(raw[:12]))
+                        if stamp is not None:
+                            if pending is not None and stamp > pending:
+                                self._wait_for_answer(pending, should_stop)
+                                pending = None
+                            pending = stamp if pending is None else max(pending, stamp)
                     wall0 = time.monotonic() - (t_ns - start_ns) * 1e-9 / opts.rate
                 target = wall0 + (t_ns - start_ns) * 1e-9 / opts.rate
                 while True:
@@ -204,6 +248,8 @@ class BagPlayer:
                 self.published += 1
                 if progress is not None:
                     progress((t_ns - self.reader.start_time) * 1e-9)
+            if pending is not None:
+                self._wait_for_answer(pending, should_stop)     # the last stamp's answer too
             if not opts.loop:
                 return
 
@@ -235,7 +281,7 @@ def main(bag: str, options: ReplayOptions) -> int:
             while time.monotonic() < deadline and player.answer_sub.get_publisher_count() == 0:
                 time.sleep(0.05)
             if player.answer_sub.get_publisher_count() == 0:
-                print(f"replay: no publisher of {options.wait_for} yet; each instant waits up to "
+                print(f"replay: no publisher of {options.wait_for} yet; each stamp waits up to "
                       f"{options.wait_timeout_s:g} s for it", file=sys.stderr)
         if options.start_paused:
             print("replay: paused; press Enter to start", file=sys.stderr)
@@ -252,7 +298,7 @@ def main(bag: str, options: ReplayOptions) -> int:
         player.flush()
         if sys.stderr.isatty():
             sys.stderr.write("\n")
-        answered = (f"; {player.answers} answers on {options.wait_for}, {player.unanswered} instants "
+        answered = (f"; {player.answers} answers on {options.wait_for}, {player.unanswered} stamps "
                     "unanswered" if options.wait_for else "")
         print(f"replay: {player.published} messages published{answered}", file=sys.stderr)
         return 0

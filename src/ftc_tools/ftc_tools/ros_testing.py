@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import os
 import time
 from collections import deque
 from collections.abc import Callable, Iterator, Mapping
@@ -129,11 +130,20 @@ class Graph:
         self.domain_id = free_domain_id()
         _claimed.add(self.domain_id)
         self._context = Context()
-        # on this machine only, without shared memory (read by rcl_init and, once per process,
-        # by Fast DDS when it makes its first participant: so it stays set)
-        discovery.force_local()
-        rclpy.init(context=self._context, domain_id=self.domain_id,
-                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        # on this machine only: as the environment says if that is local already (scripts/
+        # env.sh's loopback profile, which Fast DDS reads once per process, at its first
+        # participant), else LOCALHOST for this graph's rcl_init (read there only)
+        saved = os.environ.get(discovery.RANGE_ENV)
+        if not discovery.is_local():
+            os.environ[discovery.RANGE_ENV] = "LOCALHOST"
+        try:
+            rclpy.init(context=self._context, domain_id=self.domain_id,
+                       signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        finally:
+            if saved is None:
+                os.environ.pop(discovery.RANGE_ENV, None)
+            else:
+                os.environ[discovery.RANGE_ENV] = saved
         self._executor = make_executor(self._context)
         self._listener = self._make_listener()
         for spec in graph_nodes(self.configuration):
