@@ -252,3 +252,35 @@ def spin_until(node, done=lambda: False, linger_s: float = 0.0, kind: str = "eve
             executor.spin_once(timeout_sec=0.05)
     finally:
         executor.shutdown()
+
+
+class LogThrottle:
+    """At most one log line per ``period_s`` of steady time for a node's repeated events (a
+    stale input every tick, a missed period every period), the ones in between counted and
+    said with the next line; /diagnostics still gets every event.
+
+    The throttle comes before rclpy's logger because that logger finds its caller on every
+    call, throttled or not (``inspect.getframeinfo`` and ``os.path.realpath`` of each frame's
+    file: 0.5-1 ms here). Measured with py-spy on a real-time run that fell behind: 29 % of
+    the simulator's time and 8 % of the controllers' went into it, so falling behind made
+    both fall further behind."""
+
+    def __init__(self, logger, period_s: float = 1.0) -> None:
+        import time
+        self._logger, self.period_s, self._clock = logger, period_s, time.monotonic
+        self._last = -float("inf")
+        self.suppressed = 0
+
+    def __call__(self, level: str, message: str) -> None:
+        """Log ``message`` at ``level`` ("error", "warning", ...) unless one went out less
+        than ``period_s`` ago."""
+        now = self._clock()
+        if now - self._last < self.period_s:
+            self.suppressed += 1
+            return
+        self._last = now
+        if self.suppressed:
+            message = f"{message} ({self.suppressed} more such lines left out in the last " \
+                      f"{self.period_s:g} s; /diagnostics has each)"
+            self.suppressed = 0
+        getattr(self._logger, level)(message)

@@ -59,7 +59,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from ftc_common import plausibility, topics
-from ftc_common.ros_io import (build_message, declare_from_config, message_class,
+from ftc_common.ros_io import (LogThrottle, build_message, declare_from_config, message_class,
                                nanoseconds_from_time, qos_for)
 from ftc_common.stage_node_keys import APPLIED_FROM_KEY, PARAMS_CHANGED_KEY
 from ftc_common.stage_spec import Report, StageSpec
@@ -140,6 +140,7 @@ class StageNode(Node):
         self._period_problem = False
         self.counters = {"steps": 0, "held": 0, "stale": 0, "invalid": 0, "exceptions": 0,
                          "previous_missed": 0}
+        self._log = LogThrottle(self.get_logger())
         #: distinct exception message -> times seen (the first one is reported, the rest counted)
         self.exceptions: dict[str, int] = {}
         self._checks = plausibility.compile_checks(spec, self.p)
@@ -538,7 +539,7 @@ class StageNode(Node):
     def _report_error(self, message: str, stamp, values: Iterable[tuple[str, object]] = ()) -> None:
         self.problem = message
         self._period_problem = True
-        self.get_logger().error(message, throttle_duration_sec=1.0)
+        self._log("error", message)
         self._diagnose(DiagnosticStatus.ERROR, message, stamp, values)
 
     def _diagnose(self, level: bytes, message: str, stamp, values: Iterable[tuple[str, object]] = ()) -> None:

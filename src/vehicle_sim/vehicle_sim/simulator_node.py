@@ -43,8 +43,9 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 
 from ftc_common import topics
-from ftc_common.ros_io import (ParamSpec, declare_from_config, message_class, nanoseconds_from_time,
-                               qos_for, seconds_from_time, spin_until, time_from_seconds)
+from ftc_common.ros_io import (LogThrottle, ParamSpec, declare_from_config, message_class,
+                               nanoseconds_from_time, qos_for, seconds_from_time, spin_until,
+                               time_from_seconds)
 from ftc_common.vehicle import wheel_positions
 from vehicle_sim import sim_io
 from vehicle_sim.faults import FaultSpec
@@ -114,6 +115,7 @@ class SimulatorNode(Node):
         self.inputs = PlantInputs()
         self.received: set[str] = set()
         self.counters = {"timeouts": 0, "nan_commands": 0, "late_commands": 0, "missed_periods": 0}
+        self._log = LogThrottle(self.get_logger())
         #: wall time (time.monotonic) at which each recent sample k went out
         self._sample_wall: dict[int, float] = {}
         #: command name -> latencies [s] from its sample's publication to its arrival
@@ -524,7 +526,7 @@ class SimulatorNode(Node):
         if level != DiagnosticStatus.OK:
             if persists:
                 self._problem = message
-            self.get_logger().warning(message)
+            self._log("warning", message)
         self._last_message = message
         status = DiagnosticStatus(level=level, name=DIAG_NAME, message=message, hardware_id="vehicle_sim")
         status.values = [KeyValue(key=k, value=str(v)) for k, v in (
