@@ -481,7 +481,6 @@ def run_in_process(config: Configuration, params: dict[str, Path], duration_s: f
 
     from ftc_common.ros_io import make_executor, overrides_from_yaml
 
-    deliver_locally = local_delivery
     wall0 = time.monotonic()
     context = Context()
     rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -496,7 +495,7 @@ def run_in_process(config: Configuration, params: dict[str, Path], duration_s: f
                                    parameter_overrides=overrides_from_yaml(params[spec.name], spec.name))
             executor.add_node(nodes[spec.name])
         from ftc_common import local_delivery as handover
-        if deliver_locally and handover.enabled():   # stage -> stage inside the process
+        if local_delivery and handover.enabled():   # stage -> stage inside the process
             handover.link(list(nodes.values()))
         sim, recorder = nodes[SIMULATOR.name], nodes[RECORDER.name]
         from rclpy.task import Future

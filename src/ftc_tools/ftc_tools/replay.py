@@ -29,6 +29,7 @@ from pathlib import Path
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ftc_common import topics
+from ftc_tools.bag_io import cdr_stamp_ns
 
 
 @dataclass
@@ -125,7 +126,11 @@ class BagPlayer:
         self._paced: set[str] = set()       # topics whose stamps wait for an answer
         self._executor = None
         if options.wait_for:
-            self._set_up_waiting(node, options)
+            try:
+                self._set_up_waiting(node, options)
+            except ValueError:
+                self.reader.close()
+                raise
 
     def _set_up_waiting(self, node, options: ReplayOptions) -> None:
         """The answer subscription (raw: only its header stamp is read) and the paced topics:
@@ -133,10 +138,8 @@ class BagPlayer:
         from ftc_common.ros_io import make_executor, message_class, qos_for
 
         if options.loop:
-            self.reader.close()
             raise ValueError("--wait-for cannot --loop (the stamps start again from the bag's start)")
         if options.wait_for in self.publishers:
-            self.reader.close()
             raise ValueError(f"--wait-for {options.wait_for} is replayed too, so the replay would "
                              f"answer itself: leave it out (--exclude {options.wait_for})")
         for conn in self.connections:
@@ -148,10 +151,8 @@ class BagPlayer:
         try:
             cls = message_class(msgtype)
         except (ImportError, AttributeError, ValueError):
-            self.reader.close()
             raise ValueError(f"--wait-for {options.wait_for}: its type {msgtype} is not known here") from None
         if not _starts_with_stamp(cls):
-            self.reader.close()
             raise ValueError(f"--wait-for {options.wait_for}: its type {msgtype} has no header stamp "
                              "to answer a period with")
         self.answer_sub = node.create_subscription(cls, options.wait_for, self._on_answer,
@@ -167,14 +168,11 @@ class BagPlayer:
                 if name == topic and types:
                     return types[0]
             time.sleep(0.1)
-        self.reader.close()
         raise ValueError(f"--wait-for {topic}: the bag did not record it and no node publishes it")
 
     def _on_answer(self, data: bytes) -> None:
-        from ftc_tools.bag_io import cdr_stamp_ns
-
         self.answers += 1
-        stamp = cdr_stamp_ns(bytes(data[:12]))
+        stamp = cdr_stamp_ns(data)
         if stamp is not None:
             self._answered_ns = max(self._answered_ns, stamp)
 
@@ -222,8 +220,7 @@ class BagPlayer:
                     # lockstep: before the first message of a later stamp, the graph's answer
                     # to the earlier one (the clock does not pace)
                     if conn.topic in self._paced:
-                        from ftc_tools.bag_io import cdr_stamp_ns
-                        stamp = cdr_stamp_ns(bytes(raw[:12]))
+                        stamp = cdr_stamp_ns(raw)
                         if stamp is not None:
                             if pending is not None and stamp > pending:
                                 self._wait_for_answer(pending, should_stop)
